@@ -1,0 +1,172 @@
+"""Configuration: one frozen dataclass per stage, defaults here, overridable by a TOML file.
+
+Each field's comment gives its unit, range and why the default was chosen.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from real2sim.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    depth_scale: float = 0.001  # metres per depth unit of a 16-bit PNG; (0, 1]; RealSense default
+    min_depth_m: float = 0.1  # depth below this is invalid; RealSense minimum range
+    max_depth_m: float = 3.0  # depth beyond this is background noise; tabletops are < 2 m
+    max_image_side_px: int = 1280  # larger images are down-sampled by an integer factor to fit
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    voxel_size_m: float = 0.004  # down-sampling voxel for plane fitting and denoising
+    outlier_neighbours: int = 20  # open3d statistical outlier removal: neighbours
+    outlier_std_ratio: float = 2.0  # open3d statistical outlier removal: std ratio
+    plane_distance_m: float = 0.008  # RANSAC inlier distance for the support plane
+    plane_iterations: int = 1000  # RANSAC iterations per candidate plane
+    plane_candidates: int = 4  # planes tried when choosing the table among table/wall/floor
+    min_table_fraction: float = 0.05  # a table plane holds at least this share of valid points
+    above_table_min_m: float = 0.006  # object points lie at least this far above the table
+    above_table_max_m: float = 0.5  # and at most this far (ignores shelves and people)
+    cluster_distance_m: float = 0.012  # points closer than this may join one object
+    colour_weight: float = 0.6  # weight of RGB distance (0..1 per channel) against metres
+    normal_break_deg: float = 50.0  # neighbouring points whose normals differ more are cut apart
+    min_object_points: int = 150  # clusters smaller than this are noise (after down-sampling)
+    min_object_size_m: float = 0.02  # clusters whose largest extent is below this are noise
+    border_margin_px: int = 3  # objects touching the image border within this are flagged
+    completion_voxel_m: float = 0.004  # voxel edge of each object's occupancy grid
+    mirror_symmetry: bool = False  # also fill the mirror image about the box's vertical planes
+    seed: int = 0  # RANSAC and sampling seed
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    iso_level: float = 0.5  # occupancy threshold phi_T for marching cubes
+    smooth_iterations: int = 5  # Taubin smoothing iterations after marching cubes
+    max_faces: int = 2000  # visual mesh face budget after simplification
+    min_volume_m3: float = 1e-7  # meshes smaller than this are rejected (a flake, not an object)
+
+
+@dataclass(frozen=True)
+class DecompositionConfig:
+    """Mirrors CoACD's own arguments (coacd.run_coacd) one to one."""
+
+    threshold: float = 0.05  # concavity threshold; CoACD default 0.05 (relative to bbox)
+    max_convex_hull: int = 8  # cap on parts per object; -1 means no cap
+    preprocess_mode: str = "off"  # "auto" | "on" | "off"; our meshes are already manifold
+    preprocess_resolution: int = 50  # CoACD default
+    resolution: int = 1000  # CoACD sampling resolution; lower is faster
+    mcts_nodes: int = 20  # CoACD default
+    mcts_iterations: int = 100  # CoACD default 150; 100 measured as good enough
+    mcts_max_depth: int = 2  # CoACD default 3
+    pca: bool = False  # CoACD default
+    merge: bool = True  # CoACD default
+    decimate: bool = True  # cap hull vertices
+    max_ch_vertex: int = 64  # hull vertex cap, MuJoCo handles larger but slower
+    extrude: bool = False  # CoACD default
+    extrude_margin: float = 0.01  # CoACD default
+    apx_mode: str = "ch"  # CoACD default
+    seed: int = 0  # CoACD's own random seed, fixed for determinism
+    workers: int = 2  # parallel processes over objects; 1 runs in-process
+    cache_dir: str = ""  # content-hash cache of decompositions; "" uses ~/.cache/real2sim
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    density_kg_m3: float = 500.0  # mass = density x watertight volume; household objects 200-1200
+    friction: float = 0.8  # sliding friction of objects and table; wood/cardboard
+    table_thickness_m: float = 0.04  # the static table box's thickness
+    timestep_s: float = 0.002  # MuJoCo timestep
+    integrator: str = "implicitfast"  # stable for stiff resting contact
+    cone: str = "elliptic"  # elliptic cones reduce creep of resting objects
+    impratio: float = 10.0  # with elliptic cones, makes friction harder (less slip)
+    noslip_iterations: int = 0  # 0: noslip off; its post-pass costs time and is not needed here
+    overlap_tolerance_m: float = 0.001  # remaining interpenetration allowed after resolution
+
+
+@dataclass(frozen=True)
+class ValidationConfig:
+    seconds: float = 2.0  # simulated duration of the settle check
+    max_translation_m: float = 0.01  # an object moving more fails the scene
+    max_rotation_deg: float = 5.0  # an object turning more fails the scene
+    settle: bool = False  # write the settled poses instead of the raw ones
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    preview: bool = True  # write preview.png (MuJoCo offscreen, MUJOCO_GL=osmesa)
+    fidelity: bool = True  # render depth from input_camera and compare with the input
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    checkpoint: str = "assets/models/dreamup3d_small.pt"  # relative to the repo or absolute
+    device: str = "auto"  # "auto" | "cpu" | "cuda"
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    backend: str = "geometric"  # see real2sim.pipeline.BACKENDS
+    seed: int = 0  # global seed for every random choice of the build
+    input: InputConfig = field(default_factory=InputConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    mesh: MeshConfig = field(default_factory=MeshConfig)
+    decomposition: DecompositionConfig = field(default_factory=DecompositionConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    validation: ValidationConfig = field(default_factory=ValidationConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+
+
+def config_to_dict(cfg: Any) -> dict:
+    """Plain nested dict of a config dataclass (for JSON next to every output)."""
+    return dataclasses.asdict(cfg)
+
+
+def _apply(cls: type, base: Any, overrides: dict, where: str) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    changes = {}
+    for key, value in overrides.items():
+        if key not in known:
+            raise ConfigError(
+                f"{where}: unknown key '{key}'; valid keys: {', '.join(sorted(known))}")
+        current = getattr(base, key)
+        if is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where}.{key}: expected a table, got {value!r}")
+            changes[key] = _apply(type(current), current, value, f"{where}.{key}")
+        else:
+            if isinstance(current, bool) != isinstance(value, bool) or (
+                    isinstance(current, (int, float)) and not isinstance(value, (int, float))) or (
+                    isinstance(current, str) and not isinstance(value, str)):
+                raise ConfigError(
+                    f"{where}.{key}: expected {type(current).__name__}, got {value!r}")
+            changes[key] = type(current)(value) if not isinstance(current, bool) else value
+    return dataclasses.replace(base, **changes)
+
+
+def merge_config(base: Any, overrides: dict, where: str = "config") -> Any:
+    """Return `base` with nested `overrides` applied; unknown keys raise ConfigError."""
+    return _apply(type(base), base, overrides, where)
+
+
+def load_config(path: str | Path | None, base: Any = None) -> Any:
+    """Read a TOML or JSON file of overrides on top of `base` (default BuildConfig())."""
+    base = BuildConfig() if base is None else base
+    if path is None:
+        return base
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
+    try:
+        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.') or 'TOML'}: {exc}") from None
+    return merge_config(base, data, where=str(path))

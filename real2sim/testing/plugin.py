@@ -1,0 +1,1 @@
+"""pytest plugin entry point (filled by the regression issue)."""

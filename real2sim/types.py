@@ -1,0 +1,171 @@
+"""Dataclasses that cross stage boundaries. Frames and units are in the names.
+
+World frame (unless --extrinsics gives one): z along the table normal towards the camera,
+origin where the optical axis meets the table, x along the camera's x projected on the table.
+Box frame: origin at the box centre, axes the box's axes; the object's body frame in MJCF.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics (OpenCV convention: x right, y down, z forward), pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def matrix(self) -> np.ndarray:
+        """(3, 3) K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def scaled(self, width: int, height: int) -> "CameraIntrinsics":
+        """Intrinsics for the same camera at another resolution."""
+        sx, sy = width / self.width, height / self.height
+        return CameraIntrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
+                                (self.cy + 0.5) * sy - 0.5, width, height)
+
+
+@dataclass
+class RGBDFrame:
+    """One registered RGB-D image.
+
+    color: (H, W, 3) uint8 RGB.
+    depth_m: (H, W) float32 metres, 0 where invalid.
+    world_from_cam: (4, 4) given by --extrinsics, or None (the table defines the world).
+    """
+
+    color: np.ndarray
+    depth_m: np.ndarray
+    intrinsics: CameraIntrinsics
+    world_from_cam: np.ndarray | None = None
+    downsample_factor: int = 1  # >1 when a large input was reduced (documented behaviour)
+
+
+@dataclass
+class TablePlane:
+    """The support plane and the world frame it defines.
+
+    world_from_cam: (4, 4) maps camera coordinates to world coordinates; table is z = 0.
+    extent_world: (xmin, xmax, ymin, ymax) of the observed table points, metres.
+    plane_cam: (4,) a, b, c, d with a x + b y + c z + d = 0, unit normal towards the camera.
+    """
+
+    world_from_cam: np.ndarray
+    extent_world: tuple[float, float, float, float]
+    plane_cam: np.ndarray
+    inlier_count: int
+
+
+@dataclass
+class OrientedBox:
+    """A box in the world frame: centre (3,), rotation (3, 3) world_from_box, extents (3,) full
+    edge lengths in metres."""
+
+    center: np.ndarray
+    rotation: np.ndarray
+    extents: np.ndarray
+
+    def world_from_box(self) -> np.ndarray:
+        """(4, 4) transform from box coordinates to world coordinates."""
+        t = np.eye(4)
+        t[:3, :3] = self.rotation
+        t[:3, 3] = self.center
+        return t
+
+    def volume(self) -> float:
+        return float(np.prod(self.extents))
+
+
+@dataclass
+class OccupancyGrid:
+    """Occupancy probabilities on a regular grid in an object's box frame.
+
+    occupancy: (Gx, Gy, Gz) float32 in [0, 1]; > MeshConfig.iso_level means inside.
+    origin_box: (3,) box-frame coordinates of the centre of voxel [0, 0, 0], metres.
+    voxel_size: edge length of a voxel, metres (isotropic).
+    """
+
+    occupancy: np.ndarray
+    origin_box: np.ndarray
+    voxel_size: float
+
+    def centers_box(self) -> np.ndarray:
+        """(Gx*Gy*Gz, 3) voxel centres in the box frame, C order."""
+        idx = np.indices(self.occupancy.shape).reshape(3, -1).T
+        return self.origin_box + idx * self.voxel_size
+
+
+@dataclass
+class ObjectEstimate:
+    """What a perception backend knows about one object.
+
+    points_world: (N, 3) observed points, metres.  colors: (N, 3) float in [0, 1].
+    pixel_indices: (N,) flat indices into the (H, W) input image of those points.
+    latent: the learned object latent z_k (dreamup3d backend), else None.
+    flags: documented strings, e.g. "cut_by_border", "small", "hull_fallback".
+    """
+
+    points_world: np.ndarray
+    colors: np.ndarray
+    pixel_indices: np.ndarray
+    box: OrientedBox
+    grid: OccupancyGrid
+    latent: np.ndarray | None = None
+    flags: list[str] = field(default_factory=list)
+
+    @property
+    def mean_color(self) -> np.ndarray:
+        return self.colors.mean(axis=0) if len(self.colors) else np.full(3, 0.5)
+
+
+@dataclass
+class PerceptionResult:
+    """Output of every backend: the table and the objects in a deterministic order
+    (sorted by distance of the box centre from the world origin, then x)."""
+
+    table: TablePlane
+    objects: list[ObjectEstimate]
+    labels: np.ndarray  # (H, W) int32; 0 background/table, k+1 for objects[k], -1 invalid depth
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class MassProperties:
+    """mass kg; com (3,) body frame metres; inertia (3, 3) about the com in the body frame."""
+
+    mass: float
+    volume_m3: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass
+class ObjectGeometry:
+    """Meshes of one object in its body (box) frame; meshes are trimesh.Trimesh."""
+
+    visual: object
+    collision_parts: list
+    mass: MassProperties
+    flags: list[str] = field(default_factory=list)
+
+
+@dataclass
+class StabilityReport:
+    """Result of stepping a scene: per-body drift and the verdict."""
+
+    passed: bool
+    seconds: float
+    translation_m: dict[str, float]
+    rotation_deg: dict[str, float]
+    max_penetration_m: float
+    warnings: list[str]
+    has_nan: bool
+    settled_poses: dict[str, tuple[list[float], list[float]]]  # name -> (pos xyz, quat wxyz)

@@ -1,8 +1,229 @@
-"""The typer app (filled in by the CLI work)."""
-import typer
+"""The `real2sim` command line: a thin typer layer over the library.
 
-app = typer.Typer(add_completion=False, no_args_is_help=True)
+Every library error becomes one red line on stderr and its documented exit code.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from functools import wraps
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="One RGB-D photo of a tabletop -> a MuJoCo scene you can trust.")
+out = Console()
+err = Console(stderr=True)
+
+
+def _fail(message: str, code: int) -> None:
+    err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def handles_errors(func):
+    """Turn Real2SimError into one red line plus its exit code; never a traceback.
+
+    REAL2SIM_DEBUG=1 re-raises, for developers."""
+
+    @wraps(func)
+    def wrapper(*args, **kwargs):
+        from real2sim.errors import Real2SimError
+        try:
+            return func(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except Real2SimError as exc:
+            if os.environ.get("REAL2SIM_DEBUG"):
+                raise
+            _fail(str(exc), exc.exit_code)
+        except KeyboardInterrupt:
+            _fail("interrupted; no output was changed", 130)
+        except Exception as exc:  # a bug of ours: still one line, with a way to see more
+            if os.environ.get("REAL2SIM_DEBUG"):
+                raise
+            _fail(f"internal error ({type(exc).__name__}: {exc}); rerun with REAL2SIM_DEBUG=1 "
+                  "for the traceback and report it", 1)
+
+    return wrapper
+
+
+def _build_config(config: Optional[Path], **flags):
+    import dataclasses
+    from real2sim.config import fast_config, load_config, merge_config
+    cfg = load_config(config)
+    if flags.pop("fast"):
+        cfg = fast_config(cfg)
+    overrides: dict = {}
+    for key, value in flags.items():
+        if value is None:
+            continue
+        section, _, name = key.partition(".")
+        if name:
+            overrides.setdefault(section, {})[name] = value
+        else:
+            overrides[section] = value
+    return merge_config(cfg, overrides, where="flags")
+
+
+@app.command()
+@handles_errors
+def build(
+    color: Path = typer.Argument(..., help="colour image, PNG or JPEG, 8-bit RGB"),
+    depth: Path = typer.Argument(..., help="depth: 16-bit PNG in depth units, or .npy/.exr metres"),
+    camera: Optional[str] = typer.Option(None, help="intrinsics file (JSON/YAML) or preset name"),
+    extrinsics: Optional[str] = typer.Option(None, help="4x4 world_from_camera (JSON or .npy)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="output folder [default: ./<colour name>]"),
+    backend: Optional[str] = typer.Option(None, help="geometric | obs_only | dreamup3d | dreamup3d_shape"),
+    config: Optional[Path] = typer.Option(None, help="TOML/JSON config overrides"),
+    depth_scale: Optional[float] = typer.Option(None, help="metres per depth unit [default 0.001]"),
+    density: Optional[float] = typer.Option(None, help="object density, kg/m^3 [default 500]"),
+    friction: Optional[float] = typer.Option(None, help="sliding friction [default 0.8]"),
+    seed: Optional[int] = typer.Option(None, help="seed of every random choice [default 0]"),
+    settle: bool = typer.Option(False, help="write the settled poses instead of the raw ones"),
+    fast: bool = typer.Option(False, help="coarser decomposition, no preview: ~3x faster"),
+    overwrite: bool = typer.Option(False, help="replace an existing output folder"),
+    allow_empty: bool = typer.Option(False, help="write the table-only scene if no object is found"),
+    strict: bool = typer.Option(False, help="exit 11 when the scene fails validation"),
+    quiet: bool = typer.Option(False, help="no progress display"),
+    as_json: bool = typer.Option(False, "--json", help="print the scene report as JSON"),
+) -> None:
+    """Build OUT/scene.xml (+ meshes, scene.json, preview.png) from one RGB-D image."""
+    from real2sim.errors import ValidationFailed
+    from real2sim.pipeline import build_scene
+    cfg = _build_config(config, fast=fast, backend=backend, seed=seed,
+                        **{"scene.density_kg_m3": density, "scene.friction": friction,
+                           "validation.settle": settle or None})
+    target = out_dir if out_dir is not None else Path.cwd() / color.stem
+    show = not (quiet or as_json)
+    with out.status("loading", spinner="dots") if show else _nullcontext() as status:
+        def progress(stage: str) -> None:
+            if status is not None:
+                status.update(f"{stage}")
+        result = build_scene(color, depth, target, cfg, camera=camera, extrinsics=extrinsics,
+                             depth_scale=depth_scale, overwrite=overwrite, progress=progress,
+                             allow_empty=allow_empty)
+    if as_json:
+        print(json.dumps({"scene": result.scene, "timings_s": result.timings_s}, indent=2))
+    elif not quiet:
+        _print_build_summary(result, target)
+    if strict and not result.stability.passed:
+        raise ValidationFailed(f"{target / 'scene.xml'} did not pass validation "
+                               "(see scene.json 'validation'); try --settle or a lower --friction")
+
+
+class _nullcontext:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _print_build_summary(result, target: Path) -> None:
+    from rich.table import Table
+    table = Table(title=f"{target / 'scene.xml'}", show_lines=False)
+    for col in ("object", "position (m)", "extents (m)", "mass (kg)", "parts", "drift (mm/deg)", "flags"):
+        table.add_column(col)
+    for obj in result.scene["objects"]:
+        st = obj["stability"]
+        table.add_row(obj["name"], " ".join(f"{v:+.3f}" for v in obj["position"]),
+                      " ".join(f"{v:.3f}" for v in obj["box_extents"]), f"{obj['mass_kg']:.3f}",
+                      str(obj["convex_parts"]),
+                      f"{1000 * (st['translation_m'] or 0):.1f} / {st['rotation_deg'] or 0:.1f}",
+                      ", ".join(obj["flags"]))
+    out.print(table)
+    val = result.scene["validation"]
+    verdict = "[green]passed[/]" if val["passed"] else "[yellow]FAILED[/]"
+    total = sum(v for k, v in result.timings_s.items() if "." not in k)
+    out.print(f"validation {verdict}; {len(result.scene['objects'])} objects; {total:.1f} s")
+    for warning in result.warnings:
+        err.print(f"[yellow]warning:[/] {warning}")
+
+
+@app.command()
+@handles_errors
+def validate(
+    scene: Path = typer.Argument(..., help="an MJCF file (ours or anyone's) or a scene folder"),
+    seconds: float = typer.Option(2.0, help="simulated seconds"),
+    as_json: bool = typer.Option(False, "--json", help="print the report as JSON"),
+) -> None:
+    """Step a scene and check every free body stays put (exit 11 when it does not)."""
+    import dataclasses
+    from real2sim.config import ValidationConfig
+    from real2sim.errors import ValidationFailed
+    from real2sim.sim.stability import check_stability
+    path = scene / "scene.xml" if scene.is_dir() else scene
+    report = check_stability(path, ValidationConfig(seconds=seconds))
+    if as_json:
+        print(json.dumps(dataclasses.asdict(report), indent=2, sort_keys=True))
+    else:
+        from rich.table import Table
+        table = Table(title=str(path))
+        for col in ("body", "translation (mm)", "rotation (deg)"):
+            table.add_column(col)
+        for name in sorted(report.translation_m):
+            table.add_row(name, f"{1000 * report.translation_m[name]:.2f}",
+                          f"{report.rotation_deg[name]:.2f}")
+        out.print(table)
+        out.print(f"max penetration {1000 * report.max_penetration_m:.2f} mm; warnings: "
+                  f"{', '.join(report.warnings) or 'none'}; NaN: {report.has_nan}")
+        out.print("[green]passed[/]" if report.passed else "[red]failed[/]")
+    if not report.passed:
+        raise typer.Exit(ValidationFailed.exit_code)
+
+
+@app.command()
+@handles_errors
+def view(scene: Path = typer.Argument(..., help="an MJCF file or a scene folder")) -> None:
+    """Open MuJoCo's interactive viewer on a scene (needs a display)."""
+    from real2sim.errors import SimulationError
+    path = scene / "scene.xml" if scene.is_dir() else scene
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
+        raise SimulationError(
+            "no display found (DISPLAY is not set): `real2sim view` needs a screen; "
+            f"use `real2sim validate {path}` or open {path} in MuJoCo on a desktop machine")
+    import mujoco
+    import mujoco.viewer
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise SimulationError(f"{path}: MuJoCo cannot load it: {exc}") from None
+    mujoco.viewer.launch(model)
+
+
+@app.command()
+@handles_errors
+def diff(
+    a: Path = typer.Argument(..., help="scene A: MJCF file or scene folder"),
+    b: Path = typer.Argument(..., help="scene B: MJCF file or scene folder"),
+    pos_tol: float = typer.Option(0.001, help="position tolerance, metres"),
+    rot_tol: float = typer.Option(1.0, help="rotation tolerance, degrees"),
+    mass_rtol: float = typer.Option(0.01, help="relative tolerance of mass and inertia"),
+    geom_rtol: float = typer.Option(0.01, help="relative tolerance of mesh volume and bounds"),
+    exact: bool = typer.Option(False, help="compare meshes by content hash"),
+    as_json: bool = typer.Option(False, "--json", help="print the differences as JSON"),
+) -> None:
+    """Compare two scenes semantically: exit 0 when equal within tolerance, 1 when not, 2 on error."""
+    from real2sim.errors import Real2SimError
+    from real2sim.sim.diff import diff_scenes, render_diff
+    try:
+        result = diff_scenes(a, b, pos_tol=pos_tol, rot_tol_deg=rot_tol, mass_rtol=mass_rtol,
+                             geom_rtol=geom_rtol, exact_mesh=exact)
+    except Real2SimError as exc:
+        _fail(str(exc), 2)
+    if as_json:
+        print(result.to_json())
+    else:
+        render_diff(result, out)
+    raise typer.Exit(0 if result.equal else 1)
 
 
 def run() -> None:
+    """Console-script entry point."""
+    from real2sim_cli import data_commands  # noqa: F401  registers synth, eval, train
     app()

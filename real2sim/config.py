@@ -123,6 +123,19 @@ class BuildConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
 
 
+def fast_config(cfg: BuildConfig) -> BuildConfig:
+    """`--fast`: fewer, coarser convex parts, a shorter settle check, no preview render.
+    Measured in docs/benchmarks.md."""
+    return dataclasses.replace(
+        cfg,
+        decomposition=dataclasses.replace(cfg.decomposition, threshold=0.1, max_convex_hull=4,
+                                          resolution=500, mcts_iterations=50, mcts_max_depth=1),
+        mesh=dataclasses.replace(cfg.mesh, max_faces=800),
+        validation=dataclasses.replace(cfg.validation, seconds=1.0),
+        render=dataclasses.replace(cfg.render, preview=False),
+    )
+
+
 def config_to_dict(cfg: Any) -> dict:
     """Plain nested dict of a config dataclass (for JSON next to every output)."""
     return dataclasses.asdict(cfg)

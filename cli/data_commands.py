@@ -1,0 +1,87 @@
+"""`real2sim synth`, `eval` and `train`: the data-set side of the command line."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from real2sim_cli.main import app, err, handles_errors, out
+
+
+@app.command()
+@handles_errors
+def synth(
+    out_dir: Path = typer.Argument(..., help="output data set folder"),
+    scenes: int = typer.Option(10, help="number of scenes"),
+    views: int = typer.Option(4, help="views per scene"),
+    seed: int = typer.Option(0, help="data set seed"),
+    meshes: Optional[Path] = typer.Option(None, help="folder of OBJ/STL meshes to mix in"),
+    min_objects: Optional[int] = typer.Option(None, help="fewest objects per scene"),
+    max_objects: Optional[int] = typer.Option(None, help="most objects per scene"),
+    config: Optional[Path] = typer.Option(None, help="TOML overrides of SynthConfig"),
+    workers: int = typer.Option(2, help="parallel processes"),
+    overwrite: bool = typer.Option(False, help="replace an existing data set"),
+    quiet: bool = typer.Option(False, help="no progress bar"),
+) -> None:
+    """Render a multi-view RGB-D tabletop data set with exact ground truth."""
+    from rich.progress import Progress
+    from real2sim.config import load_config
+    from real2sim.synth.config import SynthConfig
+    from real2sim.synth.generate import generate_dataset
+    from real2sim.config import merge_config
+    cfg = load_config(config, base=SynthConfig())
+    overrides = {k: v for k, v in {"min_objects": min_objects, "max_objects": max_objects,
+                                    "meshes_dir": str(meshes) if meshes else None}.items()
+                 if v is not None}
+    cfg = merge_config(cfg, overrides, where="flags")
+    with Progress(disable=quiet, console=out) as bar:
+        task = bar.add_task("rendering scenes", total=scenes)
+        generate_dataset(out_dir, scenes, views, seed, cfg, workers=workers, overwrite=overwrite,
+                         progress=lambda done, total: bar.update(task, completed=done))
+    if not quiet:
+        out.print(f"wrote {scenes} scenes x {views} views to {out_dir}")
+
+
+@app.command("eval")
+@handles_errors
+def evaluate(
+    data: Path = typer.Argument(..., help="a data set made by `real2sim synth`"),
+    backend: List[str] = typer.Option(["geometric"], help="backend(s) to evaluate; repeat the flag"),
+    views: str = typer.Option("first", help="'first' or a view index to build from"),
+    out_json: Optional[Path] = typer.Option(None, "--out", help="write metrics JSON here"),
+    compare: bool = typer.Option(False, help="one table, backends as rows (paper Tables I/III)"),
+    limit: Optional[int] = typer.Option(None, help="evaluate only the first N scenes"),
+    config: Optional[Path] = typer.Option(None, help="TOML/JSON BuildConfig overrides"),
+    quiet: bool = typer.Option(False, help="no progress bar"),
+) -> None:
+    """Build every scene from one view with each backend and score it against ground truth."""
+    from rich.progress import Progress
+    from real2sim.config import load_config
+    from real2sim.eval.report import print_report
+    from real2sim.eval.runner import evaluate_dataset
+    cfg = load_config(config)
+    view = "first" if views == "first" else int(views)
+    with Progress(disable=quiet, console=out) as bar:
+        task = bar.add_task("evaluating", total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        metrics = evaluate_dataset(data, backend, view=view, out_json=out_json, cfg=cfg,
+                                   limit=limit, progress=progress)
+    print_report(metrics, out, compare=compare)
+
+
+@app.command()
+@handles_errors
+def train(
+    data: Path = typer.Argument(..., help="a data set made by `real2sim synth`"),
+    config: Optional[Path] = typer.Option(None, help="training TOML (configs/small_cpu.toml ...)"),
+    out_dir: Path = typer.Option(Path("runs/dreamup3d"), "--out", help="checkpoint folder"),
+    resume: bool = typer.Option(True, help="continue from the last complete checkpoint"),
+    quiet: bool = typer.Option(False, help="no progress display"),
+) -> None:
+    """Train DreamUp3D on a synthetic data set (CUDA when present)."""
+    from real2sim.train.cli_support import run_training
+    run_training(data, config, out_dir, resume=resume, console=None if quiet else out)

@@ -1,0 +1,29 @@
+"""Backend adapters: each maps (RGBDFrame, BuildConfig) -> PerceptionResult.
+
+The pipeline looks these up by name (pipeline.BACKENDS); imports are lazy so the geometric
+backend never pays for torch.
+"""
+from __future__ import annotations
+
+from real2sim.config import BuildConfig
+from real2sim.types import PerceptionResult, RGBDFrame
+
+
+def perceive_geometric_completed(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    from real2sim.perception.geometric import perceive_geometric
+    return perceive_geometric(frame, cfg.perception, complete=True)
+
+
+def perceive_observed_only(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    from real2sim.perception.geometric import perceive_geometric
+    return perceive_geometric(frame, cfg.perception, complete=False)
+
+
+def perceive_dreamup3d_full(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    from real2sim.model.backend import perceive_dreamup3d
+    return perceive_dreamup3d(frame, cfg)
+
+
+def perceive_dreamup3d_shape(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    from real2sim.model.backend import perceive_dreamup3d
+    return perceive_dreamup3d(frame, cfg, shape_only=True)

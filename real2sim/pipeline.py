@@ -1,0 +1,217 @@
+"""The one place that chains the stages: frame -> perception -> geometry -> sim -> outputs.
+
+Output folder layout (all paths relative, deterministic bytes for the same inputs):
+    scene.xml      MJCF built with MjSpec
+    meshes/*.obj   visual and collision meshes
+    scene.json     everything a person or a test reads about the build (no timings)
+    timings.json   per-stage wall times (kept apart so scene.json stays byte-identical)
+    preview.png    input photo, segmentation overlay and a render from input_camera
+"""
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from real2sim.config import BuildConfig
+from real2sim.errors import ConfigError, PerceptionError
+from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
+
+
+# name -> (module, function, description); imported lazily so `real2sim --help` stays fast and
+# the model's torch import is paid only by the backends that need it.
+BACKENDS: dict[str, tuple[str, str, str]] = {
+    "geometric": ("real2sim.backends", "perceive_geometric_completed",
+                  "training-free: min-volume boxes and free-space carving completion"),
+    "obs_only": ("real2sim.backends", "perceive_observed_only",
+                 "ObPose-style baseline: boxes and shapes from the observed points only"),
+    "dreamup3d": ("real2sim.backends", "perceive_dreamup3d_full",
+                  "the learned DreamUp3D model: segmentation, completion and poses"),
+    "dreamup3d_shape": ("real2sim.backends", "perceive_dreamup3d_shape",
+                        "geometric segmentation, learned DreamUp3D shape completion"),
+}
+
+Progress = Callable[[str], None]
+
+
+@dataclass
+class BuildResult:
+    """Everything a build produced, in memory (the eval runner reads this)."""
+
+    perception: PerceptionResult
+    objects: list  # real2sim.sim.scene.SceneObject, in scene order
+    stability: StabilityReport | None
+    fidelity: dict
+    timings_s: dict[str, float]
+    scene: dict  # the content of scene.json
+    out_dir: Path | None
+    warnings: list[str] = field(default_factory=list)
+
+
+def resolve_backend(name: str) -> Callable:
+    """The perception function of a backend name; ConfigError lists the valid names."""
+    if name not in BACKENDS:
+        raise ConfigError(
+            f"unknown backend '{name}'; choose one of: {', '.join(sorted(BACKENDS))}")
+    module_name, func_name, _ = BACKENDS[name]
+    import importlib
+    return getattr(importlib.import_module(module_name), func_name)
+
+
+class _Timer:
+    def __init__(self, progress: Progress | None):
+        self.timings: dict[str, float] = {}
+        self._progress = progress
+
+    @contextmanager
+    def stage(self, name: str):
+        if self._progress:
+            self._progress(name)
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[name] = round(time.perf_counter() - start, 4)
+
+
+def _rgba(obj) -> tuple[float, float, float, float]:
+    r, g, b = (float(round(c, 4)) for c in obj.mean_color)
+    return (r, g, b, 1.0)
+
+
+def build_scene_from_frame(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path | None = None,
+                           progress: Progress | None = None,
+                           allow_empty: bool = False) -> BuildResult:
+    """Build a scene from a loaded frame into `out_dir` (a temporary folder when None, deleted
+    afterwards: validation needs the files on disk, the in-memory result survives)."""
+    if out_dir is None:
+        with tempfile.TemporaryDirectory(prefix="real2sim-") as tmp:
+            result = _build_into(frame, cfg, Path(tmp), progress, allow_empty)
+            result.out_dir = None
+            return result
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return _build_into(frame, cfg, out_dir, progress, allow_empty)
+
+
+def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Progress | None,
+                allow_empty: bool) -> BuildResult:
+    from real2sim.geometry.object import build_objects_geometry
+    from real2sim.sim.scene import SceneObject
+    from real2sim.sim.stability import check_stability
+    from real2sim.sim.write import assemble_scene
+    from real2sim.scene_report import object_names, scene_summary
+
+    timer = _Timer(progress)
+    perceive = resolve_backend(cfg.backend)
+    with timer.stage("perception"):
+        perception = perceive(frame, cfg)
+    if not perception.objects and not allow_empty:
+        raise PerceptionError(
+            "no object found on the table; check --depth-scale and the camera, lower "
+            "perception.min_object_points, or pass --allow-empty to write the empty table scene")
+
+    names = object_names(len(perception.objects))
+    with timer.stage("geometry"):
+        geometries = build_objects_geometry(
+            [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
+            cfg.scene.density_kg_m3)
+    objects = [SceneObject(name=name, world_from_body=obj.box.world_from_box(),
+                           geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)))
+               for name, obj, geom in zip(names, perception.objects, geometries)]
+
+    world_from_table = None
+    if frame.world_from_cam is not None:
+        world_from_table = frame.world_from_cam @ np.linalg.inv(perception.table.world_from_cam)
+    with timer.stage("mjcf"):
+        xml_path = assemble_scene(perception.table, objects, frame.intrinsics,
+                                  perception.table.world_from_cam, cfg.scene, out_dir,
+                                  world_from_table=world_from_table)
+    with timer.stage("validation"):
+        stability = check_stability(xml_path, cfg.validation)
+    if cfg.validation.settle:
+        from real2sim.sim.stability import apply_settled_poses
+        with timer.stage("settle"):
+            objects = apply_settled_poses(objects, stability, world_from_table)
+            xml_path = assemble_scene(perception.table, objects, frame.intrinsics,
+                                      perception.table.world_from_cam, cfg.scene, out_dir,
+                                      world_from_table=world_from_table)
+    fidelity: dict = {}
+    if cfg.render.fidelity or cfg.render.preview:
+        fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
+
+    timings = {**{f"perception.{k}": v for k, v in perception.timings_s.items()}, **timer.timings}
+    scene = scene_summary(frame, perception, objects, stability, fidelity, cfg)
+    _write_json(out_dir / "scene.json", scene)
+    _write_json(out_dir / "timings.json", {"timings_s": timings})
+    warnings = [] if stability.passed else ["scene did not pass validation (see scene.json)"]
+    return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
+
+
+def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -> dict:
+    from real2sim.errors import SimulationError
+    fidelity: dict = {}
+    try:
+        if cfg.render.fidelity:
+            from real2sim.sim.fidelity import measure_fidelity
+            with timer.stage("fidelity"):
+                scene_from_table = np.eye(4)
+                if frame.world_from_cam is not None:
+                    scene_from_table = frame.world_from_cam @ np.linalg.inv(
+                        perception.table.world_from_cam)
+                points = [o.points_world @ scene_from_table[:3, :3].T + scene_from_table[:3, 3]
+                          for o in perception.objects]
+                fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics, points)
+        if cfg.render.preview:
+            from real2sim.sim.render import render_scene_preview
+            with timer.stage("preview"):
+                render_scene_preview(xml_path, frame.color, perception.labels,
+                                     out_dir / "preview.png")
+    except SimulationError as exc:
+        # Rendering needs an offscreen GL; a machine without one still gets a valid scene.
+        fidelity = {**fidelity, "render_error": str(exc)}
+    return fidelity
+
+
+def _round_floats(value, digits: int = 6):
+    if isinstance(value, float):
+        return round(value, digits) + 0.0  # + 0.0 turns -0.0 into 0.0
+    if isinstance(value, dict):
+        return {k: _round_floats(v, digits) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_round_floats(v, digits) for v in value]
+    if isinstance(value, np.ndarray):
+        return _round_floats(value.tolist(), digits)
+    if isinstance(value, np.generic):
+        return _round_floats(value.item(), digits)
+    return value
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.write_text(json.dumps(_round_floats(data), indent=2, sort_keys=True) + "\n")
+
+
+def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildConfig,
+                camera: str | None = None, extrinsics: str | None = None,
+                depth_scale: float | None = None, overwrite: bool = False,
+                progress: Progress | None = None, allow_empty: bool = False) -> BuildResult:
+    """Load the inputs and build into `out_dir` atomically: the folder appears complete or not
+    at all, and an existing one is replaced only with `overwrite`."""
+    from real2sim.io.atomic import atomic_output_dir
+    from real2sim.io.frame import load_frame
+
+    timer = _Timer(progress)
+    with timer.stage("load"):
+        frame = load_frame(Path(color_path), Path(depth_path), camera, extrinsics, cfg.input,
+                           depth_scale=depth_scale)
+    with atomic_output_dir(Path(out_dir), overwrite) as tmp:
+        result = _build_into(frame, cfg, Path(tmp), progress, allow_empty)
+        result.timings_s = {**timer.timings, **result.timings_s}
+        _write_json(Path(tmp) / "timings.json", {"timings_s": result.timings_s})
+    result.out_dir = Path(out_dir)
+    return result

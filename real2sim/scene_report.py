@@ -1,0 +1,97 @@
+"""The content of scene.json: what a person (or a regression test) reads about a build.
+
+Deterministic: no timings (those go to timings.json), no absolute paths, sorted keys.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from real2sim.config import BuildConfig, config_to_dict
+from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
+
+SCENE_JSON_VERSION = 1
+
+
+def object_names(count: int) -> list[str]:
+    """MJCF body names in scene order: object_00, object_01, ..."""
+    return [f"object_{i:02d}" for i in range(count)]
+
+
+def quat_wxyz_from_matrix(rotation: np.ndarray) -> list[float]:
+    """(3, 3) rotation -> unit quaternion (w, x, y, z) with w >= 0 (one sign, for stable files)."""
+    import mujoco
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=np.float64).reshape(9))
+    return (quat if quat[0] >= 0 else -quat).tolist()
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+    out = {}
+    for pkg in ("real2sim", "mujoco", "coacd", "trimesh", "open3d", "scikit-image", "torch"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
+                  stability: StabilityReport, fidelity: dict, cfg: BuildConfig) -> dict:
+    """scene.json as a dict. Poses are in the MJCF world frame (the table frame, or the
+    --extrinsics frame when given)."""
+    table = perception.table
+    scene_from_table = np.eye(4)
+    if frame.world_from_cam is not None:
+        scene_from_table = frame.world_from_cam @ np.linalg.inv(table.world_from_cam)
+    k = frame.intrinsics
+    entries = []
+    for obj, est in zip(objects, perception.objects):
+        pose = scene_from_table @ obj.world_from_body
+        entry = {
+            "name": obj.name,
+            "position": pose[:3, 3].tolist(),
+            "quaternion_wxyz": quat_wxyz_from_matrix(pose[:3, :3]),
+            "box_extents": np.asarray(est.box.extents).tolist(),
+            "volume_m3": obj.geometry.mass.volume_m3,
+            "mass_kg": obj.geometry.mass.mass,
+            "observed_points": int(len(est.points_world)),
+            "convex_parts": len(obj.geometry.collision_parts),
+            "mean_color": np.asarray(est.mean_color).tolist(),
+            "flags": list(obj.flags),
+            "backend": cfg.backend,
+            "stability": {
+                "translation_m": stability.translation_m.get(obj.name),
+                "rotation_deg": stability.rotation_deg.get(obj.name),
+            },
+        }
+        if est.latent is not None:
+            entry["latent"] = np.asarray(est.latent, dtype=float).tolist()
+        entries.append(entry)
+    return {
+        "format": "real2sim-scene",
+        "version": SCENE_JSON_VERSION,
+        "intrinsics": {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
+                       "width": k.width, "height": k.height},
+        "input_downsample_factor": frame.downsample_factor,
+        "world_from_camera": (scene_from_table @ table.world_from_cam).tolist(),
+        "table": {
+            "plane_cam": np.asarray(table.plane_cam).tolist(),
+            "extent_table_frame": list(table.extent_world),
+            "inlier_count": int(table.inlier_count),
+            "scene_from_table": scene_from_table.tolist(),
+        },
+        "objects": entries,
+        "validation": {
+            "passed": bool(stability.passed),
+            "seconds": stability.seconds,
+            "max_translation_m": max(stability.translation_m.values(), default=0.0),
+            "max_rotation_deg": max(stability.rotation_deg.values(), default=0.0),
+            "max_penetration_m": stability.max_penetration_m,
+            "warnings": list(stability.warnings),
+            "has_nan": bool(stability.has_nan),
+        },
+        "fidelity": fidelity,
+        "versions": _versions(),
+        "config": config_to_dict(cfg),
+    }

@@ -1,0 +1,159 @@
+"""Find the table among the planes of a scene and build the world frame it defines.
+
+World frame (docs/architecture.md): z along the table normal towards the camera, origin where
+the optical axis meets the table, x along the camera's x projected on the table.
+"""
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+from scipy import ndimage
+
+from real2sim.config import PerceptionConfig
+from real2sim.errors import PerceptionError
+from real2sim.perception.backproject import project_points
+from real2sim.perception.denoise import voxelize_points
+from real2sim.types import RGBDFrame, TablePlane
+
+CENTRE_SIGMA = 0.5  # std of the centrality weight, in half image diagonals
+MIN_UP_DOT = -0.2  # planes facing down (ceilings, undersides) cannot be the table
+MIN_VIEW_DOT = 0.05  # the camera must see the plane's front side
+PARALLEL_AXIS_NZ = 0.05  # optical axis this close to parallel: use the inlier centroid instead
+MAX_AXIS_HIT_M = 10.0  # an axis hit further away than this is not a useful origin
+
+
+def fit_plane_lstsq(points: np.ndarray) -> np.ndarray:
+    """Least-squares plane through (N, 3) points: (4,) a, b, c, d with unit normal, d >= 0 (so
+    the normal points towards the origin side, i.e. the camera for camera-frame points)."""
+    centroid = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centroid, full_matrices=False)
+    normal = vt[2]
+    d = -float(normal @ centroid)
+    if d < 0:
+        normal, d = -normal, -d
+    return np.array([*normal, d])
+
+
+def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
+                        ) -> np.ndarray:
+    """Restrict an (N,) inlier mask to its largest 8-connected region in the image.
+
+    Coplanar bits elsewhere (a chair seat at table height, a shelf) are not the table.
+    """
+    k = frame.intrinsics
+    u, v = project_points(points_cam[on_plane], frame)
+    col = np.clip(np.round(u).astype(np.int64), 0, k.width - 1)
+    row = np.clip(np.round(v).astype(np.int64), 0, k.height - 1)
+    mask = np.zeros((k.height, k.width), bool)
+    mask[row, col] = True
+    # closing bridges thin gaps left by noise and object edges
+    mask = ndimage.binary_closing(mask, np.ones((3, 3), bool))
+    regions, n_regions = ndimage.label(mask, np.ones((3, 3), bool))
+    if n_regions <= 1:
+        return on_plane
+    sizes = np.bincount(regions.reshape(-1))[1:]
+    largest = 1 + int(np.argmax(sizes))
+    keep = on_plane.copy()
+    keep[np.flatnonzero(on_plane)] = regions[row, col] == largest
+    return keep
+
+
+def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGBDFrame
+                    ) -> float:
+    """How table-like a candidate plane is (larger is better); 0 when it cannot be the table.
+
+    Tabletop cameras look down at the table, so its normal points up in the image (-y) and
+    back at the camera (-z); the table fills the image centre, walls and floors the rim.
+    """
+    normal = plane_cam[:3]
+    up = float(-normal[1])
+    centroid = inlier_points.mean(axis=0)
+    view = float(-normal @ centroid / np.linalg.norm(centroid))
+    if up < MIN_UP_DOT or view < MIN_VIEW_DOT:
+        return 0.0
+    u, v = project_points(inlier_points, frame)
+    k = frame.intrinsics
+    half_diag = 0.5 * np.hypot(k.width, k.height)
+    r = np.hypot(u - 0.5 * (k.width - 1), v - 0.5 * (k.height - 1)) / half_diag
+    centrality = np.exp(-0.5 * (np.nan_to_num(r, nan=10.0) / CENTRE_SIGMA) ** 2)
+    return float(centrality.sum() * (0.5 + 0.5 * max(up, 0.0)))
+
+
+def build_world_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray) -> np.ndarray:
+    """(4, 4) world_from_cam for a table plane (unit normal towards the camera)."""
+    normal, d = plane_cam[:3], plane_cam[3]
+    t_axis = -d / normal[2] if abs(normal[2]) > PARALLEL_AXIS_NZ else np.inf
+    if 0 < t_axis < MAX_AXIS_HIT_M:
+        origin_cam = np.array([0.0, 0.0, t_axis])
+    else:
+        origin_cam = inlier_centroid_cam - (normal @ inlier_centroid_cam + d) * normal
+    x_axis = np.array([1.0, 0.0, 0.0]) - normal[0] * normal
+    if np.linalg.norm(x_axis) < 1e-6:  # camera x along the normal: fall back to camera y
+        x_axis = np.array([0.0, 1.0, 0.0]) - normal[1] * normal
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(normal, x_axis)
+    world_from_cam = np.eye(4)
+    world_from_cam[:3, :3] = np.stack([x_axis, y_axis, normal])  # rows: world axes in camera
+    world_from_cam[:3, 3] = -world_from_cam[:3, :3] @ origin_cam
+    return world_from_cam
+
+
+def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: RGBDFrame,
+                      cfg: PerceptionConfig) -> TablePlane:
+    """RANSAC the support plane and return it with the world frame it defines.
+
+    points_cam: (N, 3) float, camera frame, metres (denoised).  colors: (N, 3) or None
+    (unused by the geometric test, accepted for a uniform stage signature).
+    Tries up to cfg.plane_candidates planes, removing each one's inliers, and keeps the most
+    table-like one holding >= cfg.min_table_fraction of the points; then refines it by least
+    squares on its inliers at full resolution.
+    """
+    del colors
+    n_total = len(points_cam)
+    if n_total < 3:
+        raise PerceptionError(f"no table plane found in depth: only {n_total} valid points; "
+                              "check that the depth image is not empty and its unit is right "
+                              "(--depth-scale).")
+    remaining, _ = voxelize_points(points_cam, cfg.voxel_size_m)
+    o3d.utility.random.seed(cfg.seed)
+    best, best_score, seen = None, 0.0, []
+    for _ in range(cfg.plane_candidates):
+        if len(remaining) < 3:
+            break
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(remaining))
+        model, inlier_ids = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
+        inlier_ids = np.asarray(inlier_ids, np.int64)
+        if len(inlier_ids) < 3:
+            break
+        plane = fit_plane_lstsq(remaining[inlier_ids])
+        on_plane = np.abs(points_cam @ plane[:3] + plane[3]) < cfg.plane_distance_m
+        on_plane = keep_largest_region(on_plane, points_cam, frame) if on_plane.any() else on_plane
+        fraction = on_plane.sum() / n_total
+        score = score_candidate(plane, points_cam[on_plane], frame) if on_plane.sum() else 0.0
+        seen.append(f"normal {np.round(plane[:3], 2).tolist()} share {fraction:.2f}")
+        if fraction >= cfg.min_table_fraction and score > best_score:
+            best, best_score = plane, score
+        remaining = np.delete(remaining, inlier_ids, axis=0)
+    if best is None:
+        raise PerceptionError(
+            "no table plane found in depth: planes tried: " + ("; ".join(seen) or "none") +
+            f". The table must face the camera and hold >= {cfg.min_table_fraction:.0%} of the "
+            "valid pixels; point the camera down at the table or lower "
+            "perception.min_table_fraction / raise perception.plane_distance_m.")
+    on_plane = np.abs(points_cam @ best[:3] + best[3]) < cfg.plane_distance_m
+    plane_cam = fit_plane_lstsq(points_cam[keep_largest_region(on_plane, points_cam, frame)])
+    on_plane = np.abs(points_cam @ plane_cam[:3] + plane_cam[3]) < cfg.plane_distance_m
+    on_plane = keep_largest_region(on_plane, points_cam, frame)
+    inliers_cam = points_cam[on_plane]
+    world_from_cam = build_world_from_cam(plane_cam, inliers_cam.mean(axis=0))
+    inliers_world = inliers_cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
+    lo = np.percentile(inliers_world[:, :2], 1, axis=0)
+    hi = np.percentile(inliers_world[:, :2], 99, axis=0)
+    return TablePlane(world_from_cam=world_from_cam,
+                      extent_world=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+                      plane_cam=plane_cam, inlier_count=int(on_plane.sum()))
+
+
+def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a (4, 4) transform to (N, 3) points."""
+    return points @ transform[:3, :3].T + transform[:3, 3]

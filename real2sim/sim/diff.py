@@ -27,7 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from real2sim.errors import InputFileError, SimulationError
+from real2sim.errors import ConfigError, InputFileError, SimulationError
 
 ELEMENTS = ("option", "body", "joint", "geom", "mesh", "camera", "light")
 RGBA_TOL = 1.0 / 255.0  # one 8-bit colour step
@@ -177,7 +177,8 @@ def diff_scenes(a: str | Path | mujoco.MjModel, b: str | Path | mujoco.MjModel,
                   "exact_mesh": exact_mesh}
     for key, value in tolerances.items():
         if key != "exact_mesh" and not (isinstance(value, (int, float)) and value >= 0):
-            raise ValueError(f"diff_scenes: {key}={value!r} must be a number >= 0")
+            raise ConfigError(f"diff_scenes: tolerance {key}={value!r} is invalid; "
+                              "give a number >= 0")
     model_a, label_a = _as_model(a)
     model_b, label_b = _as_model(b)
     records_a = extract_records(model_a, exact_mesh)
@@ -204,6 +205,13 @@ def diff_scenes(a: str | Path | mujoco.MjModel, b: str | Path | mujoco.MjModel,
     order = {e: i for i, e in enumerate(ELEMENTS)}
     result.changes.sort(key=lambda c: (order[c.element], c.name, c.field))
     return result
+
+
+def render_diff(diff: SceneDiff, console=None, max_rows: int | None = None):
+    """rich Table of `diff`, printed to `console` if given; see diff_report.render_diff."""
+    from real2sim.sim.diff_report import render_diff as render
+
+    return render(diff, console=console, max_rows=max_rows)
 
 
 def _as_model(scene: str | Path | mujoco.MjModel) -> tuple[mujoco.MjModel, str]:

@@ -44,12 +44,14 @@ def summarize_diff(diff: SceneDiff) -> str:
             f"{counts['changed']} changed")
 
 
-def render_diff(diff: SceneDiff, max_rows: int | None = None) -> Table:
+def render_diff(diff: SceneDiff, console: Console | None = None,
+                max_rows: int | None = None) -> Table:
     """A rich Table with one row per change: kind, element, name, field, A, B, delta, tolerance.
 
+    console: also print to it (the summary line alone when the scenes are equal).
     max_rows: show at most this many rows and a final '... N more' row (None shows all).
     """
-    table = Table(title=summarize_diff(diff), title_justify="left", show_lines=False)
+    table = Table(title=summarize_diff(diff), title_justify="left")
     for column in ("change", "element", "name", "field", "A", "B", "delta", "tolerance"):
         table.add_column(column, overflow="fold",
                          justify="right" if column in ("delta", "tolerance") else "left")
@@ -60,17 +62,9 @@ def render_diff(diff: SceneDiff, max_rows: int | None = None) -> Table:
                       format_value(c.a), format_value(c.b), format_delta(c.delta, c.unit), tol)
     if len(rows) < len(diff.changes):
         table.add_row("...", f"{len(diff.changes) - len(rows)} more", "", "", "", "", "", "")
+    if console is not None:
+        console.print(f"[green]{summarize_diff(diff)}[/]" if diff.equal else table)
     return table
-
-
-def print_diff(diff: SceneDiff, console: Console | None = None,
-               max_rows: int | None = None) -> None:
-    """Print the summary line (equal) or the table (different) to `console` (default stdout)."""
-    console = console or Console()
-    if diff.equal:
-        console.print(f"[green]{summarize_diff(diff)}[/]")
-    else:
-        console.print(render_diff(diff, max_rows=max_rows))
 
 
 def format_diff_text(diff: SceneDiff, max_lines: int = 50) -> str:

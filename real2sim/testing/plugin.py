@@ -16,6 +16,7 @@ meshes/ and scene.json when the actual scene has them.
 """
 from __future__ import annotations
 
+import argparse
 import shutil
 from pathlib import Path
 from typing import Callable
@@ -32,12 +33,12 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                         dest="update_golden",
                         help="overwrite golden scenes with the actual ones instead of "
                              "comparing (never in CI; review and commit the result)")
-    except ValueError:  # a conftest or another plugin already defines it: use theirs
+    except (ValueError, argparse.ArgumentError):  # another plugin defined it first: use theirs
         pass
     try:
         parser.addini("golden_dir", "folder of golden scenes, relative to the rootdir "
                                     "(default: nearest golden/ folder, else tests/golden)")
-    except ValueError:
+    except (ValueError, argparse.ArgumentError):
         pass
 
 

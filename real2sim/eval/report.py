@@ -1,0 +1,208 @@
+"""Summaries and tables of evaluation results: rich tables on the terminal, the same numbers
+in JSON and Markdown. The compare layout has backends as rows and metrics as columns, like the
+paper's Tables I (reconstruction, time) and III (pose mIoU).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from real2sim.errors import InputFileError
+
+# (key in the summary, column title, scale, format): DHD and chamfer are shown in millimetres.
+# Grouped so each table fits an 80-column terminal; the groups follow the paper's tables.
+COMPARE_GROUPS: dict[str, list[tuple[str, str, float, str]]] = {
+    "reconstruction and speed (cf. paper Table I)": [
+        ("dhd_m", "DHD mm", 1000.0, "{:.1f}"),
+        ("chamfer_m", "Chamfer mm", 1000.0, "{:.1f}"),
+        ("volumetric_iou", "Vol IoU", 1.0, "{:.2f}"),
+        ("seconds_per_scene", "s/scene", 1.0, "{:.2f}"),
+    ],
+    "pose (cf. paper Table III)": [
+        ("miou@0.3", "mIoU(0.3)", 1.0, "{:.2f}"),
+        ("miou@0.5", "mIoU(0.5)", 1.0, "{:.2f}"),
+        ("miou@0.7", "mIoU(0.7)", 1.0, "{:.2f}"),
+        ("box_iou", "mean IoU", 1.0, "{:.2f}"),
+    ],
+    "detection, segmentation, physics": [
+        ("precision", "Prec", 1.0, "{:.2f}"),
+        ("recall", "Rec", 1.0, "{:.2f}"),
+        ("mask_iou", "Mask IoU", 1.0, "{:.2f}"),
+        ("fg_ari", "FG-ARI", 1.0, "{:.2f}"),
+        ("physics_pass_rate", "Stable", 1.0, "{:.0%}"),
+        ("max_translation_m", "drift mm", 1000.0, "{:.1f}"),
+    ],
+}
+COMPARE_COLUMNS = [column for group in COMPARE_GROUPS.values() for column in group]
+
+
+def json_ready(value, digits: int = 6):
+    """A copy with numpy types made plain, floats rounded, nan/inf as None, tuple keys joined."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v, digits) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v, digits) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist(), digits)
+    if isinstance(value, np.generic):
+        return json_ready(value.item(), digits)
+    if isinstance(value, float):
+        return None if not math.isfinite(value) else round(value, digits) + 0.0
+    return value
+
+
+def _mean(values) -> float | None:
+    values = [float(v) for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _std(values) -> float | None:
+    values = [float(v) for v in values if v is not None]
+    return float(np.std(values)) if values else None
+
+
+def summarise_scenes(records: list[dict], thresholds: Sequence[float] = (0.3, 0.5, 0.7)) -> dict:
+    """Aggregate scene records of one backend (see score.score_scene).
+
+    Object metrics (box IoU, mIoU shares, volumetric and mask IoU) average over all gt objects,
+    missed ones as 0; precision and recall pool the counts of all scenes; DHD, chamfer and ARI
+    average over the scenes where they are defined (n_reconstructed says how many); the physics
+    pass rate counts a failed build as not passing.
+    """
+    objects = [o for r in records for o in r["objects"]]
+    box_ious = [o["box_iou"] for o in objects]
+    n_pred = sum(r["n_pred"] for r in records)
+    n_gt = sum(r["n_gt"] for r in records)
+    n_matched = sum(r["n_matched"] for r in records)
+    physics = [r["physics"] for r in records]
+    stage_keys = sorted({k for r in records for k in r["timings_s"]})
+    summary = {
+        "n_scenes": len(records),
+        "n_failed": sum(r["error"] is not None for r in records),
+        "n_reconstructed": sum(r["dhd_m"] is not None for r in records),
+        "n_gt_objects": n_gt,
+        "dhd_m": _mean(r["dhd_m"] for r in records),
+        "dhd_std_m": _std(r["dhd_m"] for r in records),
+        "chamfer_m": _mean(r["chamfer_m"] for r in records),
+        "volumetric_iou": _mean(o["volumetric_iou"] for o in objects),
+        "box_iou": _mean(box_ious),
+        "precision": n_matched / n_pred if n_pred else None,
+        "recall": n_matched / n_gt if n_gt else None,
+        "mask_iou": _mean(o["mask_iou"] for o in objects),
+        "ari": _mean(r["ari"] for r in records),
+        "fg_ari": _mean(r["fg_ari"] for r in records),
+        "physics_pass_rate": (sum(p["passed"] is True for p in physics) / len(records)
+                              if records else None),
+        "max_translation_m": _mean(p["max_translation_m"] for p in physics),
+        "max_rotation_deg": _mean(p["max_rotation_deg"] for p in physics),
+        "seconds_per_scene": _mean(r["total_s"] for r in records),
+        "stage_seconds": {k: _mean(r["timings_s"].get(k) for r in records) for k in stage_keys},
+    }
+    for t in thresholds:
+        summary[f"miou@{t:g}"] = float(np.mean(np.asarray(box_ious) >= t)) if box_ious else None
+    return summary
+
+
+def compare_rows(results: dict | Sequence[dict]) -> list[dict]:
+    """One row per backend: {"backend", column key: value}. `results`: one evaluation result
+    or several (e.g. read from JSON files); a backend seen twice keeps its last result."""
+    results = [results] if isinstance(results, dict) else list(results)
+    rows: dict[str, dict] = {}
+    for result in results:
+        for backend, entry in result["backends"].items():
+            summary = entry["summary"]
+            rows[backend] = {"backend": backend,
+                             **{key: summary.get(key) for key, *_ in COMPARE_COLUMNS}}
+    return list(rows.values())
+
+
+def _cell(value, scale: float, fmt: str) -> str:
+    return "-" if value is None else fmt.format(value * scale)
+
+
+def make_compare_table(results: dict | Sequence[dict], group: str | None = None,
+                       title: str | None = None):
+    """rich Table: backends as rows, the metrics of one COMPARE_GROUPS group (all when None)
+    as columns."""
+    from rich.table import Table
+
+    columns = COMPARE_COLUMNS if group is None else COMPARE_GROUPS[group]
+    table = Table(title=title if title is not None else group)
+    table.add_column("Backend", style="bold", no_wrap=True)
+    for _, header, _, _ in columns:
+        table.add_column(header, justify="right", no_wrap=True)
+    for row in compare_rows(results):
+        table.add_row(row["backend"], *[_cell(row[key], scale, fmt)
+                                        for key, _, scale, fmt in columns])
+    return table
+
+
+def make_stage_table(result: dict):
+    """rich Table of mean seconds per build stage (rows) for each backend (columns)."""
+    from rich.table import Table
+
+    backends = list(result["backends"])
+    stages = sorted({k for b in backends for k in result["backends"][b]["summary"]["stage_seconds"]})
+    table = Table(title="seconds per stage (mean over scenes)")
+    table.add_column("Stage", style="bold")
+    for b in backends:
+        table.add_column(b, justify="right")
+    for stage in stages + ["total"]:
+        cells = []
+        for b in backends:
+            summary = result["backends"][b]["summary"]
+            value = (summary["seconds_per_scene"] if stage == "total"
+                     else summary["stage_seconds"].get(stage))
+            cells.append(_cell(value, 1.0, "{:.3f}"))
+        table.add_row(stage, *cells)
+    return table
+
+
+def print_report(result: dict, console=None) -> None:
+    """Print the compare tables, the stage timings and any failed scenes."""
+    from rich.console import Console
+
+    console = Console() if console is None else console
+    console.print(f"[bold]{result.get('data_dir', '')}[/]: {result.get('n_scenes', '?')} "
+                  f"scenes, view {result.get('view', '?')}")
+    for group in COMPARE_GROUPS:
+        console.print(make_compare_table(result, group))
+    console.print(make_stage_table(result))
+    for backend, entry in result["backends"].items():
+        for record in entry["scenes"]:
+            if record.get("error"):
+                console.print(f"[yellow]{backend} {record['scene']}: {record['error']}[/]")
+
+
+def format_markdown_table(results: dict | Sequence[dict]) -> str:
+    """The compare tables as GitHub Markdown, one per COMPARE_GROUPS group (docs/results.md)."""
+    rows = compare_rows(results)
+    blocks = []
+    for group, columns in COMPARE_GROUPS.items():
+        headers = ["Backend"] + [h for _, h, _, _ in columns]
+        lines = [f"**{group}**", "", "| " + " | ".join(headers) + " |",
+                 "|" + "---|" * len(headers)]
+        for row in rows:
+            cells = [row["backend"]] + [_cell(row[key], scale, fmt)
+                                        for key, _, scale, fmt in columns]
+            lines.append("| " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks) + "\n"
+
+
+def read_eval_json(path: str | Path) -> dict:
+    """Load an evaluation JSON written by evaluate_dataset."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputFileError(f"{path}: cannot read evaluation JSON ({exc}); pass a file written "
+                             "by `real2sim eval --out`") from None
+    if not isinstance(data, dict) or data.get("format") != "real2sim-eval":
+        raise InputFileError(f"{path}: not a real2sim evaluation result (format "
+                             f"{data.get('format') if isinstance(data, dict) else None!r})")
+    return data

@@ -72,6 +72,7 @@ class DecompositionConfig:
     extrude_margin: float = 0.01  # CoACD default
     apx_mode: str = "ch"  # CoACD default
     seed: int = 0  # CoACD's own random seed, fixed for determinism
+    real_metric: bool = False  # CoACD >= 1.0.9: True reads `threshold` as metres, not bbox-relative
     workers: int = 2  # parallel processes over objects; 1 runs in-process
     cache_dir: str = ""  # content-hash cache of decompositions; "" uses ~/.cache/real2sim
 

@@ -1,0 +1,259 @@
+"""Convex decomposition of watertight meshes with CoACD, cached on disk, parallel over objects.
+
+Flags returned next to the parts:
+  "hull_fallback": CoACD failed or gave nothing usable; the one part is the mesh's convex hull.
+
+Parts are deterministic: CoACD's seed comes from the config, vertices are rounded to
+VERTEX_ROUND_M and parts are sorted by centroid, so the same mesh and config give the same
+arrays (and the cache gives back exactly what a fresh run would).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+import multiprocessing
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from real2sim.config import DecompositionConfig
+from real2sim.errors import ConfigError, GeometryError
+
+VERTEX_ROUND_M = 1e-7  # parts' vertices are rounded to this, metres
+CACHE_FORMAT = 1  # bump when the stored arrays change meaning
+MIN_HULL_VOLUME_M3 = 1e-12  # a hull below this is flat for MuJoCo's purposes
+HULL_FALLBACK = "hull_fallback"
+# Only these fields change CoACD's result; workers/cache_dir must not change the cache key.
+_NOT_IN_KEY = ("workers", "cache_dir")
+
+
+def check_decomposition_config(cfg: DecompositionConfig) -> None:
+    """Raise ConfigError for values CoACD would silently misread."""
+    choices = {"preprocess_mode": ("auto", "on", "off"), "apx_mode": ("ch", "box")}
+    for key, valid in choices.items():
+        if getattr(cfg, key) not in valid:
+            raise ConfigError(f"decomposition.{key} = {getattr(cfg, key)!r}; valid: "
+                              f"{', '.join(valid)}")
+    if not cfg.threshold > 0:
+        raise ConfigError(f"decomposition.threshold = {cfg.threshold} must be > 0 "
+                          "(e.g. 0.05 relative, or metres with real_metric = true)")
+    if cfg.max_ch_vertex < 4:
+        raise ConfigError(f"decomposition.max_ch_vertex = {cfg.max_ch_vertex} must be >= 4")
+    if cfg.workers < 1:
+        raise ConfigError(f"decomposition.workers = {cfg.workers} must be >= 1")
+
+
+def coacd_arguments(cfg: DecompositionConfig) -> dict:
+    """Keyword arguments of coacd.run_coacd taken one to one from `cfg`."""
+    args = dataclasses.asdict(cfg)
+    for key in _NOT_IN_KEY:
+        args.pop(key)
+    return args
+
+
+def resolve_cache_dir(cfg: DecompositionConfig) -> Path:
+    """cfg.cache_dir, else $REAL2SIM_CACHE_DIR, else $XDG_CACHE_HOME/real2sim/coacd,
+    else ~/.cache/real2sim/coacd."""
+    if cfg.cache_dir:
+        return Path(cfg.cache_dir).expanduser()
+    if os.environ.get("REAL2SIM_CACHE_DIR"):
+        return Path(os.environ["REAL2SIM_CACHE_DIR"]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "real2sim" / "coacd"
+
+
+def cache_key(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> str:
+    """sha256 of the mesh's vertex and face bytes plus the CoACD arguments as JSON."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(mesh.vertices, np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, np.int64).tobytes())
+    h.update(json.dumps({"args": coacd_arguments(cfg), "format": CACHE_FORMAT,
+                         "round_m": VERTEX_ROUND_M}, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def load_cached(path: Path) -> list[trimesh.Trimesh] | None:
+    """Parts stored at `path`, or None when absent or unreadable (then recomputed)."""
+    try:
+        with np.load(path) as data:
+            count = int(data["count"])
+            return [trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False)
+                    for i in range(count)]
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def store_cached(path: Path, parts: list[trimesh.Trimesh]) -> None:
+    """Write parts to `path` atomically (temp file in the same folder, then os.replace)."""
+    arrays = {"count": np.array(len(parts))}
+    for i, part in enumerate(parts):
+        arrays[f"v{i}"] = np.asarray(part.vertices, np.float64)
+        arrays[f"f{i}"] = np.asarray(part.faces, np.int64)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+        with os.fdopen(fd, "wb") as handle:
+            np.savez(handle, **arrays)
+        os.replace(tmp, path)
+    except OSError:
+        # A read-only or full cache only costs time later; never fail a build over it.
+        try:
+            os.unlink(tmp)
+        except (OSError, UnboundLocalError):
+            pass
+
+
+def run_coacd(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple]:
+    """Raw CoACD call: vertices (V, 3) float64, faces (F, 3) int -> [(verts, faces), ...]."""
+    import open3d  # noqa: F401  (open3d must be loaded before coacd in every process)
+    import coacd
+
+    coacd.set_log_level("error")
+    mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64),
+                      np.ascontiguousarray(faces, np.int32))
+    return coacd.run_coacd(mesh, **args)
+
+
+def to_valid_hull(points: np.ndarray, max_vertices: int) -> trimesh.Trimesh | None:
+    """Convex hull of points (N, 3) with at most `max_vertices` vertices, rounded to
+    VERTEX_ROUND_M; None when fewer than 4 non-coplanar points remain."""
+    points = np.unique(np.round(np.asarray(points, float) / VERTEX_ROUND_M) * VERTEX_ROUND_M,
+                       axis=0)
+    if len(points) < 4 or np.linalg.matrix_rank(points - points.mean(0), tol=1e-9) < 3:
+        return None
+    try:
+        hull = trimesh.convex.convex_hull(points)
+    except Exception:  # qhull raises QhullError for (near-)flat input
+        return None
+    if len(hull.vertices) > max_vertices:
+        hull = trimesh.convex.convex_hull(farthest_points(hull.vertices, max_vertices))
+    hull.vertices = np.round(hull.vertices / VERTEX_ROUND_M) * VERTEX_ROUND_M
+    if len(hull.vertices) < 4 or not hull.volume > MIN_HULL_VOLUME_M3:
+        return None
+    return hull
+
+
+def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
+    """Deterministic farthest-point subset (count, 3) of points (N, 3), starting at the point
+    farthest from the centroid; keeps the hull's extremes so its shape changes least."""
+    chosen = [int(np.argmax(np.linalg.norm(points - points.mean(0), axis=1)))]
+    dist = np.linalg.norm(points - points[chosen[0]], axis=1)
+    while len(chosen) < count:
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(points - points[nxt], axis=1))
+    return points[np.sort(chosen)]
+
+
+def sort_parts(parts: list[trimesh.Trimesh]) -> list[trimesh.Trimesh]:
+    """Parts ordered by centroid (x, then y, then z) rounded to a micrometre."""
+    return sorted(parts, key=lambda p: tuple(np.round(p.vertices.mean(0), 6)) + (len(p.vertices),))
+
+
+def parts_from_coacd(raw: list[tuple], max_vertices: int) -> list[trimesh.Trimesh]:
+    """Valid, capped, sorted hulls from CoACD's raw output; degenerate pieces dropped."""
+    hulls = [to_valid_hull(v, max_vertices) for v, _ in raw if len(v) >= 4]
+    return sort_parts([h for h in hulls if h is not None])
+
+
+def hull_fallback(mesh: trimesh.Trimesh, max_vertices: int, name: str) -> list[trimesh.Trimesh]:
+    """The mesh's convex hull as the single part; GeometryError when even that is flat."""
+    hull = to_valid_hull(mesh.vertices, max_vertices)
+    if hull is None:
+        raise GeometryError(
+            f"{name}: neither CoACD nor the convex hull gives a solid part (the mesh is flat or "
+            "has < 4 vertices); check the object's occupancy grid")
+    return [hull]
+
+
+def decompose_uncached(mesh: trimesh.Trimesh, cfg: DecompositionConfig,
+                       name: str = "object") -> tuple[list[trimesh.Trimesh], list[str]]:
+    """CoACD on `mesh` without the cache; falls back to the hull and flags it."""
+    try:
+        raw = run_coacd(mesh.vertices, mesh.faces, coacd_arguments(cfg))
+        parts = parts_from_coacd(raw, cfg.max_ch_vertex)
+    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
+        parts = []
+    if parts:
+        return parts, []
+    return hull_fallback(mesh, cfg.max_ch_vertex, name), [HULL_FALLBACK]
+
+
+def decompose_convex(mesh: trimesh.Trimesh, cfg: DecompositionConfig,
+                     name: str = "object") -> tuple[list[trimesh.Trimesh], list[str]]:
+    """Convex parts of a watertight mesh (body frame, metres) and flags.
+
+    Each part is a convex hull with 4..cfg.max_ch_vertex vertices and positive volume.
+    Results are cached by content hash in resolve_cache_dir(cfg); hull fallbacks are not
+    cached (a later run with another config or CoACD version may succeed).
+    """
+    check_decomposition_config(cfg)
+    path = resolve_cache_dir(cfg) / f"{cache_key(mesh, cfg)}.npz"
+    cached = load_cached(path)
+    if cached:
+        return cached, []
+    parts, flags = decompose_uncached(mesh, cfg, name)
+    if not flags:
+        store_cached(path, parts)
+    return parts, flags
+
+
+def _worker_init(threads: int) -> None:
+    # Each worker gets its share of the cores: CoACD's OpenMP would otherwise oversubscribe.
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+
+
+def _decompose_arrays(vertices: np.ndarray, faces: np.ndarray, cfg: DecompositionConfig,
+                      name: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    """Process-pool entry point: plain arrays in and out (cheap to pickle)."""
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    parts, flags = decompose_convex(mesh, cfg, name)
+    return [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts], flags
+
+
+def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
+                   names: list[str] | None = None
+                   ) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
+    """decompose_convex for each mesh, cfg.workers spawned processes at a time.
+
+    Returns (parts, flags) per mesh in input order. Cache hits are served in this process
+    first; workers = 1 (or a single miss) runs in-process. A crashed worker gives that
+    object the hull fallback instead of failing the scene.
+    """
+    check_decomposition_config(cfg)
+    names = names or [f"object_{i:02d}" for i in range(len(meshes))]
+    results: list = [None] * len(meshes)
+    misses = []
+    for i, mesh in enumerate(meshes):
+        cached = load_cached(resolve_cache_dir(cfg) / f"{cache_key(mesh, cfg)}.npz")
+        if cached:
+            results[i] = (cached, [])
+        else:
+            misses.append(i)
+    workers = min(cfg.workers, len(misses))
+    if workers <= 1:
+        for i in misses:
+            results[i] = decompose_convex(meshes[i], cfg, names[i])
+        return results
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_worker_init, initargs=(threads,)) as pool:
+        futures = {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
+                                  np.asarray(meshes[i].faces), cfg, names[i]) for i in misses}
+        for i, future in futures.items():
+            try:
+                arrays, flags = future.result()
+                results[i] = ([trimesh.Trimesh(v, f, process=False) for v, f in arrays], flags)
+            except GeometryError:
+                raise
+            except (BrokenProcessPool, OSError, RuntimeError):
+                results[i] = (hull_fallback(meshes[i], cfg.max_ch_vertex, names[i]),
+                              [HULL_FALLBACK])
+    return results

@@ -1,0 +1,88 @@
+"""Marching cubes: an object's occupancy grid -> a closed triangle mesh in its box frame."""
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from skimage.measure import marching_cubes
+
+from real2sim.config import MeshConfig
+from real2sim.errors import GeometryError
+from real2sim.types import OccupancyGrid
+
+
+def check_grid(grid: OccupancyGrid, name: str = "object") -> np.ndarray:
+    """Validate `grid` and return its occupancy as (Gx, Gy, Gz) float32, NaN-free."""
+    occ = np.asarray(grid.occupancy)
+    if occ.ndim != 3 or min(occ.shape) < 1:
+        raise GeometryError(
+            f"{name}: occupancy grid must be 3-D (Gx, Gy, Gz), got shape {occ.shape}; "
+            "pass the grid of one object")
+    if not np.isfinite(occ).all():
+        raise GeometryError(
+            f"{name}: occupancy grid holds NaN/inf values; clip the network output to [0, 1]")
+    if not (np.isfinite(grid.voxel_size) and grid.voxel_size > 0):
+        raise GeometryError(
+            f"{name}: voxel_size must be a positive number of metres, got {grid.voxel_size!r}")
+    origin = np.asarray(grid.origin_box, dtype=float)
+    if origin.shape != (3,) or not np.isfinite(origin).all():
+        raise GeometryError(f"{name}: origin_box must be 3 finite numbers, got {grid.origin_box!r}")
+    return occ.astype(np.float32, copy=False)
+
+
+def orient_outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Flip all faces in place when the signed volume is negative (normals pointing inwards)."""
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> trimesh.Trimesh:
+    """Iso-surface of `grid` at cfg.iso_level as a closed mesh in the box frame, metres.
+
+    The grid is padded with one empty voxel on every side, so an object touching the grid's
+    border is still closed there (flat cap on the border) instead of leaving a hole.
+    Vertex index coordinates i map to box coordinates origin_box + (i - 1) * voxel_size (the
+    -1 undoes the padding).
+
+    Components: every connected component whose volume exceeds cfg.min_volume_m3 is kept
+    (a detached handle stays part of the object); smaller ones are flakes and are dropped.
+    The result has outward normals (positive volume).
+
+    Raises GeometryError naming `name` when no voxel is above the level or every component is
+    below cfg.min_volume_m3.
+    """
+    occ = check_grid(grid, name)
+    if not 0.0 < cfg.iso_level < 1.0:
+        raise GeometryError(
+            f"mesh.iso_level = {cfg.iso_level} is outside (0, 1); occupancies are probabilities, "
+            "use e.g. 0.5")
+    if float(occ.max()) <= cfg.iso_level:
+        raise GeometryError(
+            f"{name}: no voxel of its occupancy grid is above iso_level {cfg.iso_level} "
+            f"(max {float(occ.max()):.3f}); the object is empty - lower mesh.iso_level or check "
+            "the perception output")
+    padded = np.pad(occ, 1, mode="constant", constant_values=0.0)
+    vs = float(grid.voxel_size)
+    verts_idx, faces, _, _ = marching_cubes(padded, level=cfg.iso_level, allow_degenerate=False)
+    verts_box = np.asarray(grid.origin_box, float) + (verts_idx - 1.0) * vs  # (V, 3) metres
+    mesh = trimesh.Trimesh(verts_box, faces, process=True)
+    return keep_solid_components(mesh, cfg.min_volume_m3, name)
+
+
+def keep_solid_components(mesh: trimesh.Trimesh, min_volume_m3: float,
+                          name: str = "object") -> trimesh.Trimesh:
+    """Outward-oriented union of the components of `mesh` larger than `min_volume_m3`."""
+    parts = [orient_outward(p) for p in mesh.split(only_watertight=False)]
+    if not parts:
+        raise GeometryError(f"{name}: marching cubes produced no triangles; the grid is empty")
+    volumes = np.array([abs(p.volume) for p in parts])
+    keep = [p for p, v in zip(parts, volumes) if v > min_volume_m3]
+    if not keep:
+        raise GeometryError(
+            f"{name}: its largest solid is {volumes.max():.3g} m^3, below mesh.min_volume_m3 = "
+            f"{min_volume_m3:.3g}; it is a flake, not an object (lower mesh.min_volume_m3 to "
+            "keep it)")
+    # Order by volume (largest first), then by centroid, so the output is deterministic.
+    keep.sort(key=lambda p: (-round(abs(p.volume), 15), tuple(np.round(p.centroid, 9))))
+    merged = keep[0] if len(keep) == 1 else trimesh.util.concatenate(keep)
+    return orient_outward(merged)

@@ -1,0 +1,109 @@
+"""How well the written scene reproduces the photo: depth error from input_camera, and how far
+the observed object points lie from each object's collision geometry.
+"""
+from __future__ import annotations
+
+from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import trimesh
+
+from real2sim.errors import SimulationError
+from real2sim.sim.render import render_camera
+from real2sim.sim.write import load_model
+from real2sim.types import CameraIntrinsics
+
+COLLISION_GROUP = 3
+FAR_FRACTION = 0.999  # rendered depth beyond this share of the far clip saw nothing
+
+
+def collision_mesh_world(model: mujoco.MjModel, data: mujoco.MjData,
+                         body_name: str) -> list[trimesh.Trimesh]:
+    """The body's collision mesh geoms (group 3) as trimeshes in the MJCF world frame.
+
+    Uses the compiled meshes and geom poses (MuJoCo re-centres mesh vertices and compensates
+    in the geom pose, so both are needed).
+    """
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body_name)
+    if body < 0:
+        raise SimulationError(f"body '{body_name}' is not in the scene; bodies are "
+                              f"{[model.body(i).name for i in range(model.nbody)]}")
+    parts = []
+    for g in np.flatnonzero(model.geom_bodyid == body):
+        mesh_id = int(model.geom_dataid[g])
+        if model.geom_group[g] != COLLISION_GROUP or model.geom_type[g] != \
+                mujoco.mjtGeom.mjGEOM_MESH or mesh_id < 0:
+            continue
+        v0, nv = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
+        f0, nf = model.mesh_faceadr[mesh_id], model.mesh_facenum[mesh_id]
+        verts_geom = model.mesh_vert[v0:v0 + nv].astype(float)  # (V, 3)
+        faces = model.mesh_face[f0:f0 + nf].astype(np.int64)  # (F, 3)
+        rotation = data.geom_xmat[g].reshape(3, 3)
+        verts_world = verts_geom @ rotation.T + data.geom_xpos[g]
+        parts.append(trimesh.Trimesh(verts_world, faces, process=False))
+    return parts
+
+
+def distance_to_parts(points_world: np.ndarray, parts: list[trimesh.Trimesh]) -> np.ndarray:
+    """(N,) distance of each point to the surface of the union of convex `parts`, metres.
+
+    Outside every part: the nearest part's surface distance. Inside some part: the largest
+    depth inside any part (a lower bound on the distance to the union's surface; exact when
+    parts do not overlap), since an observed surface point inside the shape is an error too.
+    """
+    points_world = np.asarray(points_world, dtype=float).reshape(-1, 3)
+    if not len(points_world) or not parts:
+        return np.zeros(0) if not len(points_world) else np.full(len(points_world), np.inf)
+    signed = np.stack([trimesh.proximity.signed_distance(p, points_world) for p in parts])  # (P, N)
+    inside = signed.max(axis=0)  # > 0 inside some part (trimesh: positive inside)
+    outside = np.abs(signed).min(axis=0)
+    return np.where(inside > 0, inside, outside)
+
+
+def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
+                     intrinsics: CameraIntrinsics,
+                     points_world_per_object: list[np.ndarray] | dict[str, np.ndarray],
+                     camera: str = "input_camera") -> dict:
+    """Fidelity numbers of the scene in `xml_path` against the input photo.
+
+    input_depth_m: (H, W) float metres, 0 = invalid; rendered at the intrinsics' size.
+    points_world_per_object: observed points (N_k, 3) per object in the MJCF world frame,
+        either a list (entry k is body object_{k:02d}) or a dict body name -> points.
+    Returns {"depth_mae_m", "depth_valid_pixels", "point_to_collision_mean_m",
+    "point_to_collision_p95_m", "per_object": {name: {"mean_m", "p95_m", "points"}}};
+    values are None where nothing could be compared.
+    """
+    depth_in = np.asarray(input_depth_m, dtype=np.float32)
+    if depth_in.shape != (intrinsics.height, intrinsics.width):
+        raise SimulationError(f"input depth is {depth_in.shape} but the intrinsics say "
+                              f"{(intrinsics.height, intrinsics.width)}; pass matching inputs")
+    model = load_model(xml_path)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    _, depth_render = render_camera(model, data, camera, intrinsics.width, intrinsics.height)
+    far_m = float(model.vis.map.zfar * model.stat.extent)
+    valid = (depth_in > 0) & np.isfinite(depth_in) & (depth_render < FAR_FRACTION * far_m)
+    mae = float(np.abs(depth_render[valid] - depth_in[valid]).mean()) if valid.any() else None
+
+    if isinstance(points_world_per_object, dict):
+        named = dict(sorted(points_world_per_object.items()))
+    else:
+        named = {f"object_{k:02d}": pts for k, pts in enumerate(points_world_per_object)}
+    per_object, all_dist = {}, []
+    for name, points in named.items():
+        dist = distance_to_parts(points, collision_mesh_world(model, data, name))
+        all_dist.append(dist)
+        per_object[name] = {"mean_m": float(dist.mean()) if len(dist) else None,
+                            "p95_m": float(np.percentile(dist, 95)) if len(dist) else None,
+                            "points": int(len(dist))}
+    dist = np.concatenate(all_dist) if all_dist else np.zeros(0)
+    return {
+        "depth_mae_m": mae,
+        "depth_valid_pixels": int(valid.sum()),
+        "point_to_collision_mean_m": float(dist.mean()) if len(dist) else None,
+        "point_to_collision_p95_m": float(np.percentile(dist, 95)) if len(dist) else None,
+        "per_object": per_object,
+    }

@@ -1,0 +1,231 @@
+"""Build the MuJoCo scene with MjSpec: table box, floor, lights, input camera, one free body per
+object with visual and collision meshes and an explicit inertial.
+
+Conventions (mujoco_menagerie): default class `visual` (group 2, no contacts, density 0 so a
+visual mesh never adds mass) and `collision` (group 3, carries the friction). Mesh files live
+in `meshdir` next to scene.xml; their bytes travel in `spec.assets` until write_scene puts them
+on disk, so a spec compiles in memory before anything is written.
+"""
+from __future__ import annotations
+
+from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+
+import math
+
+import mujoco
+import numpy as np
+
+from real2sim.config import SceneConfig
+from real2sim.errors import ConfigError, SimulationError
+from real2sim.sim.scene import SceneObject
+from real2sim.types import CameraIntrinsics, TablePlane
+
+TABLE_MARGIN_M = 0.05  # the table box reaches this far past the observed table and objects
+FLOOR_Z_M = -0.75  # floor plane height in the table frame: a typical table is 0.75 m tall
+TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)  # light wood; fixed so renders are reproducible
+FLOOR_RGBA = (0.35, 0.35, 0.38, 1.0)
+PIXEL_PITCH_M = 1e-5  # nominal sensor pixel size: MuJoCo needs a sensor size for intrinsics
+MIN_OFFSCREEN_PX = 640  # offscreen framebuffer is at least MuJoCo's default size
+# Rotation taking OpenCV camera axes (x right, y down, z forward) to MuJoCo camera axes
+# (x right, y up, looking along -z): 180 degrees about x.
+MJCAM_FROM_CVCAM = np.diag([1.0, -1.0, -1.0])
+
+_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
+                "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+
+def format_obj(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """Wavefront OBJ text of a triangle mesh, one fixed float format, 1-based faces, no comments.
+
+    vertices: (V, 3) float metres. faces: (F, 3) int, 0-based indices into vertices.
+    """
+    vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    # Round first so -0.0000001 and 0.0 print the same ("-0.000000" would differ by platform).
+    vertices = np.round(vertices, 6) + 0.0
+    lines = ["v %.6f %.6f %.6f" % tuple(v) for v in vertices]
+    lines += ["f %d %d %d" % tuple(f) for f in faces + 1]
+    return ("\n".join(lines) + "\n").encode("ascii")
+
+
+def quat_from_matrix(rotation: np.ndarray) -> np.ndarray:
+    """(4,) unit quaternion wxyz of a (3, 3) rotation, sign fixed so w >= 0."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=float).reshape(9))
+    return -quat if quat[0] < 0 else quat
+
+
+def new_scene_spec(cfg: SceneConfig, meshdir: str = "meshes") -> mujoco.MjSpec:
+    """An empty spec with our compiler settings, physics options and the two default classes."""
+    if cfg.integrator not in _INTEGRATORS:
+        raise ConfigError(f"scene.integrator: unknown integrator '{cfg.integrator}'; "
+                          f"valid: {', '.join(sorted(_INTEGRATORS))}")
+    if cfg.cone not in _CONES:
+        raise ConfigError(f"scene.cone: unknown cone '{cfg.cone}'; valid: {', '.join(sorted(_CONES))}")
+    spec = mujoco.MjSpec()
+    spec.modelname = "real2sim_scene"
+    spec.compiler.meshdir = meshdir
+    spec.compiler.degree = False
+    # Inertials come from our watertight meshes and density; MuJoCo must not recompute them
+    # from the (convex, overlapping) collision parts.
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.timestep = cfg.timestep_s
+    spec.option.integrator = _INTEGRATORS[cfg.integrator]
+    spec.option.cone = _CONES[cfg.cone]
+    spec.option.impratio = cfg.impratio
+    spec.option.noslip_iterations = cfg.noslip_iterations
+    visual = spec.add_default("visual", spec.default)
+    visual.geom.group = 2
+    visual.geom.contype = 0
+    visual.geom.conaffinity = 0
+    visual.geom.density = 0.0
+    collision = spec.add_default("collision", spec.default)
+    collision.geom.group = 3
+    # Torsional and rolling friction keep MuJoCo's defaults; only sliding friction is ours.
+    collision.geom.friction = [cfg.friction, 0.005, 0.0001]
+    return spec
+
+
+def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
+    spec.assets[f"{name}.obj"] = format_obj(mesh.vertices, mesh.faces)
+    spec.add_mesh(name=name, file=f"{name}.obj")
+
+
+def _table_box(table: TablePlane, objects: list[SceneObject],
+               thickness_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (3,) and half sizes (3,) of the table box in the table frame (top at z = 0)."""
+    xmin, xmax, ymin, ymax = table.extent_world
+    for obj in objects:
+        verts = obj.collision_vertices_world()
+        if len(verts):  # an object hanging over the observed edge still stands on the table
+            xmin, xmax = min(xmin, verts[:, 0].min()), max(xmax, verts[:, 0].max())
+            ymin, ymax = min(ymin, verts[:, 1].min()), max(ymax, verts[:, 1].max())
+    lo = np.array([xmin, ymin]) - TABLE_MARGIN_M
+    hi = np.array([xmax, ymax]) + TABLE_MARGIN_M
+    centre = np.array([*(lo + hi) / 2, -thickness_m / 2])
+    half = np.array([*(hi - lo) / 2, thickness_m / 2])
+    return centre, half
+
+
+def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject],
+              cfg: SceneConfig, world_from_table: np.ndarray) -> None:
+    """Static table box (visual + collision geoms) whose top face is the table frame's z = 0."""
+    if cfg.table_thickness_m <= 0:
+        raise ConfigError(f"scene.table_thickness_m = {cfg.table_thickness_m}: must be > 0")
+    centre, half = _table_box(table, objects, cfg.table_thickness_m)
+    pos = world_from_table[:3, :3] @ centre + world_from_table[:3, 3]
+    quat = quat_from_matrix(world_from_table[:3, :3])
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    spec.worldbody.add_geom(spec.find_default("visual"), name="table_visual", type=box,
+                            size=half, pos=pos, quat=quat, rgba=TABLE_RGBA)
+    spec.worldbody.add_geom(spec.find_default("collision"), name="table_collision", type=box,
+                            size=half, pos=pos, quat=quat)
+
+
+def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, world_from_table: np.ndarray,
+                    with_visual: bool = True) -> mujoco.MjsBody:
+    """A free body `obj.name` with visual/collision mesh geoms and its explicit inertial."""
+    world_from_body = world_from_table @ obj.world_from_body
+    body = spec.worldbody.add_body(name=obj.name, pos=world_from_body[:3, 3],
+                                   quat=quat_from_matrix(world_from_body[:3, :3]))
+    body.add_freejoint(name=f"{obj.name}_free")
+    mass = obj.geometry.mass
+    if not (mass.mass > 0 and np.all(np.isfinite(mass.inertia))):
+        raise SimulationError(f"{obj.name}: mass {mass.mass} kg or its inertia is not positive "
+                              "and finite; rebuild the object's geometry (watertight mesh)")
+    inertia = np.asarray(mass.inertia, dtype=float)
+    body.explicitinertial = True
+    body.mass = float(mass.mass)
+    # Round away float noise (1e-19 m) so the XML is readable; 1 nm is far below any tolerance.
+    body.ipos = np.round(np.asarray(mass.com, dtype=float), 9) + 0.0
+    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                        inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    mesh_type = mujoco.mjtGeom.mjGEOM_MESH
+    if with_visual:
+        _add_mesh(spec, f"{obj.name}_visual", obj.geometry.visual)
+        body.add_geom(spec.find_default("visual"), name=f"{obj.name}_visual", type=mesh_type,
+                      meshname=f"{obj.name}_visual", rgba=list(obj.rgba))
+    if not obj.geometry.collision_parts:
+        raise SimulationError(f"{obj.name}: no collision parts; the convex decomposition "
+                              "produced nothing, check the object's mesh")
+    for k, part in enumerate(obj.geometry.collision_parts):
+        name = f"{obj.name}_collision_{k:02d}"
+        _add_mesh(spec, name, part)
+        body.add_geom(spec.find_default("collision"), name=name, type=mesh_type, meshname=name)
+    return body
+
+
+def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,
+                     world_from_cam: np.ndarray) -> None:
+    """Camera `input_camera` at the photo's pose with its pinhole intrinsics.
+
+    MuJoCo's principal point is an offset from the image centre whose sign is opposite to
+    OpenCV's (measured: a positive offset moves the image content left/up), hence the minus.
+    """
+    pose = np.asarray(world_from_cam, dtype=float)
+    width, height = intrinsics.width, intrinsics.height
+    cam = spec.worldbody.add_camera(name="input_camera", pos=pose[:3, 3],
+                                    quat=quat_from_matrix(pose[:3, :3] @ MJCAM_FROM_CVCAM))
+    cam.resolution = [width, height]
+    cam.sensor_size = [width * PIXEL_PITCH_M, height * PIXEL_PITCH_M]
+    cam.focal_pixel = [intrinsics.fx, intrinsics.fy]
+    cam.principal_pixel = [(width - 1) / 2 - intrinsics.cx, (height - 1) / 2 - intrinsics.cy]
+    # Viewers that ignore intrinsics fall back to fovy; keep it consistent with fy.
+    cam.fovy = math.degrees(2 * math.atan(height / (2 * intrinsics.fy)))
+    glob = spec.visual.global_
+    glob.offwidth = max(MIN_OFFSCREEN_PX, width)
+    glob.offheight = max(MIN_OFFSCREEN_PX, height)
+
+
+def add_floor_and_lights(spec: mujoco.MjSpec, world_from_table: np.ndarray) -> None:
+    """A floor plane under the table and two fixed lights above it."""
+    rot = world_from_table[:3, :3]
+    origin = world_from_table[:3, 3]
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                            pos=rot @ np.array([0, 0, FLOOR_Z_M]) + origin,
+                            quat=quat_from_matrix(rot), rgba=FLOOR_RGBA)
+    for name, offset in (("key_light", [0.0, 0.0, 1.5]), ("fill_light", [-1.0, -1.0, 1.0])):
+        offset_world = rot @ np.asarray(offset)
+        # Both lights aim at the table-frame origin; only the key light casts shadows.
+        spec.worldbody.add_light(name=name, pos=offset_world + origin,
+                                 dir=-offset_world / np.linalg.norm(offset_world),
+                                 diffuse=[0.5, 0.5, 0.5] if name == "key_light" else [0.25] * 3,
+                                 specular=[0.1, 0.1, 0.1],
+                                 castshadow=name == "key_light")
+
+
+def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
+               world_from_cam: np.ndarray, cfg: SceneConfig,
+               world_from_table: np.ndarray | None = None,
+               meshdir: str = "meshes") -> mujoco.MjSpec:
+    """The full scene as an MjSpec (compiles in memory; write it with write_scene).
+
+    world_from_cam: (4, 4) camera pose in the table frame (TablePlane.world_from_cam).
+    world_from_table: (4, 4) pose of the table frame in the MJCF world (e.g. a robot base frame
+        from --extrinsics); None means the table frame is the MJCF world.
+    Object poses are in the table frame; every pose is transformed, no <frame> wrapper, so
+    free-body qpos equal world poses.
+    """
+    world_from_table = np.eye(4) if world_from_table is None else np.asarray(world_from_table,
+                                                                             dtype=float)
+    names = [obj.name for obj in objects]
+    if len(set(names)) != len(names):
+        raise SimulationError(f"object names are not unique: {names}; name them object_00, ...")
+    spec = new_scene_spec(cfg, meshdir)
+    add_floor_and_lights(spec, world_from_table)
+    add_table(spec, table, objects, cfg, world_from_table)
+    add_input_camera(spec, intrinsics, world_from_table @ np.asarray(world_from_cam, dtype=float))
+    for obj in objects:
+        add_object_body(spec, obj, world_from_table)
+    return spec
+
+
+def compile_spec(spec: mujoco.MjSpec, where: str = "scene") -> mujoco.MjModel:
+    """spec.compile() with MuJoCo's message wrapped in SimulationError."""
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise SimulationError(f"{where}: MuJoCo could not compile the scene: {exc}") from None

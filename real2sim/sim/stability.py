@@ -1,0 +1,126 @@
+"""Settle check (as in mujoco_menagerie's model tests): load the scene FROM DISK, step a fixed
+duration, fail on any MuJoCo warning, NaN, or a free body that drifts or turns too far.
+
+Works on any MJCF file: the bodies measured are those with a free joint; a model without one
+simply reports no drift.
+"""
+from __future__ import annotations
+
+from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from real2sim.config import ValidationConfig
+from real2sim.errors import ConfigError, SimulationError
+from real2sim.sim.scene import SceneObject
+from real2sim.sim.write import load_model
+from real2sim.types import StabilityReport
+
+
+def _free_bodies(model: mujoco.MjModel) -> list[tuple[str, int]]:
+    """(name, qpos address) of every body with a free joint, in body order."""
+    found = []
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            body = int(model.jnt_bodyid[j])
+            name = model.body(body).name or f"body_{body}"
+            found.append((name, int(model.jnt_qposadr[j])))
+    return found
+
+
+def _rotation_deg(quat_a: np.ndarray, quat_b: np.ndarray) -> float:
+    """Angle of the rotation between two unit quaternions (wxyz), degrees in [0, 180]."""
+    dot = abs(float(np.dot(quat_a / np.linalg.norm(quat_a), quat_b / np.linalg.norm(quat_b))))
+    return math.degrees(2.0 * math.acos(min(1.0, dot)))
+
+
+def _warning_names(data: mujoco.MjData) -> list[str]:
+    names = []
+    for i in range(mujoco.mjtWarning.mjNWARNING.value):
+        count = int(data.warning[i].number)
+        if count:
+            names.append(f"{mujoco.mjtWarning(i).name} (x{count})")
+    return names
+
+
+def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityReport:
+    """Step the scene in `xml_path` for cfg.seconds at the file's own timestep.
+
+    translation_m / rotation_deg: per free body, distance (m) and angle (deg) between the
+    initial and final pose of its body frame. max_penetration_m: deepest contact seen at any
+    step, as a positive depth (0 when nothing penetrates). Passes when every free body moves
+    less than cfg.max_translation_m and turns less than cfg.max_rotation_deg, with no MuJoCo
+    warning and no NaN. Raises SimulationError when MuJoCo cannot load the file.
+    """
+    if cfg.seconds <= 0:
+        raise ConfigError(f"validation.seconds = {cfg.seconds}: must be > 0")
+    model = load_model(xml_path)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    bodies = _free_bodies(model)
+    start = {name: data.qpos[adr:adr + 7].copy() for name, adr in bodies}
+    steps = max(1, int(round(cfg.seconds / model.opt.timestep)))
+    min_dist = 0.0
+    has_nan = False
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+        if data.ncon:
+            min_dist = min(min_dist, float(data.contact.dist[:data.ncon].min()))
+        if not np.all(np.isfinite(data.qpos)):
+            has_nan = True
+            break
+    translation, rotation, settled = {}, {}, {}
+    for name, adr in bodies:
+        pos, quat = data.qpos[adr:adr + 3].copy(), data.qpos[adr + 3:adr + 7].copy()
+        translation[name] = float(np.linalg.norm(pos - start[name][:3]))
+        rotation[name] = _rotation_deg(start[name][3:], quat) if np.all(np.isfinite(quat)) \
+            else float("nan")
+        quat = quat / np.linalg.norm(quat) if np.all(np.isfinite(quat)) else quat
+        settled[name] = (pos.tolist(), quat.tolist())
+    warnings = _warning_names(data)
+    drift_ok = all(translation[n] < cfg.max_translation_m and rotation[n] < cfg.max_rotation_deg
+                   for n, _ in bodies)
+    return StabilityReport(
+        passed=bool(drift_ok and not warnings and not has_nan),
+        seconds=steps * float(model.opt.timestep),
+        translation_m=translation,
+        rotation_deg=rotation,
+        max_penetration_m=max(0.0, -min_dist),
+        warnings=warnings,
+        has_nan=has_nan,
+        settled_poses=settled,
+    )
+
+
+def apply_settled_poses(objects: list[SceneObject], report: StabilityReport,
+                        world_from_table: np.ndarray | None = None) -> list[SceneObject]:
+    """Copies of `objects` whose world_from_body is the settled pose from `report` (for
+    --settle); rebuild and re-write the scene from them (assemble_scene).
+
+    report.settled_poses are in the MJCF world; world_from_table (4, 4) maps the table frame
+    to it (None: identity). Objects absent from the report keep their pose. Raises
+    SimulationError when a settled pose is NaN (the scene blew up; nothing safe to write).
+    """
+    table_from_world = np.linalg.inv(np.eye(4) if world_from_table is None
+                                     else np.asarray(world_from_table, dtype=float))
+    settled = []
+    for obj in objects:
+        if obj.name not in report.settled_poses:
+            settled.append(obj)
+            continue
+        pos, quat = (np.asarray(v, dtype=float) for v in report.settled_poses[obj.name])
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
+            raise SimulationError(f"{obj.name}: settled pose is NaN (the simulation diverged); "
+                                  "run without --settle and inspect the scene")
+        world_from_body = np.eye(4)
+        rotation = np.zeros(9)
+        mujoco.mju_quat2Mat(rotation, quat / np.linalg.norm(quat))
+        world_from_body[:3, :3] = rotation.reshape(3, 3)
+        world_from_body[:3, 3] = pos
+        settled.append(dataclasses.replace(obj, world_from_body=table_from_world @ world_from_body))
+    return settled

@@ -1,0 +1,93 @@
+"""Write a scene spec to disk (scene.xml + meshes/*.obj), deterministically, and verify it loads.
+
+Same spec, same bytes: the OBJ text is fixed-format (spec.format_obj), the XML comes from
+MjSpec.to_xml (elements in insertion order, which build_spec keeps sorted by object name),
+mesh files are written in sorted order and no path is absolute.
+"""
+from __future__ import annotations
+
+from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from real2sim.config import SceneConfig
+from real2sim.errors import OutputError, SimulationError
+from real2sim.sim.overlap import resolve_overlaps
+from real2sim.sim.scene import SceneObject
+from real2sim.sim.spec import build_spec
+from real2sim.types import CameraIntrinsics, TablePlane
+
+SCENE_FILE = "scene.xml"
+
+
+def load_model(xml_path: str | Path) -> mujoco.MjModel:
+    """MjModel from an MJCF file on disk; MuJoCo's own message in SimulationError on failure."""
+    xml_path = Path(xml_path)
+    if not xml_path.is_file():
+        raise SimulationError(f"{xml_path}: scene file does not exist; build the scene first")
+    try:
+        return mujoco.MjModel.from_xml_path(str(xml_path))
+    except ValueError as exc:
+        raise SimulationError(f"{xml_path}: MuJoCo could not load the scene: {exc}") from None
+
+
+def _mesh_files(spec: mujoco.MjSpec) -> list[str]:
+    files = sorted({mesh.file for mesh in spec.meshes if mesh.file})
+    for name in files:
+        if Path(name).is_absolute() or ".." in Path(name).parts:
+            raise SimulationError(f"mesh file '{name}' is absolute or leaves the mesh folder; "
+                                  "mesh files must be plain names inside meshdir")
+        if name not in spec.assets:
+            raise SimulationError(f"mesh file '{name}' has no bytes in spec.assets; build the "
+                                  "spec with build_spec (it stores every mesh there)")
+    return files
+
+
+def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
+    """Write out_dir/scene.xml and out_dir/<meshdir>/*.obj from `spec`, then load it back.
+
+    Returns the path of scene.xml. Raises SimulationError with MuJoCo's message when the
+    written file does not load, OutputError when out_dir cannot be written.
+    """
+    out_dir = Path(out_dir)
+    meshdir = spec.compiler.meshdir or "."
+    if Path(meshdir).is_absolute():
+        raise SimulationError(f"meshdir '{meshdir}' is absolute; use a relative folder like 'meshes'")
+    try:
+        xml = spec.to_xml()
+    except ValueError as exc:
+        raise SimulationError(f"scene spec could not be written as MJCF: {exc}") from None
+    try:
+        (out_dir / meshdir).mkdir(parents=True, exist_ok=True)
+        for name in _mesh_files(spec):
+            (out_dir / meshdir / name).write_bytes(spec.assets[name])
+        xml_path = out_dir / SCENE_FILE
+        xml_path.write_text(xml, encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
+                          "check the folder's permissions and free space") from None
+    load_model(xml_path)
+    return xml_path
+
+
+def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
+                          intrinsics: CameraIntrinsics, world_from_cam: np.ndarray,
+                          cfg: SceneConfig, out_dir: str | Path,
+                          world_from_table: np.ndarray | None = None,
+                          ) -> tuple[Path, list[SceneObject]]:
+    """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
+    carrying their overlap_shift_world and flags)."""
+    placed = resolve_overlaps(objects, table, cfg)
+    spec = build_spec(table, placed, intrinsics, world_from_cam, cfg, world_from_table)
+    return write_scene(spec, out_dir), placed
+
+
+def assemble_scene(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
+                   world_from_cam: np.ndarray, cfg: SceneConfig, out_dir: str | Path,
+                   world_from_table: np.ndarray | None = None) -> Path:
+    """place_and_write_scene, returning only the scene.xml path."""
+    return place_and_write_scene(table, objects, intrinsics, world_from_cam, cfg, out_dir,
+                                 world_from_table)[0]

@@ -162,16 +162,43 @@ def make_stage_table(result: dict):
     return table
 
 
-def print_report(result: dict, console=None) -> None:
-    """Print the compare tables, the stage timings and any failed scenes."""
+def make_scene_table(result: dict, backend: str):
+    """rich Table of one backend's scenes (rows) with their main numbers."""
+    from rich.table import Table
+
+    table = Table(title=f"{backend}: per scene")
+    for header in ("Scene", "DHD mm", "box IoU", "vol IoU", "P", "R", "Stable", "s"):
+        table.add_column(header, justify="left" if header == "Scene" else "right", no_wrap=True)
+    for r in result["backends"][backend]["scenes"]:
+        ious = [o["box_iou"] for o in r["objects"]]
+        vols = [o["volumetric_iou"] for o in r["objects"] if o["volumetric_iou"] is not None]
+        passed = r["physics"]["passed"]
+        table.add_row(r["scene"], _cell(r["dhd_m"], 1000.0, "{:.1f}"),
+                      _cell(float(np.mean(ious)) if ious else None, 1.0, "{:.2f}"),
+                      _cell(float(np.mean(vols)) if vols else None, 1.0, "{:.2f}"),
+                      _cell(r["precision"], 1.0, "{:.2f}"), _cell(r["recall"], 1.0, "{:.2f}"),
+                      "-" if passed is None else ("yes" if passed else "no"),
+                      _cell(r["total_s"], 1.0, "{:.1f}"))
+    return table
+
+
+def print_report(result: dict, console=None, compare: bool = False) -> None:
+    """Print the results. compare=False: per-scene tables of each backend, then the summary
+    tables by group and the stage timings; compare=True: only the compare layout (one table,
+    backends as rows, every metric as a column, like the paper's Tables I and III)."""
     from rich.console import Console
 
     console = Console() if console is None else console
     console.print(f"[bold]{result.get('data_dir', '')}[/]: {result.get('n_scenes', '?')} "
                   f"scenes, view {result.get('view', '?')}")
-    for group in COMPARE_GROUPS:
-        console.print(make_compare_table(result, group))
-    console.print(make_stage_table(result))
+    if compare:
+        console.print(make_compare_table(result, title="compare"))
+    else:
+        for backend in result["backends"]:
+            console.print(make_scene_table(result, backend))
+        for group in COMPARE_GROUPS:
+            console.print(make_compare_table(result, group))
+        console.print(make_stage_table(result))
     for backend, entry in result["backends"].items():
         for record in entry["scenes"]:
             if record.get("error"):

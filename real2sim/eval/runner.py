@@ -28,7 +28,7 @@ EVAL_VERSION = 1
 # .perception (table.world_from_cam, labels), .objects (name, world_from_body, geometry with
 # .visual and .collision_parts in the body frame, flags), .stability, .timings_s.
 BuildFn = Callable[[RGBDFrame, BuildConfig], object]
-Progress = Callable[[str], None]
+Progress = Callable[[int, int], None]  # (builds done, builds in total)
 
 
 def _default_build_fn(frame: RGBDFrame, cfg: BuildConfig):
@@ -111,6 +111,7 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
     score.score_scene for a scene record and report.summarise_scenes for the summary.
     A build that raises a Real2SimError counts as a failed scene (all its objects missed).
     build_fn / fit_box: injectable for tests; default the pipeline and perception's fitter.
+    progress(done, total) is called after each build (total = scenes x backends).
     """
     from real2sim.synth.dataset import load_dataset
 
@@ -131,8 +132,6 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
         gt = make_gt_objects(scene, fit_box)
         masks = chosen.masks
         for backend in backends:
-            if progress:
-                progress(f"{scene.scene_id} [{i + 1}/{n_scenes}] {backend}")
             seed = cfg.seed + 1000 * i  # the same samples for every backend of a scene
             start = time.perf_counter()
             try:
@@ -144,6 +143,8 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
                                             time.perf_counter() - start)
             record["scene"] = scene.scene_id
             records[backend].append(record)
+            if progress:
+                progress(sum(len(r) for r in records.values()), n_scenes * len(backends))
     result = {
         "format": EVAL_FORMAT, "version": EVAL_VERSION, "data_dir": Path(data_dir).name,
         "view": view, "n_scenes": n_scenes, "config": config_to_dict(cfg),

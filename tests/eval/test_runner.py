@@ -217,11 +217,19 @@ def test_runner_argument_errors(data_dir):
         evaluate_dataset(data_dir, [], build_fn=_make_build_fn(data_dir), fit_box=_fit_upright_box)
 
 
-def test_print_report_runs(data_dir):
+def test_print_report_and_progress(data_dir):
     from rich.console import Console
-    result = evaluate_dataset(data_dir, ["perfect"], build_fn=_make_build_fn(data_dir),
-                              fit_box=_fit_upright_box, eval_cfg=EVAL)
-    console = Console(record=True, width=200)
-    print_report(result, console=console)
+    seen = []
+    result = evaluate_dataset(data_dir, ["perfect", "again"], build_fn=_make_build_fn(data_dir),
+                              fit_box=_fit_upright_box, eval_cfg=EVAL,
+                              progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(1, 2), (2, 2)]
+    console = Console(record=True, width=100)
+    print_report(result, console)
     text = console.export_text()
-    assert "perfect" in text and "mIoU(0.5)" in text and "perception" in text
+    assert "perfect: per scene" in text and "scene_00000" in text
+    assert "mIoU(0.5)" in text and "perception" in text
+    console = Console(record=True, width=200)
+    print_report(result, console, compare=True)
+    text = console.export_text()
+    assert "compare" in text and "again" in text and "per scene" not in text

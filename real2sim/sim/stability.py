@@ -52,7 +52,8 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
     """Step the scene in `xml_path` for cfg.seconds at the file's own timestep.
 
     translation_m / rotation_deg: per free body, distance (m) and angle (deg) between the
-    initial and final pose of its body frame. max_penetration_m: deepest contact seen at any
+    initial and final pose of its body frame. Stepping stops at the first MuJoCo warning or
+    NaN (seconds then says how far it got). max_penetration_m: deepest contact seen at any
     step, as a positive depth (0 when nothing penetrates). Passes when every free body moves
     less than cfg.max_translation_m and turns less than cfg.max_rotation_deg, with no MuJoCo
     warning and no NaN. Raises SimulationError when MuJoCo cannot load the file.
@@ -67,12 +68,19 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
     steps = max(1, int(round(cfg.seconds / model.opt.timestep)))
     min_dist = 0.0
     has_nan = False
+    warnings: list[str] = []
+    steps_done = 0
     for _ in range(steps):
         mujoco.mj_step(model, data)
+        steps_done += 1
         if data.ncon:
             min_dist = min(min_dist, float(data.contact.dist[:data.ncon].min()))
         if not np.all(np.isfinite(data.qpos)):
             has_nan = True
+        # MuJoCo resets the state after a bad-acceleration warning, so later poses mean
+        # nothing: stop at the first warning (the scene fails either way).
+        warnings = _warning_names(data)
+        if warnings or has_nan:
             break
     translation, rotation, settled = {}, {}, {}
     for name, adr in bodies:
@@ -82,12 +90,11 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
             else float("nan")
         quat = quat / np.linalg.norm(quat) if np.all(np.isfinite(quat)) else quat
         settled[name] = (pos.tolist(), quat.tolist())
-    warnings = _warning_names(data)
     drift_ok = all(translation[n] < cfg.max_translation_m and rotation[n] < cfg.max_rotation_deg
                    for n, _ in bodies)
     return StabilityReport(
         passed=bool(drift_ok and not warnings and not has_nan),
-        seconds=steps * float(model.opt.timestep),
+        seconds=steps_done * float(model.opt.timestep),
         translation_m=translation,
         rotation_deg=rotation,
         max_penetration_m=max(0.0, -min_dist),

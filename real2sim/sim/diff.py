@@ -275,8 +275,8 @@ def extract_records(model: mujoco.MjModel, exact_mesh: bool = False) -> dict[str
     opt = model.opt
     records["option"]["option"] = {
         "timestep": opt.timestep, "gravity": opt.gravity.copy(),
-        "integrator": mujoco.mjtIntegrator(opt.integrator).name,
-        "cone": mujoco.mjtCone(opt.cone).name, "solver": mujoco.mjtSolver(opt.solver).name,
+        "integrator": _enum(mujoco.mjtIntegrator(opt.integrator)),
+        "cone": _enum(mujoco.mjtCone(opt.cone)), "solver": _enum(mujoco.mjtSolver(opt.solver)),
         "impratio": opt.impratio, "noslip_iterations": int(opt.noslip_iterations),
         "iterations": int(opt.iterations), "tolerance": opt.tolerance, "density": opt.density,
         "viscosity": opt.viscosity, "wind": opt.wind.copy(),
@@ -297,7 +297,8 @@ def extract_records(model: mujoco.MjModel, exact_mesh: bool = False) -> dict[str
                               model.jnt_bodyid, "joint", body_keys):
         dof = model.jnt_dofadr[i]
         records["joint"][key] = {
-            "body": body_keys[model.jnt_bodyid[i]], "type": mujoco.mjtJoint(model.jnt_type[i]).name,
+            "body": body_keys[model.jnt_bodyid[i]],
+            "type": _enum(mujoco.mjtJoint(model.jnt_type[i])),
             "pos": model.jnt_pos[i].copy(), "axis": model.jnt_axis[i].copy(),
             "limited": bool(model.jnt_limited[i]), "range": model.jnt_range[i].copy(),
             "stiffness": float(model.jnt_stiffness[i]), "damping": float(model.dof_damping[dof]),
@@ -312,7 +313,7 @@ def extract_records(model: mujoco.MjModel, exact_mesh: bool = False) -> dict[str
         is_mesh = model.geom_type[i] == mujoco.mjtGeom.mjGEOM_MESH and model.geom_dataid[i] >= 0
         records["geom"][key] = {
             "body": body_keys[model.geom_bodyid[i]],
-            "type": mujoco.mjtGeom(model.geom_type[i]).name,
+            "type": _enum(mujoco.mjtGeom(model.geom_type[i])),
             "mesh": mesh_keys[model.geom_dataid[i]] if is_mesh else None,
             "size": model.geom_size[i].copy(), "pos": model.geom_pos[i].copy(),
             "quat": model.geom_quat[i].copy(), "world_pos": data.geom_xpos[i].copy(),
@@ -327,7 +328,8 @@ def extract_records(model: mujoco.MjModel, exact_mesh: bool = False) -> dict[str
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, data.cam_xmat[i])
         records["camera"][key] = {
-            "body": body_keys[model.cam_bodyid[i]], "mode": mujoco.mjtCamLight(model.cam_mode[i]).name,
+            "body": body_keys[model.cam_bodyid[i]],
+            "mode": _enum(mujoco.mjtCamLight(model.cam_mode[i])),
             "pos": model.cam_pos[i].copy(), "quat": model.cam_quat[i].copy(),
             "world_pos": data.cam_xpos[i].copy(), "world_quat": quat,
             "fovy": float(model.cam_fovy[i])}
@@ -335,7 +337,7 @@ def extract_records(model: mujoco.MjModel, exact_mesh: bool = False) -> dict[str
                               model.light_bodyid, "light", body_keys):
         records["light"][key] = {
             "body": body_keys[model.light_bodyid[i]],
-            "type": mujoco.mjtLightType(model.light_type[i]).name,
+            "type": _enum(mujoco.mjtLightType(model.light_type[i])),
             "pos": model.light_pos[i].copy(), "dir": model.light_dir[i].copy(),
             "world_pos": data.light_xpos[i].copy(), "world_dir": data.light_xdir[i].copy(),
             "castshadow": bool(model.light_castshadow[i]),
@@ -375,6 +377,11 @@ def mesh_volume(verts: np.ndarray, faces: np.ndarray) -> float:
     tri = verts[faces]  # (F, 3 corners, 3 xyz)
     signed = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
     return abs(float(signed.sum()))
+
+
+def _enum(value) -> str:
+    """MJCF spelling of a MuJoCo enum value: mjtCone.mjCONE_ELLIPTIC -> "elliptic"."""
+    return value.name.split("_", 1)[1].lower()
 
 
 def _name(model: mujoco.MjModel, objtype: mujoco.mjtObj, index: int) -> str | None:

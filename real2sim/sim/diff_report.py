@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -46,22 +47,25 @@ def summarize_diff(diff: SceneDiff) -> str:
 
 def render_diff(diff: SceneDiff, console: Console | None = None,
                 max_rows: int | None = None) -> Table:
-    """A rich Table with one row per change: kind, element, name, field, A, B, delta, tolerance.
+    """A rich Table with one row per change: element, name, field, A, B, delta, tolerance.
 
+    Added and removed elements show "added" / "removed" (green / red) in the field column.
     console: also print to it (the summary line alone when the scenes are equal).
     max_rows: show at most this many rows and a final '... N more' row (None shows all).
     """
-    table = Table(title=summarize_diff(diff), title_justify="left")
-    for column in ("change", "element", "name", "field", "A", "B", "delta", "tolerance"):
-        table.add_column(column, overflow="fold",
-                         justify="right" if column in ("delta", "tolerance") else "left")
+    table = Table(title=summarize_diff(diff), title_justify="left", box=box.SIMPLE_HEAD)
+    for column in ("element", "name", "field", "A", "B", "delta", "tol"):
+        wide = column in ("name", "A", "B")  # only these may wrap; the rest stay one word
+        table.add_column(column, overflow="fold", no_wrap=not wide, ratio=2 if wide else None,
+                         justify="right" if column in ("delta", "tol") else "left")
     rows = diff.changes if max_rows is None else diff.changes[:max_rows]
     for c in rows:
+        label = c.field if c.kind == "changed" else f"[{_KIND_STYLE[c.kind]}]{c.kind}[/]"
         tol = "-" if c.tol is None else format_delta(c.tol, c.unit)
-        table.add_row(f"[{_KIND_STYLE[c.kind]}]{c.kind}[/]", c.element, c.name, c.field or "-",
-                      format_value(c.a), format_value(c.b), format_delta(c.delta, c.unit), tol)
+        table.add_row(c.element, c.name, label, format_value(c.a, 4), format_value(c.b, 4),
+                      format_delta(c.delta, c.unit), tol)
     if len(rows) < len(diff.changes):
-        table.add_row("...", f"{len(diff.changes) - len(rows)} more", "", "", "", "", "", "")
+        table.add_row("...", f"{len(diff.changes) - len(rows)} more", "", "", "", "", "")
     if console is not None:
         console.print(f"[green]{summarize_diff(diff)}[/]" if diff.equal else table)
     return table

@@ -176,7 +176,7 @@ def test_finds_changed_options(scene: Path, tmp_path: Path) -> None:
     diff = diff_scenes(scene, write_scene(tmp_path / "b", timestep=0.001, cone="pyramidal"))
     assert changed(diff, "option", "option", "timestep").b == pytest.approx(0.001)
     cone = changed(diff, "option", "option", "cone")
-    assert (cone.a, cone.b) == ("mjCONE_ELLIPTIC", "mjCONE_PYRAMIDAL")
+    assert (cone.a, cone.b) == ("elliptic", "pyramidal")
     assert len(diff.changes) == 2
 
 
@@ -203,7 +203,8 @@ def test_json_and_reports_are_readable(scene: Path, tmp_path: Path) -> None:
     diff = diff_scenes(scene, write_scene(tmp_path / "b", shift_m=0.002, drop_object_02=True))
     data = json.loads(diff.to_json())
     assert data["equal"] is False and len(data["changes"]) == len(diff.changes)
-    assert {"kind", "element", "name", "field", "a", "b", "delta", "tol"} <= set(data["changes"][0])
+    assert {"kind", "element", "name", "field", "a", "b", "delta", "tol"} <= set(
+        data["changes"][0])
     assert diff.to_json() == diff_scenes(scene, tmp_path / "b").to_json()  # deterministic
     console = Console(record=True, width=200, color_system=None)
     table = render_diff(diff, console)

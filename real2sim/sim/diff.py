@@ -77,7 +77,8 @@ FIELDS: dict[str, list[tuple[str, str, str | None]]] = {
         ("world_dir", "dir", "rot_tol_deg"), ("castshadow", "exact", None),
         ("diffuse", "abs", "rgba_tol")],
 }
-_UNITS = {"abs": "m", "rot": "deg", "dir": "deg", "rel": "rel", "rel_max": "rel"}
+# unit of a delta, by tolerance: positions in metres, angles in degrees, colours unitless
+_UNITS = {"pos_tol": "m", "rot_tol_deg": "deg", "rgba_tol": ""}  # all others: "rel"
 
 
 @dataclass(frozen=True)
@@ -199,7 +200,8 @@ def diff_scenes(a: str | Path | mujoco.MjModel, b: str | Path | mujoco.MjModel,
                     continue
                 tol = None if tol_key is None else float(tolerances[tol_key])
                 change = _compare_field(element, name, fname, how, tol,
-                                        rec_a[name].get(fname), rec_b[name].get(fname))
+                                        rec_a[name].get(fname), rec_b[name].get(fname),
+                                        _UNITS.get(tol_key, "rel"))
                 if change is not None:
                     result.changes.append(change)
     order = {e: i for i, e in enumerate(ELEMENTS)}
@@ -221,7 +223,7 @@ def _as_model(scene: str | Path | mujoco.MjModel) -> tuple[mujoco.MjModel, str]:
 
 
 def _compare_field(element: str, name: str, fname: str, how: str, tol: float | None,
-                   a: Any, b: Any) -> Change | None:
+                   a: Any, b: Any, unit: str = "") -> Change | None:
     """None when equal within tol. Comparisons: exact (==), abs (max |a - b|), rel (max over
     components of |a - b| / max(|a|, |b|)), rel_max (max |a - b| / max |a|, |b| over all
     components: for tensors and bounds), rot (angle of the relative rotation of two wxyz
@@ -256,7 +258,7 @@ def _compare_field(element: str, name: str, fname: str, how: str, tol: float | N
         raise ValueError(f"unknown comparison {how!r} for {element}.{fname}")
     if not np.isfinite(delta) or delta > tol:
         return Change("changed", element, name, fname, _jsonable(a), _jsonable(b),
-                      _round(delta), tol, _UNITS[how])
+                      _round(delta), tol, unit)
     return None
 
 

@@ -225,3 +225,14 @@ def test_mesh_volume_of_unit_cube_ignores_winding() -> None:
     faces = np.array(CUBE_F)
     assert mesh_volume(verts, faces) == pytest.approx(1.0)
     assert mesh_volume(verts, faces[:, ::-1]) == pytest.approx(1.0)
+
+
+def test_colour_change_is_unitless(scene: Path, tmp_path: Path) -> None:
+    other = tmp_path / "red"
+    shutil.copytree(scene, other)
+    text = (scene / "scene.xml").read_text()
+    (other / "scene.xml").write_text(text.replace(
+        '<geom name="table" class="collision"', '<geom name="table" rgba="1 0 0 1" class="collision"'))
+    change = changed(diff_scenes(scene, other), "geom", "table", "rgba")
+    assert change.unit == "" and change.delta == pytest.approx(0.5)
+    assert "mm" not in format_diff_text(diff_scenes(scene, other))

@@ -27,6 +27,9 @@ MEDIAN_TOO_NEAR_M = 0.05
 # Depth units of common sensors, most common first: mm (RealSense D4xx, Kinect), m,
 # 0.1 mm, 0.25 mm (RealSense L515), cm.
 KNOWN_DEPTH_SCALES = (0.001, 1.0, 0.0001, 0.00025, 0.01, 0.1)
+DEPTH_UNIT_NAMES = {0.001: "millimetres", 1.0: "metres", 0.0001: "units of 0.1 mm",
+                    0.00025: "units of 0.25 mm (RealSense L515)", 0.01: "centimetres",
+                    0.1: "units of 10 cm"}
 # Errors PIL and zlib raise on corrupt, truncated or hostile files.
 _DECODE_ERRORS = (OSError, SyntaxError, ValueError, EOFError, struct.error, zlib.error,
                   IndexError, TypeError, Image.DecompressionBombError)
@@ -210,15 +213,15 @@ def check_depth_units(depth_m: np.ndarray, path: Path, scale: float, is_float: b
     lo, hi = PLAUSIBLE_MEDIAN_M
     problem = (f"{path}: median valid depth is {median_m:.4g} m, implausible for a tabletop "
                f"(expected {lo}-{hi} m)")
-    if is_float:
-        factor = better  # float files are metres; the fix is to convert the file
+    if is_float:  # float files are metres; the fix is to convert the file
         raise DepthError(
             f"{problem}; float depth must be in metres and these values look like units of "
-            f"{factor:g} m: multiply the array by {factor:g} and save it again")
-    unit = "millimetres read as metres" if median_m > MEDIAN_TOO_FAR_M else "a wrong depth unit"
+            f"{better:g} m: multiply the array by {better:g} and save it again")
+    unit = DEPTH_UNIT_NAMES.get(better, f"units of {better:g} m")
+    read_as = "metres" if scale == 1.0 else f"units of {scale:g} m"
     raise DepthError(
-        f"{problem} with --depth-scale {scale:g}; this looks like {unit}: pass --depth-scale "
-        f"{better:g} (gives a median of {median_raw * better:.3g} m)")
+        f"{problem}; this looks like {unit} read as {read_as}: pass --depth-scale {better:g} "
+        f"(gives a median of {median_raw * better:.3g} m)")
 
 
 def check_depth_scale(depth_scale: float) -> float:

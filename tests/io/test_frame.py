@@ -107,7 +107,8 @@ def test_choose_downsample_factor():
 def test_downsample_depth_never_mixes_invalid_zeros():
     depth = np.array([[0.0, 0.8, 0.0, 0.0],
                       [0.9, 0.0, 0.0, 0.0]], np.float32)
-    np.testing.assert_array_equal(downsample_depth(depth, 2), np.array([[0.8, 0.0]], np.float32))
+    expected = np.array([[0.8, 0.0]], np.float32)
+    np.testing.assert_array_equal(downsample_depth(depth, 2), expected)
 
 
 def test_downsample_color_rounds_area_average():

@@ -177,7 +177,8 @@ def test_depth_millimetres_read_as_metres_suggests_scale(tmp_path, samples):
 
 def test_depth_metres_stored_as_integers_suggests_scale_one(tmp_path, samples):
     samples.write_depth_png(tmp_path / "d.png", np.full((5, 5), 1))
-    with pytest.raises(DepthError, match=r"pass --depth-scale 1 \(gives a median of 1 m\)"):
+    with pytest.raises(DepthError, match=r"metres read as units of 0.001 m: pass --depth-scale 1 "
+                       r"\(gives a median of 1 m\)"):
         load_depth(tmp_path / "d.png", 0.001)
 
 

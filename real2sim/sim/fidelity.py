@@ -18,6 +18,7 @@ from real2sim.types import CameraIntrinsics
 
 COLLISION_GROUP = 3
 FAR_FRACTION = 0.999  # rendered depth beyond this share of the far clip saw nothing
+MAX_POINTS_PER_OBJECT = 4000  # larger clouds are strided down: proximity queries cost O(N F)
 
 
 def collision_mesh_world(model: mujoco.MjModel, data: mujoco.MjData,
@@ -72,6 +73,7 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
     input_depth_m: (H, W) float metres, 0 = invalid; rendered at the intrinsics' size.
     points_world_per_object: observed points (N_k, 3) per object in the MJCF world frame,
         either a list (entry k is body object_{k:02d}) or a dict body name -> points.
+    Clouds above MAX_POINTS_PER_OBJECT points are strided down (every k-th point).
     Returns {"depth_mae_m", "depth_valid_pixels", "point_to_collision_mean_m",
     "point_to_collision_p95_m", "per_object": {name: {"mean_m", "p95_m", "points"}}};
     values are None where nothing could be compared.
@@ -94,7 +96,9 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
         named = {f"object_{k:02d}": pts for k, pts in enumerate(points_world_per_object)}
     per_object, all_dist = {}, []
     for name, points in named.items():
-        dist = distance_to_parts(points, collision_mesh_world(model, data, name))
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        stride = max(1, -(-len(points) // MAX_POINTS_PER_OBJECT))  # ceil: deterministic subset
+        dist = distance_to_parts(points[::stride], collision_mesh_world(model, data, name))
         all_dist.append(dist)
         per_object[name] = {"mean_m": float(dist.mean()) if len(dist) else None,
                             "p95_m": float(np.percentile(dist, 95)) if len(dist) else None,

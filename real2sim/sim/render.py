@@ -2,14 +2,15 @@
 
 Headless machines need MUJOCO_GL=osmesa, and MuJoCo reads it only once, at `import mujoco`.
 real2sim.sim.scene sets it (when unset, on Linux without a display) and is imported below
-before mujoco; a process that imported mujoco earlier with another backend keeps that one, and
-a failing renderer then raises SimulationError saying to set MUJOCO_GL=osmesa.
+before mujoco. When mujoco was imported earlier (MUJOCO_GL unset, so GLFW was chosen) on a
+headless machine, the renderer swaps GLFW for OSMesa when it is made; a renderer that still fails raises SimulationError saying to set MUJOCO_GL=osmesa.
 """
 from __future__ import annotations
 
 from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 import os
+import sys
 from pathlib import Path
 
 import mujoco
@@ -38,6 +39,33 @@ def _render_options() -> mujoco.MjvOption:
     return option
 
 
+def _is_headless() -> bool:
+    return sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """mujoco.Renderer, switching to OSMesa when mujoco was imported (before this module set
+    MUJOCO_GL) with the GLFW backend on a machine without a display: GLFW cannot work there,
+    and a second failed GLFW attempt can abort the process."""
+    from mujoco.rendering.classic import gl_context
+
+    chosen = getattr(gl_context, "GLContext", None)
+    if _is_headless() and chosen is not None and chosen.__module__.startswith("mujoco.glfw"):
+        try:
+            from mujoco.osmesa import GLContext as OSMesaContext
+            gl_context.GLContext = OSMesaContext
+        except ImportError:
+            pass  # keep GLFW; the error below tells the user what to install
+    try:
+        return mujoco.Renderer(model, height=int(height), width=int(width))
+    except Exception as exc:  # noqa: BLE001  (GL backends raise many unrelated types)
+        backend = os.environ.get("MUJOCO_GL", "<unset>")
+        raise SimulationError(
+            f"offscreen rendering is unavailable (MUJOCO_GL={backend}): {exc}; install "
+            "libosmesa6 and set MUJOCO_GL=osmesa before starting Python") from None
+
+
 def render_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width: int,
                   height: int) -> tuple[np.ndarray, np.ndarray]:
     """Colour and depth from the named camera.
@@ -52,13 +80,7 @@ def render_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width
     # The framebuffer must hold the image; growing it on the model avoids a compile.
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(width))
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(height))
-    try:
-        renderer = mujoco.Renderer(model, height=int(height), width=int(width))
-    except Exception as exc:  # noqa: BLE001  (GL backends raise many unrelated types)
-        backend = os.environ.get("MUJOCO_GL", "<unset>")
-        raise SimulationError(
-            f"offscreen rendering is unavailable (MUJOCO_GL={backend}): {exc}; install "
-            "libosmesa6 and set MUJOCO_GL=osmesa before starting Python") from None
+    renderer = _make_renderer(model, width, height)
     try:
         option = _render_options()
         renderer.update_scene(data, camera=camera, scene_option=option)

@@ -100,3 +100,20 @@ def test_apply_settled_poses_rejects_nan():
                           {"object_00": ([float("nan")] * 3, [1.0, 0.0, 0.0, 0.0])})
     with pytest.raises(SimulationError, match="NaN"):
         apply_settled_poses(objects, bad)
+
+
+def test_scanned_ycb_box_settles(tmp_path, shared_data_dir):
+    import trimesh
+
+    from real2sim.sim.scene import object_from_mesh
+
+    mesh = trimesh.load(shared_data_dir / "meshes" / "003_cracker_box.obj", force="mesh")
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))  # body frame at the box centre
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.05, -mesh.bounds[0, 2] - 0.002]  # sunk 2 mm: overlap lifts it
+    table, objects, intrinsics, cam = example_scene()
+    scan = object_from_mesh("object_03", mesh, pose, 300.0, (0.9, 0.7, 0.2, 1.0))
+    xml = assemble_scene(table, objects[:2] + [scan], intrinsics, cam, SceneConfig(), tmp_path)
+    report = check_stability(xml, CFG)
+    assert report.passed, report
+    assert report.translation_m["object_03"] < 2e-3

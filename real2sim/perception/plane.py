@@ -20,6 +20,7 @@ MIN_UP_DOT = -0.2  # planes facing down (ceilings, undersides) cannot be the tab
 MIN_VIEW_DOT = 0.05  # the camera must see the plane's front side
 PARALLEL_AXIS_NZ = 0.05  # optical axis this close to parallel: use the inlier centroid instead
 MAX_AXIS_HIT_M = 10.0  # an axis hit further away than this is not a useful origin
+MAX_RANSAC_POINTS = 20000  # RANSAC sees an even stride of the voxels; refinement sees all
 
 
 def fit_plane_lstsq(points: np.ndarray) -> np.ndarray:
@@ -115,6 +116,7 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
                               "check that the depth image is not empty and its unit is right "
                               "(--depth-scale).")
     remaining, _ = voxelize_points(points_cam, cfg.voxel_size_m)
+    remaining = remaining[::max(1, -(-len(remaining) // MAX_RANSAC_POINTS))]
     o3d.utility.random.seed(cfg.seed)
     best, best_score, seen = None, 0.0, []
     for _ in range(cfg.plane_candidates):

@@ -13,7 +13,7 @@ colour-only cuts (geometrically continuous) is a decal or highlight and is merge
 neighbour closest in mean colour.
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
-its largest extent is below min_object_size_m, when it rises less than FLAT_HEIGHT_M above the
+its largest extent is below min_object_size_m (both after trimming the skirt, see trim_skirt), when it rises less than FLAT_HEIGHT_M above the
 table (sensor ripple of the table itself), or when its footprint lies outside the table.
 """
 from __future__ import annotations
@@ -33,7 +33,9 @@ GRID_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (0, 2), (2, 0), (2, 2), (2, -2)
 EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this much
 FLAT_HEIGHT_M = 0.012  # components lower than this above the table are table ripple
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
-NORMAL_NEIGHBOURS = 10  # open3d normal estimation neighbours (small keeps creases sharp)
+NORMAL_NEIGHBOURS = 10
+SKIRT_BAND_M = 0.025  # base band where table ripple and depth-edge bleeding join objects
+SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are a skirt  # open3d normal estimation neighbours (small keeps creases sharp)
 MERGE_PASSES = 3
 
 
@@ -152,6 +154,30 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
     return labels
 
 
+def trim_skirt(points_world: np.ndarray) -> np.ndarray:
+    """(N,) bool keep-mask that drops an object's "skirt": points in the bottom SKIRT_BAND_M
+    whose xy lies outside the footprint (convex hull + SKIRT_MARGIN_M) of the points above it.
+
+    Noisy sensors ripple the table near an object and bleed the object's depth into the
+    neighbouring table pixels; both join the object at its base and inflate its box. Objects
+    lower than 2 x SKIRT_BAND_M are left untouched (their base band is the object).
+    """
+    keep = np.ones(len(points_world), bool)
+    z = points_world[:, 2]
+    body = z >= SKIRT_BAND_M
+    if z.max() < 2 * SKIRT_BAND_M or body.sum() < 3:
+        return keep
+    try:
+        hull = ConvexHull(points_world[body, :2])
+    except QhullError:
+        return keep
+    base_xy = points_world[~body, :2]
+    outside = np.any(base_xy @ hull.equations[:, :2].T + hull.equations[:, 2] > SKIRT_MARGIN_M,
+                     axis=1)
+    keep[np.flatnonzero(~body)[outside]] = False
+    return keep
+
+
 def table_footprint_hull(points_world: np.ndarray, cfg: PerceptionConfig) -> ConvexHull | None:
     """Convex hull of the xy of the table inliers (points within plane_distance_m of z = 0)."""
     on_table = points_world[np.abs(points_world[:, 2]) < cfg.plane_distance_m, :2]
@@ -187,8 +213,7 @@ def segment_objects(points_world: np.ndarray, colors: np.ndarray, pixel_indices:
         return []
     pts, cols = points_world[selected], colors[selected]
     edges = build_grid_edges(pixel_indices[selected], frame.depth_m.shape)
-    camera_world = table.world_from_cam[:3, 3]
-    normals = estimate_normals_world(pts, camera_world)
+    normals = estimate_normals_world(pts, table.world_from_cam[:3, 3])
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
     kept = edges[keep]
     graph = coo_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])),
@@ -199,6 +224,7 @@ def segment_objects(points_world: np.ndarray, colors: np.ndarray, pixel_indices:
     objects = []
     for comp in np.unique(labels):
         members = np.flatnonzero(labels == comp)
+        members = members[trim_skirt(pts[members])]
         comp_points = pts[members]
         if not is_object_sized(comp_points, cfg):
             continue

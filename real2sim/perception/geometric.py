@@ -1,0 +1,98 @@
+"""The training-free perception backend (ObPose-style geometric baseline).
+
+backproject -> denoise -> table plane -> world points -> segment -> per object: box,
+completion, box refit over completed + observed points (the paper's refinement), grid in the
+refined box -> flags. Flags: "cut_by_border" (object pixels within border_margin_px of the image
+border), "small" (largest box extent < SMALL_OBJECT_M).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from real2sim.config import PerceptionConfig
+from real2sim.perception.backproject import backproject_depth
+from real2sim.perception.boxes import fit_min_volume_box
+from real2sim.perception.completion import (complete_geometric, complete_observed_only,
+                                            occupied_points_world)
+from real2sim.perception.denoise import remove_outliers
+from real2sim.perception.plane import fit_support_plane, transform_points
+from real2sim.perception.segment import segment_objects
+from real2sim.types import ObjectEstimate, PerceptionResult, RGBDFrame
+
+SMALL_OBJECT_M = 0.03
+
+
+def flag_object(pixel_indices: np.ndarray, extents: np.ndarray, frame: RGBDFrame,
+                cfg: PerceptionConfig) -> list[str]:
+    """Documented flags of one object (module docstring)."""
+    h, w = frame.depth_m.shape
+    rows, cols = np.divmod(pixel_indices, w)
+    m = cfg.border_margin_px
+    flags = []
+    if (rows.min() < m or cols.min() < m or rows.max() >= h - m or cols.max() >= w - m):
+        flags.append("cut_by_border")
+    if float(np.max(extents)) < SMALL_OBJECT_M:
+        flags.append("small")
+    return flags
+
+
+def sort_key(obj: ObjectEstimate) -> tuple[float, float]:
+    """Box centre x then y in world, rounded to millimetres (stable under float noise)."""
+    return (round(float(obj.box.center[0]), 3), round(float(obj.box.center[1]), 3))
+
+
+def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool = True
+                       ) -> PerceptionResult:
+    """Perceive the table and the objects on it from one RGB-D frame without learning.
+
+    complete=True: geometric completion (free-space carving + fill to the table) and a box
+    refit; False: ObPose's observed-only boxes with the extruded convex hull as occupancy.
+    Objects are sorted by box centre x, then y (world, mm). Returns no objects (an empty list)
+    rather than failing when the table is bare; raises PerceptionError when no table is found.
+    """
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock
+        clock = now
+
+    points_cam, colors, pixel_indices = backproject_depth(frame)
+    lap("backproject")
+    points_cam, colors, pixel_indices, _ = remove_outliers(points_cam, colors, pixel_indices, cfg)
+    lap("denoise")
+    table = fit_support_plane(points_cam, colors, frame, cfg)
+    points_world = transform_points(table.world_from_cam, points_cam)
+    lap("plane")
+    members = segment_objects(points_world, colors, pixel_indices, table, frame, cfg)
+    lap("segment")
+    objects = []
+    for idx in members:
+        obj_points = points_world[idx]
+        box = fit_min_volume_box(obj_points, upright=True)
+        lap("boxes")
+        if complete:
+            grid = complete_geometric(obj_points, box, table, frame, cfg)
+            completed = occupied_points_world(grid, box)
+            lap("completion")
+            box = fit_min_volume_box(np.vstack([obj_points, completed]), upright=True)
+            lap("boxes")
+            grid = complete_geometric(obj_points, box, table, frame, cfg)
+        else:
+            grid = complete_observed_only(obj_points, box, cfg)
+        lap("completion")
+        objects.append(ObjectEstimate(points_world=obj_points, colors=colors[idx],
+                                      pixel_indices=pixel_indices[idx], box=box, grid=grid,
+                                      flags=flag_object(pixel_indices[idx], box.extents,
+                                                        frame, cfg)))
+    objects.sort(key=sort_key)
+    labels = np.where(frame.depth_m.reshape(-1) > 0, 0, -1).astype(np.int32)
+    for k, obj in enumerate(objects):
+        labels[obj.pixel_indices] = k + 1
+    lap("labels")
+    return PerceptionResult(table=table, objects=objects,
+                            labels=labels.reshape(frame.depth_m.shape), timings_s=timings)

@@ -1,0 +1,179 @@
+"""The dreamup3d perception backend: RGBDFrame -> PerceptionResult with the learned model.
+
+Full mode: table plane (perception.plane), N sampled points -> DreamUp3D -> IC-SBP masks,
+shape-completion box refit, object-GRAF occupancy grids and latents z_k. Shape-only mode: the
+geometric backend's segmentation and poses, with only the learned completion (object-GRAF
+occupancy in each given box). Objects follow the geometric backend's order and flags.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from real2sim.config import BuildConfig
+from real2sim.errors import ConfigError, PerceptionError
+from real2sim.model.compose import SlotBoxes
+from real2sim.model.dreamup3d import DreamUp3D, ModelOutput
+from real2sim.model.pointcloud import crop_workspace, filter_dbscan, sample_fixed
+from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
+
+MIN_SLOT_POINTS = 12  # sampled points a slot needs to count as an object (of N = 2048)
+MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
+WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5  # as the training default (TrainConfig)
+_MODELS: dict[tuple[str, str], tuple[DreamUp3D, int]] = {}
+
+
+def resolve_checkpoint(path: str) -> Path:
+    p = Path(path)
+    if not p.is_absolute():
+        repo = Path(__file__).resolve().parents[2]
+        p = (repo / p) if (repo / p).exists() else p.resolve()
+    return p
+
+
+def get_model(cfg: BuildConfig) -> tuple[DreamUp3D, torch.device]:
+    """Load (once per process) the checkpoint named by cfg.model."""
+    from real2sim.train.checkpoint import load_model
+
+    if cfg.model.device not in ("auto", "cpu", "cuda"):
+        raise ConfigError(f"model.device '{cfg.model.device}' is not valid; use auto, cpu, cuda")
+    use_cuda = cfg.model.device == "cuda" or (cfg.model.device == "auto"
+                                             and torch.cuda.is_available())
+    device = torch.device("cuda" if use_cuda else "cpu")
+    key = (str(resolve_checkpoint(cfg.model.checkpoint)), device.type)
+    if key not in _MODELS:
+        model, _, step = load_model(key[0], device)
+        _MODELS[key] = (model, step)
+    return _MODELS[key][0], device
+
+
+def make_grid(model: DreamUp3D, out: ModelOutput, slot: int, voxel_m: float
+              ) -> OccupancyGrid:
+    """Object-GRAF occupancy of one slot on a regular grid covering its canonical cube."""
+    size = float(out.object_boxes.size[0, slot])
+    g = int(np.clip(np.ceil(size / voxel_m), 8, MAX_GRID))
+    voxel = size / g
+    c = (torch.arange(g, dtype=torch.float32) + 0.5) / g * 2 - 1
+    pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(1, -1, 3)
+    planes = out.object_planes[slot:slot + 1]
+    with torch.no_grad():
+        sigma, _ = model.object_graf.query(planes, pts.to(planes.device))
+    phi = torch.tanh(torch.nn.functional.softplus(sigma)).view(g, g, g).cpu().numpy()
+    origin = np.full(3, -size / 2 + voxel / 2)
+    return OccupancyGrid(occupancy=phi.astype(np.float32), origin_box=origin, voxel_size=voxel)
+
+
+def prepare_points(frame: RGBDFrame, cfg: BuildConfig, table=None):
+    """Back-project, fit the table (unless given), crop, DBSCAN-filter: table, world points,
+    colours, pixel ids."""
+    from real2sim.perception.backproject import backproject_depth
+    from real2sim.perception.plane import fit_support_plane, transform_points
+
+    points_cam, colors, pixels = backproject_depth(frame)
+    if table is None:
+        table = fit_support_plane(points_cam, colors, frame, cfg.perception)
+    points_world = transform_points(table.world_from_cam, points_cam)
+    keep = crop_workspace(points_world, WORKSPACE_HALF_M, WORKSPACE_TOP_M)
+    keep[keep] = filter_dbscan(points_world[keep], 0.02, 8)
+    if keep.sum() < 16:
+        raise PerceptionError(f"only {int(keep.sum())} depth points lie in the {WORKSPACE_HALF_M}"
+                              " m workspace around the table centre; point the camera at the "
+                              "table or use the geometric backend")
+    return table, points_world[keep], colors[keep], pixels[keep]
+
+
+def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = False,
+                       observed_fraction: float = 1.0) -> PerceptionResult:
+    """DreamUp3D perception of one frame (module docstring). observed_fraction in (0, 1]
+    keeps that share of each object's observed points for the box refit (paper Table III)."""
+    from real2sim.perception.geometric import flag_object, sort_key
+
+    if not 0.0 < observed_fraction <= 1.0:
+        raise ConfigError(f"observed_fraction={observed_fraction} must lie in (0, 1]")
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    model, device = get_model(cfg)
+    n = model.cfg.num_points
+    if shape_only:
+        return complete_shapes(frame, cfg, model, device)
+    table, pts, cols, pixels = prepare_points(frame, cfg)
+    timings["prepare"] = time.perf_counter() - t0
+    rng = np.random.default_rng(cfg.seed)
+    sample = sample_fixed(n, len(pts), rng)
+    p_t = torch.as_tensor(pts[sample], dtype=torch.float32, device=device).unsqueeze(0)
+    c_t = torch.as_tensor(cols[sample], dtype=torch.float32, device=device).unsqueeze(0)
+    t1 = time.perf_counter()
+    with torch.no_grad():
+        out = model(p_t, c_t, observed_fraction=observed_fraction)
+    timings["forward"] = time.perf_counter() - t1
+    slot_of_sample = out.masks[0].argmax(dim=0).cpu().numpy()  # 0 bg, 1..S, S+1 scope
+    s = model.cfg.num_slots
+    nearest = cKDTree(pts[sample]).query(pts, k=1)[1]
+    slot_of_point = slot_of_sample[nearest]
+    objects = []
+    for k in range(1, s + 1):
+        if (slot_of_sample == k).sum() < MIN_SLOT_POINTS:
+            continue
+        members = np.flatnonzero(slot_of_point == k)
+        box = OrientedBox(center=out.object_boxes.center[0, k - 1].cpu().numpy().astype(float),
+                          rotation=out.object_boxes.rotation[0, k - 1].cpu().numpy().astype(float),
+                          extents=out.object_boxes.extents[0, k - 1].cpu().numpy().astype(float))
+        grid = make_grid(model, out, k - 1, cfg.perception.completion_voxel_m)
+        objects.append(ObjectEstimate(points_world=pts[members], colors=cols[members],
+                                      pixel_indices=pixels[members], box=box, grid=grid,
+                                      latent=out.z_mu[0, k - 1].cpu().numpy().astype(np.float32),
+                                      flags=flag_object(pixels[members], box.extents, frame,
+                                                        cfg.perception)))
+    objects.sort(key=sort_key)
+    labels = np.where(frame.depth_m.reshape(-1) > 0, 0, -1).astype(np.int32)
+    for k, obj in enumerate(objects):
+        labels[obj.pixel_indices] = k + 1
+    timings["total"] = time.perf_counter() - t0
+    return PerceptionResult(table=table, objects=objects,
+                            labels=labels.reshape(frame.depth_m.shape), timings_s=timings)
+
+
+def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
+                    device: torch.device) -> PerceptionResult:
+    """Geometric segmentation and boxes; grids and latents from the object-GRAF."""
+    from real2sim.perception.geometric import perceive_geometric
+
+    geo = perceive_geometric(frame, cfg.perception, complete=False)
+    if not geo.objects:
+        return geo
+    _, pts, cols, pixels = prepare_points(frame, cfg, table=geo.table)
+    rng = np.random.default_rng(cfg.seed)
+    sample = sample_fixed(model.cfg.num_points, len(pts), rng)
+    label_of_pixel = geo.labels.reshape(-1)
+    lab = label_of_pixel[pixels[sample]]  # 0 table, k+1 object k, -1 none
+    k_obj = len(geo.objects)
+    masks = np.zeros((k_obj + 2, len(sample)), dtype=np.float32)
+    masks[0, lab <= 0] = 1.0
+    for k in range(k_obj):
+        masks[k + 1, lab == k + 1] = 1.0
+    boxes = geo_boxes([o.box for o in geo.objects], model, device)
+    p_t = torch.as_tensor(pts[sample], dtype=torch.float32, device=device).unsqueeze(0)
+    c_t = torch.as_tensor(cols[sample], dtype=torch.float32, device=device).unsqueeze(0)
+    with torch.no_grad():
+        out = model(p_t, c_t, masks_override=torch.as_tensor(masks, device=device).unsqueeze(0),
+                    boxes_override=boxes)
+    for k, obj in enumerate(geo.objects):
+        obj.grid = make_grid(model, out, k, cfg.perception.completion_voxel_m)
+        obj.latent = out.z_mu[0, k].cpu().numpy().astype(np.float32)
+        obj.flags = sorted(set(obj.flags) | {"learned_completion"})
+    return geo
+
+
+def geo_boxes(boxes: list[OrientedBox], model: DreamUp3D, device: torch.device) -> SlotBoxes:
+    """SlotBoxes (batch 1) from given oriented boxes; cube edge = margin x largest extent."""
+    cfg = model.cfg
+    ext = torch.as_tensor(np.stack([b.extents for b in boxes]), dtype=torch.float32)
+    size = (ext.max(-1).values * cfg.box_margin).clamp(cfg.min_box_m, 2 * cfg.initial_box_m)
+    return SlotBoxes(
+        torch.as_tensor(np.stack([b.center for b in boxes]), dtype=torch.float32)[None].to(device),
+        torch.as_tensor(np.stack([b.rotation for b in boxes]), dtype=torch.float32)[None].to(device),
+        size[None].to(device), ext[None].to(device))

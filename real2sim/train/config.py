@@ -1,0 +1,91 @@
+"""Training hyper-parameters; loadable from TOML (configs/small_cpu.toml, configs/full_gpu.toml).
+
+A TOML file has top-level training keys and a [model] table with DreamUp3DConfig keys.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from real2sim.errors import ConfigError
+from real2sim.model.config import DreamUp3DConfig, model_config_from_dict
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    obs: float = 1.0  # L_obs, colour + occupancy likelihood at surface samples (paper: 1)
+    empty: float = 1.0  # L_empty, background empty rays + object empty voxels (paper: 1)
+    shape: float = 1.0  # L_shape, object-GRAF -> shape-GRAF self-distillation (paper: 1)
+    att: float = 1.0  # L_att, IC-SBP masks vs GRAF component weights (paper: 1)
+    sparsity: float = 0.01  # L_sparsity, Cauchy prior on density (PlenOctrees uses 1e-2..1e-4)
+    mask: float = 0.0  # auxiliary mask supervision from synth masks; NOT in the paper (0 = off)
+    kl: float = 0.0  # KL(q(z_k) || N(0, I)); the paper lists no KL term (0 = off)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    model: DreamUp3DConfig = field(default_factory=DreamUp3DConfig)
+    losses: LossWeights = field(default_factory=LossWeights)
+    seed: int = 0  # seeds torch, the sampler and the IC-SBP seeds
+    steps: int = 2000  # optimiser steps in total (resume continues up to this)
+    batch_size: int = 2  # scenes per step
+    lr: float = 5e-4  # AdamW learning rate
+    weight_decay: float = 1e-4  # AdamW weight decay
+    grad_clip: float = 5.0  # global gradient-norm clip
+    surface_samples: int = 1024  # N_r surface (and as many empty) samples per scene per step
+    sparsity_samples: int = 512  # uniform samples in the scene volume for L_sparsity
+    pool_per_view: int = 2048  # cached surface pixels per view (sampled from per step)
+    depth_stride: int = 4  # supervision depth maps are kept at 1/stride resolution
+    empty_margin_m: float = 0.01  # a voxel is empty if this far in front of the observed depth
+    mask_pairs: int = 512  # point pairs per scene for the auxiliary mask loss
+    workspace_half_m: float = 0.6  # input points kept within |x|, |y| <= this (world), metres
+    workspace_top_m: float = 0.5  # and -0.05 <= z <= this
+    dbscan_eps_m: float = 0.02  # DBSCAN radius of the input noise filter
+    dbscan_min_points: int = 8  # DBSCAN core size; points outside all clusters are dropped
+    checkpoint_every: int = 100  # steps between checkpoints
+    log_every: int = 10  # steps between log.jsonl lines
+    max_scenes: int = 0  # use only the first this many scenes (0 = all)
+    device: str = "auto"  # "auto" | "cpu" | "cuda"
+    threads: int = 1  # torch CPU threads (the team shares two cores)
+
+
+def train_config_from_dict(data: dict, where: str = "train config") -> TrainConfig:
+    """TrainConfig from a nested dict; unknown keys raise ConfigError naming them."""
+    data = dict(data)
+    model = model_config_from_dict(data.pop("model", {}), where=f"{where}.model")
+    loss_data = data.pop("losses", {})
+    known_l = {f.name for f in dataclasses.fields(LossWeights)}
+    bad = sorted(set(loss_data) - known_l)
+    if bad:
+        raise ConfigError(f"{where}.losses: unknown key(s) {bad}; valid: {sorted(known_l)}")
+    losses = LossWeights(**{k: float(v) for k, v in loss_data.items()})
+    known = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    bad = sorted(set(data) - set(known))
+    if bad:
+        raise ConfigError(f"{where}: unknown key(s) {bad}; valid: {sorted(known)}")
+    values = {k: type(getattr(TrainConfig(), k))(v) for k, v in data.items()}
+    return TrainConfig(model=model, losses=losses, **values)
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Read a TOML training config (see configs/small_cpu.toml)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read training config ({exc.strerror}); pass an "
+                          "existing file such as configs/small_cpu.toml") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return train_config_from_dict(data, where=str(path))
+
+
+def train_config_to_json(cfg: TrainConfig) -> str:
+    return json.dumps(dataclasses.asdict(cfg), sort_keys=True)
+
+
+def train_config_from_json(text: str) -> TrainConfig:
+    return train_config_from_dict(json.loads(text), where="checkpoint config")

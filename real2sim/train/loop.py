@@ -1,0 +1,101 @@
+"""The training loop: seeded, AdamW, CUDA when present (bf16 autocast there only), atomic
+checkpoints every `checkpoint_every` steps, resumable, JSON-lines log."""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+from real2sim.errors import ConfigError, ModelError
+from real2sim.model.dreamup3d import DreamUp3D
+from real2sim.train.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from real2sim.train.config import TrainConfig, train_config_from_json
+from real2sim.train.data import SceneSamples, build_cache, collate_batch
+from real2sim.train.losses import LossBatch, compute_losses
+
+
+def choose_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name not in ("cpu", "cuda"):
+        raise ConfigError(f"device '{name}' is not valid; choose auto, cpu or cuda")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device 'cuda' requested but no CUDA GPU is visible; use auto or cpu")
+    return torch.device(name)
+
+
+def batch_indices(step: int, batch_size: int, n_samples: int, seed: int) -> list[int]:
+    """Sample indices of a step: epochs are seeded permutations, so resume repeats exactly."""
+    out = []
+    for j in range(batch_size):
+        flat = step * batch_size + j
+        epoch, pos = divmod(flat, n_samples)
+        perm = torch.randperm(n_samples, generator=torch.Generator().manual_seed(seed + epoch))
+        out.append(int(perm[pos]))
+    return out
+
+
+def run_step(model: DreamUp3D, batch: LossBatch, cfg: TrainConfig, step: int,
+             device: torch.device) -> dict[str, torch.Tensor]:
+    """Forward + losses of one batch (no optimiser step)."""
+    gen = torch.Generator(device=device).manual_seed(cfg.seed * 7919 + step)
+    with torch.autocast("cuda", dtype=torch.bfloat16, enabled=device.type == "cuda"):
+        out = model(batch.points, batch.colors, generator=gen, plane_z=batch.plane_z)
+        return compute_losses(model, out, batch, cfg, gen)
+
+
+def train(data_dir: str | Path, cfg: TrainConfig, out_dir: str | Path, resume: bool = True,
+          progress: Callable[[dict], None] | None = None) -> Path:
+    """Train DreamUp3D on a synth data set; returns the path of the last checkpoint.
+
+    out_dir gets checkpoint.pt (latest, written atomically), log.jsonl (one line per
+    `log_every` steps with every loss term) and cache/ (pre-processed samples).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    device = choose_device(cfg.device)
+    dataset = SceneSamples(build_cache(data_dir, cfg, out_dir / "cache", progress), cfg)
+    model = DreamUp3D(cfg.model).to(device)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    ckpt_path = out_dir / CHECKPOINT_NAME
+    step = 0
+    if resume and ckpt_path.is_file():
+        data = load_checkpoint(ckpt_path, map_location=device)
+        if train_config_from_json(data["config"]).model != cfg.model:
+            raise ModelError(f"{ckpt_path}: checkpoint was trained with another model config;"
+                             " use a new out_dir or resume=False to start over")
+        model.load_state_dict(data["state_dict"])
+        if data.get("optimizer"):
+            optimizer.load_state_dict(data["optimizer"])
+        step = int(data["step"])
+    model.train()
+    log_path = out_dir / "log.jsonl"
+    start = time.monotonic()
+    while step < cfg.steps:
+        dataset.calls = step * cfg.batch_size  # resume draws the same samples
+        idx = batch_indices(step, cfg.batch_size, len(dataset), cfg.seed)
+        batch = collate_batch([dataset[i] for i in idx]).to(device)
+        terms = run_step(model, batch, cfg, step, device)
+        optimizer.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        optimizer.step()
+        step += 1
+        record = {"step": step, **{k: round(float(v.detach()), 6) for k, v in terms.items()},
+                  "elapsed_s": round(time.monotonic() - start, 2)}
+        if progress is not None:
+            progress(record)
+        if step % cfg.log_every == 0 or step == cfg.steps:
+            with log_path.open("a") as f:
+                f.write(json.dumps(record) + "\n")
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+            save_checkpoint(ckpt_path, model, optimizer, step, cfg)
+    if not ckpt_path.is_file():  # resumed at or beyond cfg.steps with no file: write one
+        save_checkpoint(ckpt_path, model, optimizer, step, cfg)
+    return ckpt_path

@@ -52,6 +52,32 @@ def sample_surface_points(mesh_or_parts, count: int, seed: int) -> np.ndarray:
     return np.asarray(points, float)
 
 
+def _raycasting_scene(parts: list[trimesh.Trimesh]):
+    """open3d RaycastingScene of the parts' triangles (float32 coordinates: ~0.1 um at 1 m).
+
+    open3d is imported here, not at module level, to keep `import real2sim.eval` light; the
+    runner imports it before any build so that coacd is never imported first (that order
+    breaks open3d)."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    for part in parts:
+        scene.add_triangles(o3d.core.Tensor(np.asarray(part.vertices, np.float32)),
+                            o3d.core.Tensor(np.asarray(part.faces, np.uint32)))
+    return scene
+
+
+def distance_to_surface(points: np.ndarray, mesh_or_parts) -> np.ndarray:
+    """(N,) exact distance, metres, of each point (N, 3) to the nearest triangle of a mesh or
+    of any part (open3d RaycastingScene.compute_distance; memory O(N + F))."""
+    import open3d as o3d
+
+    points = _as_points(points, "distance_to_surface points")
+    scene = _raycasting_scene(_as_mesh_list(mesh_or_parts, "distance_to_surface mesh"))
+    query = o3d.core.Tensor(points.astype(np.float32))
+    return scene.compute_distance(query).numpy().astype(float)
+
+
 def directed_hausdorff_mean(gt_points: np.ndarray, pred) -> float:
     """The paper's DHD: mean over ground-truth points of the distance to the prediction, metres.
 
@@ -60,15 +86,12 @@ def directed_hausdorff_mean(gt_points: np.ndarray, pred) -> float:
     from any gt point costs nothing, missing surface costs its distance.
 
     gt_points: (N, 3).  pred: a trimesh.Trimesh (or list of them): exact point-to-triangle
-    distance with trimesh.proximity.closest_point; or (M, 3) points: nearest neighbour by KD-tree.
+    distance (distance_to_surface); or (M, 3) points: nearest neighbour by KD-tree.
     """
     gt_points = _as_points(gt_points, "directed_hausdorff_mean gt_points")
     if isinstance(pred, trimesh.Trimesh) or (
             isinstance(pred, (list, tuple)) and pred and isinstance(pred[0], trimesh.Trimesh)):
-        parts = _as_mesh_list(pred, "directed_hausdorff_mean pred")
-        mesh = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
-        _, distances, _ = trimesh.proximity.closest_point(mesh, gt_points)
-        return float(np.mean(distances))
+        return float(np.mean(distance_to_surface(gt_points, pred)))
     pred_points = _as_points(pred, "directed_hausdorff_mean pred points")
     distances, _ = cKDTree(pred_points).query(gt_points)
     return float(np.mean(distances))
@@ -98,8 +121,13 @@ def inside_mesh(points: np.ndarray, mesh_or_parts, convex_parts: bool | None = N
     """(N,) bool: which points (N, 3) lie inside a watertight mesh or the union of parts.
 
     convex_parts: treat each part as convex and test halfspaces (fast, exact for CoACD hulls);
-    None decides per part with trimesh's is_convex. Non-convex parts use trimesh's ray test.
+    None decides per part with trimesh's is_convex. Non-convex parts use open3d's ray-parity
+    occupancy (3 ray directions, majority vote); trimesh's own ray test needs gigabytes of
+    memory on a 16k-triangle scan.
     """
+    import open3d as o3d
+
+    points = np.asarray(points, float)
     inside = np.zeros(len(points), bool)
     for part in _as_mesh_list(mesh_or_parts, "inside_mesh"):
         convex = part.is_convex if convex_parts is None else convex_parts
@@ -108,12 +136,14 @@ def inside_mesh(points: np.ndarray, mesh_or_parts, convex_parts: bool | None = N
             break
         if convex:
             inside[todo] = _convex_inside(points[todo], part)
-        else:
-            if not part.is_watertight:
-                raise MetricError(
-                    "inside_mesh: a non-convex mesh is not watertight, so inside is undefined; "
-                    "repair it (trimesh.repair.fill_holes) or pass convex_parts=True")
-            inside[todo] = part.contains(points[todo])
+            continue
+        if not part.is_watertight:
+            raise MetricError(
+                "inside_mesh: a non-convex mesh is not watertight, so inside is undefined; "
+                "repair it (trimesh.repair.fill_holes) or pass convex_parts=True")
+        query = o3d.core.Tensor(points[todo].astype(np.float32))
+        occupancy = _raycasting_scene([part]).compute_occupancy(query, nsamples=3).numpy()
+        inside[todo] = occupancy > 0.5
     return inside
 
 

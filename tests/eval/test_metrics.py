@@ -24,7 +24,7 @@ def _box(center=(0.0, 0.0, 0.0), extents=(0.1, 0.1, 0.1), deg=0.0) -> OrientedBo
 def test_perfect_reconstruction_scores_zero():
     mesh = trimesh.creation.box((0.1, 0.2, 0.05))
     points = sample_surface_points(mesh, 500, seed=0)
-    assert directed_hausdorff_mean(points, mesh) == pytest.approx(0.0, abs=1e-9)
+    assert directed_hausdorff_mean(points, mesh) == pytest.approx(0.0, abs=1e-7)
     assert directed_hausdorff_mean(points, points) == 0.0
     assert chamfer_distance(points, points) == 0.0
 

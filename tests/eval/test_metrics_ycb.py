@@ -22,7 +22,7 @@ def _rot_z(deg):
 def test_ycb_self_scores_and_offset(shared_data_dir):
     mesh = _load(shared_data_dir, "003_cracker_box")
     points = sample_surface_points(mesh, 500, seed=0)
-    assert directed_hausdorff_mean(points, mesh) == pytest.approx(0.0, abs=1e-9)
+    assert directed_hausdorff_mean(points, mesh) == pytest.approx(0.0, abs=1e-7)
     moved = mesh.copy().apply_translation([0.005, 0.0, 0.0])
     # Moving a box-like scan 5 mm sideways: mean distance between 0 and 5 mm.
     assert 0.0005 < directed_hausdorff_mean(points, moved) < 0.005
@@ -41,3 +41,11 @@ def test_ycb_can_box_spun_about_its_axis(shared_data_dir):
     assert box_iou_3d(spun, gt) < 0.8
     assert symmetric_box_iou(spun, gt, pred_points=spun_points, gt_points=points_world) > 0.9
     assert box_iou_3d(gt, gt) == pytest.approx(1.0)
+
+
+def test_ycb_volumetric_iou_of_scan_and_its_hull(shared_data_dir):
+    mesh = _load(shared_data_dir, "003_cracker_box")
+    assert mesh.is_watertight
+    # The cracker box scan fills ~86 % of its bounding box and almost all of its hull.
+    iou = volumetric_iou([mesh.convex_hull], mesh, n_samples=20000, seed=0)
+    assert iou == pytest.approx(mesh.volume / mesh.convex_hull.volume, abs=0.01)

@@ -21,6 +21,7 @@ from real2sim.sim.scene import SceneObject
 from real2sim.types import CameraIntrinsics, TablePlane
 
 TABLE_MARGIN_M = 0.05  # the table box reaches this far past the observed table and objects
+DEFAULT_TABLE_HALF_M = 0.5  # half size of the table when the observed extent is unusable
 FLOOR_Z_M = -0.75  # floor plane height in the table frame: a typical table is 0.75 m tall
 TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)  # light wood; fixed so renders are reproducible
 FLOOR_RGBA = (0.35, 0.35, 0.38, 1.0)
@@ -97,7 +98,10 @@ def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
 def _table_box(table: TablePlane, objects: list[SceneObject],
                thickness_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Centre (3,) and half sizes (3,) of the table box in the table frame (top at z = 0)."""
-    xmin, xmax, ymin, ymax = table.extent_world
+    xmin, xmax, ymin, ymax = (float(v) for v in table.extent_world)
+    if not all(np.isfinite([xmin, xmax, ymin, ymax])) or xmin > xmax or ymin > ymax:
+        xmin, xmax, ymin, ymax = -DEFAULT_TABLE_HALF_M, DEFAULT_TABLE_HALF_M, \
+            -DEFAULT_TABLE_HALF_M, DEFAULT_TABLE_HALF_M  # no usable extent: a 1 m table
     for obj in objects:
         verts = obj.collision_vertices_world()
         if len(verts):  # an object hanging over the observed edge still stands on the table
@@ -173,7 +177,8 @@ def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,
     cam.sensor_size = [width * PIXEL_PITCH_M, height * PIXEL_PITCH_M]
     cam.focal_pixel = [intrinsics.fx, intrinsics.fy]
     cam.principal_pixel = [(width - 1) / 2 - intrinsics.cx, (height - 1) / 2 - intrinsics.cy]
-    # Viewers that ignore intrinsics fall back to fovy; keep it consistent with fy.
+    # MuJoCo derives fovy from the intrinsics (and to_xml omits it); set the same value so
+    # the spec's own fovy field is not a stale default.
     cam.fovy = math.degrees(2 * math.atan(height / (2 * intrinsics.fy)))
     glob = spec.visual.global_
     glob.offwidth = max(MIN_OFFSCREEN_PX, width)

@@ -112,3 +112,11 @@ def test_bad_inputs_raise_clear_errors():
         open_box = trimesh.creation.box((0.1, 0.1, 0.1))
         open_box = trimesh.Trimesh(open_box.vertices, open_box.faces[:-2])
         object_from_mesh("object_09", open_box, np.eye(4), 500.0, (1, 1, 1, 1))
+
+
+def test_unusable_table_extent_falls_back_to_a_metre():
+    table, objects, cam = make_scene()
+    table.extent_world = (float("nan"), 0.0, 0.0, 0.0)
+    model = compile_spec(build_spec(table, objects[:1], INTRINSICS, cam, SceneConfig()))
+    half = model.geom_size[model.geom("table_collision").id]
+    assert half[0] == pytest.approx(0.5 + 0.05) and half[1] == pytest.approx(0.5 + 0.05)

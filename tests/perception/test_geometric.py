@@ -1,0 +1,84 @@
+import numpy as np
+import pytest
+from PIL import Image
+
+from perception_scenes import SHARED_REAL, Box, Cylinder, Scene, load_real, render_scene
+from real2sim.config import PerceptionConfig
+from real2sim.perception.geometric import perceive_geometric
+
+CFG = PerceptionConfig()
+
+
+def test_two_objects_end_to_end(two_touching_boxes):
+    frame, gt, _ = render_scene(two_touching_boxes, noise_m=0.0005)
+    frame.depth_m[:3, :5] = 0.0  # some invalid pixels
+    result = perceive_geometric(frame, CFG)
+    assert len(result.objects) == 2
+    xs = [o.box.center[0] for o in result.objects]
+    assert xs == sorted(xs)
+    assert result.labels.dtype == np.int32 and result.labels.shape == frame.depth_m.shape
+    assert np.all(result.labels[:3, :5] == -1)
+    for k, obj in enumerate(result.objects):
+        assert np.all(result.labels.reshape(-1)[obj.pixel_indices] == k + 1)
+        assert obj.points_world.shape == (len(obj.pixel_indices), 3)
+        assert obj.flags == []
+    red, blue = result.objects  # red is at x < 0
+    assert red.mean_color[0] > 0.6 and blue.mean_color[2] > 0.6
+    np.testing.assert_allclose(red.box.extents, [0.08, 0.06, 0.05], atol=0.006)
+    np.testing.assert_allclose(blue.box.extents, [0.08, 0.06, 0.07], atol=0.006)
+    for obj, true_volume in ((red, 0.08 * 0.06 * 0.05), (blue, 0.08 * 0.06 * 0.07)):
+        volume = (obj.grid.occupancy > 0.5).sum() * obj.grid.voxel_size ** 3
+        assert volume == pytest.approx(true_volume, rel=0.25)
+    assert set(result.timings_s) >= {"backproject", "denoise", "plane", "segment", "boxes",
+                                     "completion"}
+
+
+def test_observed_only_mode_and_determinism(one_box):
+    frame, _, _ = render_scene(one_box, noise_m=0.001)
+    a = perceive_geometric(frame, CFG, complete=False)
+    b = perceive_geometric(frame, CFG, complete=False)
+    assert len(a.objects) == 1
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.objects[0].box.rotation, b.objects[0].box.rotation)
+    np.testing.assert_array_equal(a.objects[0].grid.occupancy, b.objects[0].grid.occupancy)
+    yaw = np.degrees(np.arctan2(a.objects[0].box.rotation[1, 0], a.objects[0].box.rotation[0, 0]))
+    assert abs((yaw - 25.0 + 90) % 180 - 90) < 3.0
+
+
+def test_border_and_small_flags():
+    scene = Scene(shapes=[Box((-0.33, 0.0), (0.08, 0.08, 0.06), 0.0, (0.9, 0.1, 0.1)),
+                          Cylinder((0.1, 0.0), 0.012, 0.025, (0.1, 0.1, 0.9))],
+                  size=(240, 180), focal_px=216.0)
+    result = perceive_geometric(render_scene(scene)[0],
+                                PerceptionConfig(min_object_points=40, min_object_size_m=0.015))
+    assert len(result.objects) == 2
+    cut, small = result.objects
+    assert "cut_by_border" in cut.flags and "small" not in cut.flags
+    assert "small" in small.flags and "cut_by_border" not in small.flags
+
+
+def test_bare_table_gives_no_objects():
+    result = perceive_geometric(render_scene(Scene(), noise_m=0.001)[0], CFG)
+    assert result.objects == [] and set(np.unique(result.labels)) == {-1, 0}
+
+
+REAL_COUNTS = {"sixdofgn_mustard": 1, "sixdofgn_cheezit": 1, "ucn_demo_000004": 4,
+               "deepim_demo_000001": 5}
+
+
+@pytest.mark.parametrize("name", sorted(REAL_COUNTS))
+def test_real_scene_object_count(name):
+    result = perceive_geometric(load_real(name), CFG)
+    assert len(result.objects) == REAL_COUNTS[name]
+    for obj in result.objects:
+        assert 0.02 < obj.box.extents.max() < 0.35  # household objects, not the table or a chair
+        assert obj.box.center[2] - obj.box.extents[2] / 2 == pytest.approx(0.0, abs=0.01)
+
+
+@pytest.mark.parametrize("name", ["sixdofgn_mustard", "sixdofgn_cheezit"])
+def test_real_single_object_mask_iou(name):
+    frame = load_real(name)
+    gt = np.array(Image.open(SHARED_REAL / name / "gt" / "object_mask.png")) > 0
+    result = perceive_geometric(frame, CFG)
+    predicted = result.labels == 1
+    assert (gt & predicted).sum() / (gt | predicted).sum() > 0.7

@@ -104,7 +104,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     from real2sim.geometry.object import build_objects_geometry
     from real2sim.sim.scene import SceneObject
     from real2sim.sim.stability import check_stability
-    from real2sim.sim.write import assemble_scene
+    from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
 
     timer = _Timer(progress)
@@ -129,18 +129,19 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     if frame.world_from_cam is not None:
         world_from_table = frame.world_from_cam @ np.linalg.inv(perception.table.world_from_cam)
     with timer.stage("mjcf"):
-        xml_path = assemble_scene(perception.table, objects, frame.intrinsics,
-                                  perception.table.world_from_cam, cfg.scene, out_dir,
-                                  world_from_table=world_from_table)
+        xml_path, objects = place_and_write_scene(
+            perception.table, objects, frame.intrinsics, perception.table.world_from_cam,
+            cfg.scene, out_dir, world_from_table=world_from_table)
     with timer.stage("validation"):
         stability = check_stability(xml_path, cfg.validation)
     if cfg.validation.settle:
         from real2sim.sim.stability import apply_settled_poses
         with timer.stage("settle"):
             objects = apply_settled_poses(objects, stability, world_from_table)
-            xml_path = assemble_scene(perception.table, objects, frame.intrinsics,
-                                      perception.table.world_from_cam, cfg.scene, out_dir,
-                                      world_from_table=world_from_table)
+            xml_path, objects = place_and_write_scene(
+                perception.table, objects, frame.intrinsics, perception.table.world_from_cam,
+                cfg.scene, out_dir, world_from_table=world_from_table)
+            stability = check_stability(xml_path, cfg.validation)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)

@@ -64,6 +64,9 @@ def distance_to_parts(points_world: np.ndarray, parts: list[trimesh.Trimesh]) ->
     return np.where(inside > 0, inside, outside)
 
 
+HIDDEN_GROUP = 5  # a geom group render_camera never shows
+
+
 def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
                      intrinsics: CameraIntrinsics,
                      points_world_per_object: list[np.ndarray] | dict[str, np.ndarray],
@@ -74,6 +77,8 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
     points_world_per_object: observed points (N_k, 3) per object in the MJCF world frame,
         either a list (entry k is body object_{k:02d}) or a dict body name -> points.
     Clouds above MAX_POINTS_PER_OBJECT points are strided down (every k-th point).
+    depth_mae_m compares pixels valid in the input that see the table or an object in the
+    render (the floor is left out).
     Returns {"depth_mae_m", "depth_valid_pixels", "point_to_collision_mean_m",
     "point_to_collision_p95_m", "per_object": {name: {"mean_m", "p95_m", "points"}}};
     values are None where nothing could be compared.
@@ -85,6 +90,11 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
     model = load_model(xml_path)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    # The floor stands in for whatever is behind the table in the photo (walls, chairs): it
+    # would dominate the error without saying anything about the scene, so it is not rendered.
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if floor >= 0:
+        model.geom_group[floor] = HIDDEN_GROUP
     _, depth_render = render_camera(model, data, camera, intrinsics.width, intrinsics.height)
     far_m = float(model.vis.map.zfar * model.stat.extent)
     valid = (depth_in > 0) & np.isfinite(depth_in) & (depth_render < FAR_FRACTION * far_m)

@@ -1,0 +1,112 @@
+"""CLI behaviour: exit codes and one-line messages, driven through typer's test runner."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from typer.testing import CliRunner
+
+from real2sim_cli.main import app
+from real2sim_cli import data_commands  # noqa: F401  registers synth/eval/train
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "assets" / "examples" / "tabletop"
+runner = CliRunner()
+
+
+def invoke(*args: str):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def assert_one_line_error(result, code: int, *fragments: str) -> None:
+    assert result.exit_code == code, result.output
+    text = result.output.strip()
+    assert "Traceback" not in text
+    assert text.startswith("error:"), text
+    for fragment in fragments:
+        assert fragment in text, text
+
+
+def test_help_lists_every_command():
+    result = invoke("--help")
+    assert result.exit_code == 0
+    for command in ("build", "validate", "view", "diff", "synth", "eval", "train"):
+        assert command in result.output
+
+
+def test_missing_colour_file_exits_3(tmp_path):
+    result = invoke("build", tmp_path / "nope.png", tmp_path / "depth.png", "--out", tmp_path / "o")
+    assert_one_line_error(result, 3, "nope.png")
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_backend_lists_choices(tmp_path):
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", "--backend", "nerf",
+                    "--out", tmp_path / "o")
+    assert_one_line_error(result, 6, "nerf", "geometric")
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_camera_preset_lists_known_ones(tmp_path):
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", "--camera", "gopro",
+                    "--out", tmp_path / "o")
+    assert_one_line_error(result, 5, "gopro", "realsense_d435")
+
+
+def test_eight_bit_depth_is_refused(tmp_path):
+    Image.fromarray(np.full((48, 64, 3), 120, np.uint8)).save(tmp_path / "depth.png")
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "color.png")
+    result = invoke("build", tmp_path / "color.png", tmp_path / "depth.png",
+                    "--camera", "realsense_d435", "--out", tmp_path / "o")
+    assert_one_line_error(result, 3, "depth.png", "16-bit")
+
+
+def test_all_zero_depth_is_refused(tmp_path):
+    Image.fromarray(np.zeros((48, 64), np.uint16)).save(tmp_path / "depth.png")
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "color.png")
+    result = invoke("build", tmp_path / "color.png", tmp_path / "depth.png",
+                    "--camera", "realsense_d435", "--out", tmp_path / "o")
+    assert_one_line_error(result, 4)
+
+
+def test_bad_config_key_names_valid_keys(tmp_path):
+    (tmp_path / "c.toml").write_text("[scene]\ndensityy = 3\n")
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", "--config",
+                    tmp_path / "c.toml", "--out", tmp_path / "o")
+    assert_one_line_error(result, 6, "densityy", "density_kg_m3")
+
+
+def test_existing_output_needs_overwrite(tmp_path):
+    target = tmp_path / "o"
+    target.mkdir()
+    (target / "keep.txt").write_text("mine")
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", "--out", target)
+    assert_one_line_error(result, 10, "--overwrite")
+    assert (target / "keep.txt").read_text() == "mine"
+
+
+def test_validate_unloadable_file_exits_9_with_mujoco_message(tmp_path):
+    (tmp_path / "bad.xml").write_text("<mujoco><worldbody><geom type='nosuch'/></worldbody></mujoco>")
+    result = invoke("validate", tmp_path / "bad.xml")
+    assert_one_line_error(result, 9, "bad.xml")
+
+
+def test_diff_on_unloadable_file_exits_2(tmp_path):
+    (tmp_path / "bad.xml").write_text("<mujoco><worldbody><body><geom/></body>")
+    result = invoke("diff", tmp_path / "bad.xml", tmp_path / "bad.xml")
+    assert_one_line_error(result, 2, "bad.xml")
+
+
+def test_view_without_display_says_so(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    (tmp_path / "s.xml").write_text("<mujoco/>")
+    result = invoke("view", tmp_path / "s.xml")
+    assert_one_line_error(result, 9, "display")
+
+
+def test_missing_dataset_is_a_data_error(tmp_path):
+    result = invoke("eval", tmp_path / "nodata", "--quiet")
+    assert_one_line_error(result, 13, "nodata")

@@ -143,7 +143,9 @@ def fit_min_volume_box_3d(points: np.ndarray) -> OrientedBox:
             c, s = np.cos(angle), np.sin(angle)
             u = c * e1 + s * e2
             v = -s * e1 + c * e2
-            centre = centre_2d[0] * e1 + centre_2d[1] * e2 + 0.5 * (height.min() + height.max()) * axis
-            best = (volume, np.stack([u, v, axis], axis=1), np.array([*sizes, extent_axis]), centre)
+            centre = (centre_2d[0] * e1 + centre_2d[1] * e2
+                      + 0.5 * (height.min() + height.max()) * axis)
+            best = (volume, np.stack([u, v, axis], axis=1), np.array([*sizes, extent_axis]),
+                    centre)
     rotation, extents = canonicalize_axes(best[1], best[2])
     return OrientedBox(center=best[3], rotation=rotation, extents=extents)

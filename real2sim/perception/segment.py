@@ -13,8 +13,9 @@ colour-only cuts (geometrically continuous) is a decal or highlight and is merge
 neighbour closest in mean colour.
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
-its largest extent is below min_object_size_m (both after trimming the skirt, see trim_skirt), when it rises less than FLAT_HEIGHT_M above the
-table (sensor ripple of the table itself), or when its footprint lies outside the table.
+its largest extent is below min_object_size_m (both after trimming the skirt, see
+trim_skirt), when it rises less than FLAT_HEIGHT_M above the table (sensor ripple of the table
+itself), or when its median xy lies outside the convex hull of the table inliers.
 """
 from __future__ import annotations
 
@@ -33,9 +34,9 @@ GRID_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (0, 2), (2, 0), (2, 2), (2, -2)
 EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this much
 FLAT_HEIGHT_M = 0.012  # components lower than this above the table are table ripple
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
-NORMAL_NEIGHBOURS = 10
+NORMAL_NEIGHBOURS = 10  # open3d normal estimation neighbours (small keeps creases sharp)
 SKIRT_BAND_M = 0.025  # base band where table ripple and depth-edge bleeding join objects
-SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are a skirt  # open3d normal estimation neighbours (small keeps creases sharp)
+SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are a skirt
 MERGE_PASSES = 3
 
 
@@ -57,7 +58,8 @@ def select_above_table(points_world: np.ndarray, table: TablePlane, cfg: Percept
     xmin, xmax, ymin, ymax = table.extent_world
     z = points_world[:, 2]
     x, y = points_world[:, 0], points_world[:, 1]
-    z_min = max(cfg.above_table_min_m, TABLE_NOISE_SIGMAS * estimate_table_noise(points_world, cfg))
+    noise_m = estimate_table_noise(points_world, cfg)
+    z_min = max(cfg.above_table_min_m, TABLE_NOISE_SIGMAS * noise_m)
     keep = (z >= z_min) & (z <= cfg.above_table_max_m)
     keep &= (x >= xmin - EXTENT_MARGIN_M) & (x <= xmax + EXTENT_MARGIN_M)
     keep &= (y >= ymin - EXTENT_MARGIN_M) & (y <= ymax + EXTENT_MARGIN_M)

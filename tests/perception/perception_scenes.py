@@ -1,4 +1,5 @@
-"""Test scenes for perception: synthetic tabletop frames rendered by analytic ray casting, and the real captures.
+"""Test scenes for perception: synthetic tabletop frames rendered by analytic ray casting,
+and the real captures.
 
 A scene is a table (z = 0, a finite rectangle) seen by an oblique pinhole camera, with yawed
 boxes and upright cylinders on it. Rendering is exact (no noise unless asked), so tests can

@@ -30,10 +30,16 @@ def check_grid(grid: OccupancyGrid, name: str = "object") -> np.ndarray:
 
 
 def orient_outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """Flip all faces in place when the signed volume is negative (normals pointing inwards)."""
+    """New mesh with every face flipped when the signed volume is negative (inward normals).
+
+    Built fresh rather than with Trimesh.invert(): cached face normals of split/concatenated
+    meshes can survive an in-place flip.
+    """
+    faces = np.asarray(mesh.faces)
     if mesh.volume < 0:
-        mesh.invert()
-    return mesh
+        faces = faces[:, ::-1]
+    return trimesh.Trimesh(np.array(mesh.vertices, float), np.ascontiguousarray(faces),
+                           process=False)
 
 
 def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> trimesh.Trimesh:

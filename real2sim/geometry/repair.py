@@ -123,10 +123,10 @@ def manifold_round_trip(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
     if solid.status() != manifold3d.Error.NoError or solid.is_empty():
         return None
     out_mesh = solid.to_mesh64()
-    out = trimesh.Trimesh(np.asarray(out_mesh.vert_properties)[:, :3],
-                          np.asarray(out_mesh.tri_verts, np.int64), process=True)
-    if out.volume < 0:
-        out.invert()
+    faces = np.asarray(out_mesh.tri_verts, np.int64)
+    out = trimesh.Trimesh(np.asarray(out_mesh.vert_properties)[:, :3], faces, process=True)
+    if out.volume < 0:  # manifold3d keeps the input's orientation; make it outward
+        out = trimesh.Trimesh(out.vertices, out.faces[:, ::-1], process=False)
     return out if is_solid(out) else None
 
 
@@ -150,7 +150,8 @@ def convex_hull_fallback(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
 
 def make_watertight(mesh: trimesh.Trimesh, cfg: MeshConfig,
                     name: str = "object") -> trimesh.Trimesh:
-    """Clean, Taubin-smooth, simplify to cfg.max_faces and make `mesh` a closed 2-manifold.
+    """Clean, Taubin-smooth (cfg.smooth_iterations shrink+inflate pairs), simplify to
+    cfg.max_faces and make `mesh` a closed 2-manifold.
 
     mesh: marching-cubes output (box frame, metres). Returns a new mesh that is watertight,
     consistently wound and of positive volume; if manifold3d cannot make one, the convex hull
@@ -161,9 +162,11 @@ def make_watertight(mesh: trimesh.Trimesh, cfg: MeshConfig,
         raise GeometryError(f"{name}: mesh has {len(cleaned.faces)} valid triangles; nothing to "
                             "repair (check the occupancy grid)")
     if cfg.smooth_iterations > 0:
-        # Taubin (lambda > 0, mu < 0 steps) smooths the voxel staircase without shrinking.
+        # Taubin smooths the voxel staircase without shrinking, but only in whole pairs:
+        # trimesh alternates shrink (odd step) and inflate (even step), and an odd count
+        # ends on a shrink (-10 % volume on a 4-voxel box). One iteration = one pair.
         trimesh.smoothing.filter_taubin(cleaned, lamb=0.5, nu=0.53,
-                                        iterations=int(cfg.smooth_iterations))
+                                        iterations=2 * int(cfg.smooth_iterations))
     simple = simplify_mesh(cleaned, cfg.max_faces)
     solid = manifold_round_trip(simple)
     if solid is None and simple is not cleaned:

@@ -1,0 +1,128 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+
+from real2sim.config import MeshConfig
+from real2sim.errors import ConfigError, GeometryError
+from real2sim.geometry import decompose
+from real2sim.geometry.decompose import (cache_key, decompose_convex, decompose_many,
+                                         resolve_cache_dir, to_valid_hull)
+from real2sim.geometry.marching import extract_mesh
+from real2sim.geometry.quality import measure_decomposition
+from real2sim.geometry.repair import make_watertight
+
+
+@pytest.fixture
+def l_mesh(grids) -> trimesh.Trimesh:
+    return make_watertight(extract_mesh(grids.l_shape(), MeshConfig()), MeshConfig())
+
+
+def forbid_coacd(monkeypatch):
+    def fail(*args, **kwargs):
+        raise AssertionError("CoACD must not run here")
+    monkeypatch.setattr(decompose, "run_coacd", fail)
+
+
+def test_l_shape_gives_several_convex_parts(l_mesh, dec_cfg):
+    parts, flags = decompose_convex(l_mesh, dec_cfg)
+    assert flags == []
+    assert len(parts) >= 2
+    for part in parts:
+        assert part.is_convex and part.volume > 0
+        assert 4 <= len(part.vertices) <= dec_cfg.max_ch_vertex
+    quality = measure_decomposition(l_mesh, parts)
+    assert quality["iou"] >= 0.85
+    assert quality["volume_ratio"] < 1.2
+
+
+def test_same_input_gives_identical_parts(l_mesh, dec_cfg, tmp_path):
+    first, _ = decompose_convex(l_mesh, dec_cfg)
+    other = dataclasses.replace(dec_cfg, cache_dir=str(tmp_path / "second"))
+    second, _ = decompose_convex(l_mesh, other)
+    assert len(first) == len(second)
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.faces, b.faces)
+
+
+def test_cache_hit_skips_coacd(l_mesh, dec_cfg, monkeypatch):
+    fresh, _ = decompose_convex(l_mesh, dec_cfg)
+    assert list(resolve_cache_dir(dec_cfg).glob("*.npz"))
+    forbid_coacd(monkeypatch)
+    cached, flags = decompose_convex(l_mesh, dec_cfg)
+    assert flags == []
+    for a, b in zip(fresh, cached, strict=True):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.faces, b.faces)
+
+
+def test_cache_key_ignores_workers_but_not_coacd_arguments(l_mesh, dec_cfg):
+    key = cache_key(l_mesh, dec_cfg)
+    assert cache_key(l_mesh, dataclasses.replace(dec_cfg, workers=4, cache_dir="x")) == key
+    assert cache_key(l_mesh, dataclasses.replace(dec_cfg, threshold=0.2)) != key
+
+
+def test_cache_dir_follows_environment(monkeypatch, dec_cfg, tmp_path):
+    no_dir = dataclasses.replace(dec_cfg, cache_dir="")
+    monkeypatch.setenv("REAL2SIM_CACHE_DIR", str(tmp_path / "env"))
+    assert resolve_cache_dir(no_dir) == tmp_path / "env"
+    monkeypatch.delenv("REAL2SIM_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert resolve_cache_dir(no_dir) == tmp_path / "xdg" / "real2sim" / "coacd"
+
+
+def test_coacd_failure_falls_back_to_hull(l_mesh, dec_cfg, monkeypatch):
+    def crash(*args, **kwargs):
+        raise RuntimeError("simulated CoACD crash")
+    monkeypatch.setattr(decompose, "run_coacd", crash)
+    parts, flags = decompose_convex(l_mesh, dec_cfg)
+    assert flags == ["hull_fallback"]
+    assert len(parts) == 1 and parts[0].is_convex
+    # Capped to max_ch_vertex vertices, the hull loses a little of its volume.
+    assert 0.97 * l_mesh.convex_hull.volume < parts[0].volume <= l_mesh.convex_hull.volume + 1e-12
+    assert not list(resolve_cache_dir(dec_cfg).glob("*.npz"))  # fallbacks are not cached
+
+
+def test_empty_coacd_output_falls_back_to_hull(l_mesh, dec_cfg, monkeypatch):
+    flat = [(np.zeros((3, 3)), np.array([[0, 1, 2]]))]
+    monkeypatch.setattr(decompose, "run_coacd", lambda *a, **k: flat)
+    parts, flags = decompose_convex(l_mesh, dec_cfg)
+    assert flags == ["hull_fallback"] and len(parts) == 1
+
+
+def test_flat_mesh_raises(dec_cfg, monkeypatch):
+    monkeypatch.setattr(decompose, "run_coacd", lambda *a, **k: [])
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]])
+    with pytest.raises(GeometryError, match="object_07"):
+        decompose_convex(flat, dec_cfg, name="object_07")
+
+
+def test_hull_vertices_are_capped():
+    points = np.random.default_rng(0).normal(size=(500, 3))
+    points /= np.linalg.norm(points, axis=1, keepdims=True)
+    hull = to_valid_hull(points * 0.05, max_vertices=16)
+    assert len(hull.vertices) <= 16 and hull.is_convex and hull.volume > 0
+
+
+def test_bad_config_raises(l_mesh, dec_cfg):
+    with pytest.raises(ConfigError, match="preprocess_mode"):
+        decompose_convex(l_mesh, dataclasses.replace(dec_cfg, preprocess_mode="sometimes"))
+
+
+def test_decompose_many_keeps_input_order(l_mesh, dec_cfg, monkeypatch):
+    boxes = [trimesh.creation.box([0.02 * (i + 1), 0.03, 0.04]) for i in range(3)]
+    # Served from the pool of spawned workers (CoACD really runs there).
+    results = decompose_many(boxes, dataclasses.replace(dec_cfg, workers=2))
+    assert len(results) == 3
+    for box, (parts, flags) in zip(boxes, results):
+        assert flags == []
+        total = sum(p.volume for p in parts)
+        assert total == pytest.approx(box.volume, rel=0.05)
+    # Second call: all cache hits, CoACD never runs, same order.
+    forbid_coacd(monkeypatch)
+    again = decompose_many(boxes, dataclasses.replace(dec_cfg, workers=2))
+    for (a, _), (b, _) in zip(results, again, strict=True):
+        np.testing.assert_array_equal(np.vstack([p.vertices for p in a]),
+                                      np.vstack([p.vertices for p in b]))

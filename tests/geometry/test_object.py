@@ -1,0 +1,37 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from real2sim.config import MeshConfig
+from real2sim.errors import GeometryError
+from real2sim.geometry.object import build_object_geometry, build_objects_geometry
+from real2sim.geometry.repair import is_solid
+
+
+def test_sphere_object_has_consistent_geometry(grids, dec_cfg):
+    geom = build_object_geometry(grids.sphere(16, 5.0), MeshConfig(), dec_cfg, 500.0,
+                                 name="object_00")
+    assert is_solid(geom.visual)
+    assert geom.flags == []
+    assert geom.mass.mass == pytest.approx(500.0 * geom.visual.volume)
+    np.testing.assert_allclose(geom.mass.com, 0.0, atol=2e-4)  # centred sphere
+    assert geom.collision_parts and all(p.is_convex for p in geom.collision_parts)
+
+
+def test_many_objects_keep_order_and_names(grids, dec_cfg):
+    shapes = [grids.box((4, 4, 4)), grids.l_shape(), grids.box((8, 4, 3))]
+    geoms = build_objects_geometry(shapes, ["object_00", "object_01", "object_02"],
+                                   MeshConfig(), dataclasses.replace(dec_cfg, workers=1), 800.0)
+    volumes = [g.mass.volume_m3 for g in geoms]
+    v = grids.voxel_m ** 3
+    assert volumes[0] == pytest.approx(64 * v, rel=0.15)
+    assert volumes[2] == pytest.approx(96 * v, rel=0.15)
+    assert len(geoms[1].collision_parts) >= 2
+
+
+def test_empty_object_raises_with_its_name(grids, dec_cfg):
+    empty = grids.centred(np.zeros((8, 8, 8), np.float32))
+    with pytest.raises(GeometryError, match="object_01"):
+        build_objects_geometry([grids.sphere(12, 4.0), empty], ["object_00", "object_01"],
+                               MeshConfig(), dec_cfg, 500.0)

@@ -58,7 +58,7 @@ class SynthConfig:
     noise_holes: bool = True  # random elliptical holes (specular / IR-absorbing patches)
     holes_per_image: float = 4.0  # Poisson mean number of holes at 640x480
     hole_radius_px: tuple[float, float] = (2.0, 9.0)  # hole semi-axis range at 640x480
-    noise_quantise: bool = True  # round to the stereo disparity step (at least 1 mm)
+    noise_quantise: bool = True  # snap to stereo disparity levels, then to whole millimetres
     disparity_step_px: float = 0.08  # D435 subpixel accuracy
     baseline_m: float = 0.05  # D435 stereo baseline
     # --- output ---

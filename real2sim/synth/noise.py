@@ -92,8 +92,12 @@ def add_holes(depth_m: np.ndarray, rng: np.random.Generator, cfg: SynthConfig) -
 
 
 def quantise_depth(depth_m: np.ndarray, fx: float, cfg: SynthConfig) -> np.ndarray:
-    """Round to the stereo depth step z^2 x disparity_step / (fx x baseline), at least 1 mm."""
-    step = np.maximum(depth_m * depth_m * np.float32(cfg.disparity_step_px / (fx * cfg.baseline_m)),
-                      np.float32(0.001))
-    out = np.round(depth_m / step) * step
-    return np.where(depth_m > 0, out, 0.0).astype(np.float32)
+    """Snap to the stereo levels (disparity rounded to disparity_step_px, so the depth step
+    is z^2 x step / (fx x baseline), ~1.3 mm at 0.7 m), then to whole millimetres."""
+    valid = depth_m > 0
+    focal_baseline = np.float32(fx * cfg.baseline_m)  # pixel metres
+    step = np.float32(cfg.disparity_step_px)
+    disparity = focal_baseline / np.where(valid, depth_m, 1.0)
+    levels = np.maximum(np.round(disparity / step), 1.0) * step
+    out = np.round(focal_baseline / levels * 1000.0) / 1000.0
+    return np.where(valid, out, 0.0).astype(np.float32)

@@ -196,14 +196,24 @@ def _remesh_signed_distance(mesh: trimesh.Trimesh, pitch_m: float) -> trimesh.Tr
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
                         o3d.core.Tensor(mesh.faces.astype(np.uint32)))
-    lo = mesh.bounds[0] - 3 * pitch_m
+    # an irrational-ish offset keeps flat faces off the grid planes (sdf == 0 exactly at grid
+    # points makes marching cubes emit degenerate, non-manifold triangles)
+    lo = mesh.bounds[0] - 3.3819 * pitch_m
     shape = np.ceil((mesh.extents + 6 * pitch_m) / pitch_m).astype(int) + 1
     grid = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), axis=-1)
     points = (grid.reshape(-1, 3) * pitch_m + lo).astype(np.float32)  # (G^3, 3)
     sdf = scene.compute_signed_distance(o3d.core.Tensor(points), nthreads=1,
                                         nsamples=5).numpy().reshape(shape)
+    sdf = np.pad(sdf[1:-1, 1:-1, 1:-1], 1, constant_values=pitch_m)  # outside at the border
     verts, faces, _, _ = measure.marching_cubes(sdf, level=0.0)
     result = trimesh.Trimesh(verts * pitch_m + lo, faces[:, ::-1], process=True)
+    result.update_faces(result.nondegenerate_faces())  # zero-area MC triangles pinch edges
+    result.merge_vertices()
+    result.remove_unreferenced_vertices()
+    # sign errors near holes leave tiny bubbles; the object is the largest piece
+    pieces = result.split(only_watertight=False)
+    if len(pieces) > 1:
+        result = max(pieces, key=lambda piece: len(piece.faces))
     if result.volume < 0:
         result.invert()
     return result

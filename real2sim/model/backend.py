@@ -18,12 +18,14 @@ from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.model.compose import SlotBoxes
 from real2sim.model.dreamup3d import DreamUp3D, ModelOutput
-from real2sim.model.pointcloud import crop_workspace, filter_dbscan, sample_fixed
+from real2sim.model.pointcloud import crop_workspace, sample_clean_points
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
 
 MIN_SLOT_POINTS = 12  # sampled points a slot needs to count as an object (of N = 2048)
 MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
-WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5  # as the training default (TrainConfig)
+# as the training defaults (TrainConfig): workspace crop and DBSCAN filter
+WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5
+DBSCAN_EPS_M, DBSCAN_MIN_POINTS = 0.02, 8
 _MODELS: dict[tuple[str, str], tuple[DreamUp3D, int]] = {}
 
 
@@ -68,8 +70,8 @@ def make_grid(model: DreamUp3D, out: ModelOutput, slot: int, voxel_m: float
 
 
 def prepare_points(frame: RGBDFrame, cfg: BuildConfig, table=None):
-    """Back-project, fit the table (unless given), crop, DBSCAN-filter: table, world points,
-    colours, pixel ids."""
+    """Back-project, fit the table (unless given), crop to the workspace: table, world
+    points, colours, pixel ids (DBSCAN filtering happens when sampling N points)."""
     from real2sim.perception.backproject import backproject_depth
     from real2sim.perception.plane import fit_support_plane, transform_points
 
@@ -78,7 +80,6 @@ def prepare_points(frame: RGBDFrame, cfg: BuildConfig, table=None):
         table = fit_support_plane(points_cam, colors, frame, cfg.perception)
     points_world = transform_points(table.world_from_cam, points_cam)
     keep = crop_workspace(points_world, WORKSPACE_HALF_M, WORKSPACE_TOP_M)
-    keep[keep] = filter_dbscan(points_world[keep], 0.02, 8)
     if keep.sum() < 16:
         raise PerceptionError(f"only {int(keep.sum())} depth points lie in the {WORKSPACE_HALF_M}"
                               " m workspace around the table centre; point the camera at the "
@@ -103,7 +104,7 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
     table, pts, cols, pixels = prepare_points(frame, cfg)
     timings["prepare"] = time.perf_counter() - t0
     rng = np.random.default_rng(cfg.seed)
-    sample = sample_fixed(n, len(pts), rng)
+    sample = sample_clean_points(pts, n, DBSCAN_EPS_M, DBSCAN_MIN_POINTS, rng)
     p_t = torch.as_tensor(pts[sample], dtype=torch.float32, device=device).unsqueeze(0)
     c_t = torch.as_tensor(cols[sample], dtype=torch.float32, device=device).unsqueeze(0)
     t1 = time.perf_counter()
@@ -147,7 +148,7 @@ def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
         return geo
     _, pts, cols, pixels = prepare_points(frame, cfg, table=geo.table)
     rng = np.random.default_rng(cfg.seed)
-    sample = sample_fixed(model.cfg.num_points, len(pts), rng)
+    sample = sample_clean_points(pts, model.cfg.num_points, DBSCAN_EPS_M, DBSCAN_MIN_POINTS, rng)
     label_of_pixel = geo.labels.reshape(-1)
     lab = label_of_pixel[pixels[sample]]  # 0 table, k+1 object k, -1 none
     k_obj = len(geo.objects)

@@ -29,21 +29,30 @@ def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ transform[:3, :3].T + transform[:3, 3]
 
 
-def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int,
-                  voxel_m: float = 0.005) -> np.ndarray:
-    """(P,) bool keep-mask: points whose voxel-downsampled representative belongs to a DBSCAN
-    cluster (paper: DBSCAN removes depth noise at edges). Clustering runs on the voxel grid
-    (one point per voxel_m cell) so a 300k-point frame costs well under a second."""
+def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarray:
+    """(P,) bool: points that belong to a DBSCAN cluster (paper: DBSCAN removes the depth
+    noise at object edges; isolated flying pixels end up as DBSCAN noise)."""
     import open3d as o3d  # local import: open3d must load before coacd (see docs)
 
     if len(points) == 0:
         return np.zeros(0, dtype=bool)
-    keys = np.floor(points / voxel_m).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    reps = points[first]
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(reps))
-    labels = np.asarray(pcd.cluster_dbscan(eps=eps_m, min_points=min_points))
-    return labels[inverse.reshape(-1)] >= 0
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    return np.asarray(pcd.cluster_dbscan(eps=eps_m, min_points=min_points)) >= 0
+
+
+def sample_clean_points(points: np.ndarray, count: int, eps_m: float, min_points: int,
+                        rng: np.random.Generator, oversample: int = 4) -> np.ndarray:
+    """`count` indices (random order) of DBSCAN-clean points out of (P, 3) points.
+
+    DBSCAN runs on a random subset of oversample x count points (a 300k-pixel frame would
+    take seconds); eps_m must suit that subset's spacing (2 cm for 8k points on a tabletop).
+    """
+    cand = sample_fixed(min(len(points), oversample * count), len(points), rng)
+    ok = cand[filter_dbscan(points[cand], eps_m, min_points)]
+    if len(ok) < 16:
+        raise PerceptionError(f"only {len(ok)} of {len(cand)} sampled points survive the "
+                              "DBSCAN noise filter; the depth is mostly noise or empty")
+    return ok[sample_fixed(count, len(ok), rng)]
 
 
 def fit_plane_ransac(points: np.ndarray, distance_m: float, iterations: int,

@@ -48,6 +48,7 @@ class TrainConfig:
     checkpoint_every: int = 100  # steps between checkpoints
     log_every: int = 10  # steps between log.jsonl lines
     max_scenes: int = 0  # use only the first this many scenes (0 = all)
+    time_budget_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = off
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     threads: int = 1  # torch CPU threads (the team shares two cores)
 

@@ -19,14 +19,14 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from real2sim.errors import DataError
-from real2sim.model.pointcloud import (backproject_pixels, crop_workspace, filter_dbscan,
-                                       fit_plane_ransac, sample_fixed, transform_points)
+from real2sim.errors import DataError, PerceptionError
+from real2sim.model.pointcloud import (backproject_pixels, crop_workspace, fit_plane_ransac,
+                                       sample_clean_points, sample_fixed, transform_points)
 from real2sim.synth.dataset import SynthScene, load_dataset
 from real2sim.train.config import TrainConfig
 from real2sim.train.losses import LossBatch
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 # arrays stored once per scene (shared by its V input samples), indexed by "scene_index"
 SCENE_KEYS = ("pool_points", "pool_colors", "pool_view", "origins", "depth", "cam_from_world",
               "intrinsics")
@@ -58,11 +58,10 @@ def prepare_scene_views(scene: SynthScene, cfg: TrainConfig, rng: np.random.Gene
         k = view.intrinsics
         intr.append([k.fx / st, k.fy / st, (k.cx + 0.5) / st - 0.5, (k.cy + 0.5) / st - 0.5])
         # input cloud of this view
-        ok = filter_dbscan(pts_world, cfg.dbscan_eps_m, cfg.dbscan_min_points)
-        if ok.sum() < 16:
-            raise DataError(f"{scene.path}/view_{v:02d}: only {int(ok.sum())} points survive "
-                            "the workspace crop and DBSCAN filter; check the camera pose")
-        idx = np.flatnonzero(ok)[sample_fixed(n, int(ok.sum()), rng)]
+        try:
+            idx = sample_clean_points(pts_world, n, cfg.dbscan_eps_m, cfg.dbscan_min_points, rng)
+        except PerceptionError as exc:
+            raise DataError(f"{scene.path}/view_{v:02d}: {exc}; check the camera pose") from None
         sub = rng.choice(len(pts_world), min(len(pts_world), 3000), replace=False)
         plane, _ = fit_plane_ransac(pts_world[sub], 0.008, 100, rng)
         plane_z = float(np.clip(-plane[3] / max(plane[2], 1e-3), -0.03, 0.03))

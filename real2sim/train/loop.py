@@ -94,8 +94,11 @@ def train(data_dir: str | Path, cfg: TrainConfig, out_dir: str | Path, resume: b
         if step % cfg.log_every == 0 or step == cfg.steps:
             with log_path.open("a") as f:
                 f.write(json.dumps(record) + "\n")
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps:
+        over_budget = cfg.time_budget_s > 0 and time.monotonic() - start > cfg.time_budget_s
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps or over_budget:
             save_checkpoint(ckpt_path, model, optimizer, step, cfg)
+        if over_budget:  # shared CPU: the wall-time budget decides, steps is an upper bound
+            break
     if not ckpt_path.is_file():  # resumed at or beyond cfg.steps with no file: write one
         save_checkpoint(ckpt_path, model, optimizer, step, cfg)
     return ckpt_path

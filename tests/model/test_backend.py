@@ -1,0 +1,82 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+from tiny_dataset import write_tiny_dataset
+
+from real2sim.config import BuildConfig, ModelConfig
+from real2sim.errors import ConfigError, ModelError
+from real2sim.model.backend import perceive_dreamup3d
+from real2sim.model.config import tiny_model_config
+from real2sim.model.dreamup3d import DreamUp3D
+from real2sim.train.checkpoint import save_checkpoint
+from real2sim.train.config import TrainConfig
+from real2sim.types import CameraIntrinsics, RGBDFrame
+
+
+@pytest.fixture(scope="module")
+def tiny_setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("backend")
+    data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
+    view = data / "scene_00000" / "view_00"
+    cam = json.loads((view / "camera.json").read_text())
+    frame = RGBDFrame(color=np.asarray(Image.open(view / "color.png")),
+                      depth_m=np.asarray(Image.open(view / "depth.png")).astype(np.float32) / 1000,
+                      intrinsics=CameraIntrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"],
+                                                  cam["width"], cam["height"]))
+    torch.manual_seed(0)
+    cfg = TrainConfig(model=tiny_model_config(num_points=256, num_slots=3))
+    ckpt = save_checkpoint(root / "tiny.pt", DreamUp3D(cfg.model), None, 0, cfg)
+    return frame, BuildConfig(model=ModelConfig(checkpoint=str(ckpt), device="cpu"))
+
+
+def test_full_backend_returns_a_consistent_perception_result(tiny_setup):
+    frame, cfg = tiny_setup
+    result = perceive_dreamup3d(frame, cfg)
+    assert result.labels.shape == frame.depth_m.shape
+    assert (result.labels[frame.depth_m == 0] == -1).all()
+    assert result.labels.max() == len(result.objects)
+    for k, obj in enumerate(result.objects):
+        assert (result.labels.reshape(-1)[obj.pixel_indices] == k + 1).all()
+        g = obj.grid.occupancy
+        assert g.ndim == 3 and g.shape[0] == g.shape[1] == g.shape[2]
+        assert ((g >= 0) & (g <= 1)).all() and obj.latent.shape == (8,)
+        assert np.allclose(obj.box.rotation.T @ obj.box.rotation, np.eye(3), atol=1e-5)
+    again = perceive_dreamup3d(frame, cfg)
+    assert np.array_equal(again.labels, result.labels)
+    partial = perceive_dreamup3d(frame, cfg, observed_fraction=0.3)
+    assert partial.labels.shape == frame.depth_m.shape
+
+
+def test_shape_only_keeps_geometric_segmentation(tiny_setup):
+    from real2sim.perception.geometric import perceive_geometric
+
+    frame, cfg = tiny_setup
+    geo = perceive_geometric(frame, cfg.perception, complete=False)
+    learned = perceive_dreamup3d(frame, cfg, shape_only=True)
+    assert np.array_equal(geo.labels, learned.labels)
+    for a, b in zip(geo.objects, learned.objects):
+        assert np.allclose(a.box.center, b.box.center)
+        assert "learned_completion" in b.flags and b.latent is not None
+
+
+def test_bad_options_and_checkpoints_raise(tiny_setup, tmp_path):
+    frame, cfg = tiny_setup
+    with pytest.raises(ConfigError, match="observed_fraction"):
+        perceive_dreamup3d(frame, cfg, observed_fraction=0.0)
+    missing = BuildConfig(model=ModelConfig(checkpoint=str(tmp_path / "none.pt")))
+    with pytest.raises(ModelError, match="not found"):
+        perceive_dreamup3d(frame, missing)
+
+
+def test_real_capture_runs(real_capture_dirs, tiny_setup):
+    from real2sim.config import InputConfig
+    from real2sim.io.frame import load_frame
+
+    _, cfg = tiny_setup
+    d = real_capture_dirs[0]
+    frame = load_frame(d / "color.png", d / "depth.png", None, None, InputConfig())
+    result = perceive_dreamup3d(frame, cfg)
+    assert result.labels.shape == frame.depth_m.shape

@@ -12,6 +12,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import project_points
+from real2sim.perception.denoise import voxelize_points
 from real2sim.types import OccupancyGrid, OrientedBox, RGBDFrame, TablePlane
 
 MARGIN_VOXELS = 1  # empty voxels around the box so marching cubes closes the surface
@@ -110,7 +111,8 @@ def complete_observed_only(points_world: np.ndarray, box: OrientedBox,
     extruded_box = to_box_frame(np.vstack([points_world, on_table]), box)
     filled = voxelize_observed(to_box_frame(points_world, box), shape, origin_box, voxel_size)
     try:
-        hull = ConvexHull(extruded_box)
+        # voxel centroids change the hull by < half a voxel but cut its facets (and time) a lot
+        hull = ConvexHull(voxelize_points(extruded_box, voxel_size)[0])
         centers = grid.centers_box()
         # half a voxel of slack keeps thin walls of the hull
         inside = np.all(centers @ hull.equations[:, :3].T + hull.equations[:, 3]

@@ -206,6 +206,10 @@ def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildCon
     from real2sim.io.atomic import atomic_output_dir
     from real2sim.io.frame import load_frame
 
+    from real2sim.errors import OutputError
+    resolve_backend(cfg.backend)  # fail on a bad name before any work
+    if Path(out_dir).exists() and not overwrite:
+        raise OutputError(f"{out_dir} exists; pass --overwrite to replace it or choose another --out")
     timer = _Timer(progress)
     with timer.stage("load"):
         frame = load_frame(Path(color_path), Path(depth_path), camera, extrinsics, cfg.input,

@@ -129,7 +129,7 @@ class ObjectEstimate:
 @dataclass
 class PerceptionResult:
     """Output of every backend: the table and the objects in a deterministic order
-    (sorted by distance of the box centre from the world origin, then x)."""
+    (sorted by box centre x, then y, in the table frame, rounded to mm)."""
 
     table: TablePlane
     objects: list[ObjectEstimate]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -28,6 +29,7 @@ from real2sim.synth.render import (SceneRaycaster, make_intrinsics, sample_camer
 from real2sim.synth.shapes import list_mesh_files, sample_shape
 
 ProgressFn = Callable[[int, int], None]
+_NUMBER_LIST = re.compile(r"\[\s*(-?[0-9][-0-9.eE+]*(?:,\s*-?[0-9][-0-9.eE+]*)*)\s*\]")
 _STREAMS = ("objects", "drop", "colors", "cameras", "wood", "render", "noise")
 
 
@@ -162,7 +164,14 @@ def _round_matrix(matrix: np.ndarray) -> list[list[float]]:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    path.write_text(format_json(data))
+
+
+def format_json(data: dict) -> str:
+    """Sorted-key JSON, indented, with lists of plain numbers on one line (matrix rows)."""
+    text = json.dumps(data, indent=1, sort_keys=True)
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(
+        v.strip() for v in m.group(1).split(",")) + "]", text) + "\n"
 
 
 def _init_worker() -> None:

@@ -56,6 +56,7 @@ def test_shape_only_keeps_geometric_segmentation(tiny_setup):
     frame, cfg = tiny_setup
     geo = perceive_geometric(frame, cfg.perception, complete=False)
     learned = perceive_dreamup3d(frame, cfg, shape_only=True)
+    assert len(geo.objects) == len(learned.objects) == 2  # the two ray-cast boxes
     assert np.array_equal(geo.labels, learned.labels)
     for a, b in zip(geo.objects, learned.objects):
         assert np.allclose(a.box.center, b.box.center)

@@ -13,13 +13,14 @@ import re
 import shutil
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from real2sim.errors import OutputError
+from real2sim.errors import ConfigError, OutputError
 from real2sim.synth.config import SynthConfig
 from real2sim.synth.dataset import FORMAT_NAME, FORMAT_VERSION
 from real2sim.synth.drop import drop_objects
@@ -66,14 +67,13 @@ def generate_dataset(out_dir: str | Path, n_scenes: int, n_views: int, seed: int
             if progress:
                 progress(done, n_scenes)
     else:
-        with ProcessPoolExecutor(max_workers=min(cfg.workers, n_scenes),
-                                 mp_context=get_context("spawn"),
-                                 initializer=_init_worker) as pool:
-            futures = [pool.submit(generate_scene, *job) for job in jobs]
-            for done, future in enumerate(as_completed(futures), start=1):
-                future.result()  # re-raise a worker's error here
-                if progress:
-                    progress(done, n_scenes)
+        try:
+            _run_pool(jobs, cfg.workers, progress)
+        except BrokenProcessPool:
+            raise ConfigError(
+                "synth: a worker process died. Scripts that call generate_dataset with "
+                "workers > 1 must guard their entry point with `if __name__ == \"__main__\":` "
+                "(workers are spawned); or set workers = 1") from None
     info = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "seed": int(seed),
             "scenes": n_scenes, "views": n_views, "config": cfg.to_dict()}
     _write_json(tmp / "dataset.json", info)
@@ -81,6 +81,17 @@ def generate_dataset(out_dir: str | Path, n_scenes: int, n_views: int, seed: int
         shutil.rmtree(out_dir)
     os.replace(tmp, out_dir)
     return out_dir
+
+
+def _run_pool(jobs: list[tuple], workers: int, progress: ProgressFn | None) -> None:
+    # spawn, not fork: the parent may hold open3d / torch thread pools that fork would break
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn"),
+                             initializer=_init_worker) as pool:
+        futures = [pool.submit(generate_scene, *job) for job in jobs]
+        for done, future in enumerate(as_completed(futures), start=1):
+            future.result()  # re-raise a worker's error here
+            if progress:
+                progress(done, len(jobs))
 
 
 def scene_streams(seed: int, index: int) -> dict[str, np.random.SeedSequence]:

@@ -7,6 +7,7 @@ folder and renamed into place only when complete, so a crash never leaves a half
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -36,13 +37,17 @@ _STREAMS = ("objects", "drop", "colors", "cameras", "wood", "render", "noise")
 
 def generate_dataset(out_dir: str | Path, n_scenes: int, n_views: int, seed: int,
                      cfg: SynthConfig | None = None, progress: ProgressFn | None = None,
-                     overwrite: bool = False) -> Path:
+                     overwrite: bool = False, workers: int | None = None) -> Path:
     """Generate `n_scenes` scenes of `n_views` views into out_dir; returns out_dir.
 
     progress(done, total) is called in the parent after each finished scene. Runs
-    cfg.workers processes (1 = in-process). OutputError when out_dir exists and not overwrite.
+    `workers` (default cfg.workers) processes, 1 = in-process; the output does not depend on
+    it. OutputError when out_dir exists and not overwrite.
     """
-    cfg = (cfg or SynthConfig()).validate()
+    cfg = cfg or SynthConfig()
+    if workers is not None:
+        cfg = dataclasses.replace(cfg, workers=int(workers))
+    cfg = cfg.validate()
     out_dir = Path(out_dir)
     if n_scenes < 1 or n_views < 1:
         raise OutputError(f"{out_dir}: need at least 1 scene and 1 view, got {n_scenes} scenes "

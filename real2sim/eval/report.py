@@ -183,21 +183,20 @@ def make_scene_table(result: dict, backend: str):
 
 
 def print_report(result: dict, console=None, compare: bool = False) -> None:
-    """Print the results. compare=False: per-scene tables of each backend, then the summary
-    tables by group and the stage timings; compare=True: only the compare layout (one table,
-    backends as rows, every metric as a column, like the paper's Tables I and III)."""
+    """Print the results. compare=True: only the compare layout (backends as rows, metrics as
+    columns, one table per COMPARE_GROUPS group like the paper's Tables I and III);
+    compare=False: also per-scene tables of each backend and the stage timings."""
     from rich.console import Console
 
     console = Console() if console is None else console
     console.print(f"[bold]{result.get('data_dir', '')}[/]: {result.get('n_scenes', '?')} "
                   f"scenes, view {result.get('view', '?')}")
-    if compare:
-        console.print(make_compare_table(result, title="compare"))
-    else:
+    if not compare:
         for backend in result["backends"]:
             console.print(make_scene_table(result, backend))
-        for group in COMPARE_GROUPS:
-            console.print(make_compare_table(result, group))
+    for group in COMPARE_GROUPS:  # one table per group: each fits an 80-column terminal
+        console.print(make_compare_table(result, group))
+    if not compare:
         console.print(make_stage_table(result))
     for backend, entry in result["backends"].items():
         for record in entry["scenes"]:

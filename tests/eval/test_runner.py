@@ -232,4 +232,4 @@ def test_print_report_and_progress(data_dir):
     console = Console(record=True, width=200)
     print_report(result, console, compare=True)
     text = console.export_text()
-    assert "compare" in text and "again" in text and "per scene" not in text
+    assert "again" in text and "mIoU(0.7)" in text and "per scene" not in text

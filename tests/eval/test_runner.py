@@ -16,7 +16,7 @@ from real2sim.eval.runner import evaluate_dataset, transform_box
 from real2sim.eval.score import EvalConfig
 from real2sim.synth.dataset import load_dataset
 from real2sim.types import (MassProperties, ObjectEstimate, ObjectGeometry, OccupancyGrid,
-                            OrientedBox, PerceptionResult, StabilityReport, TablePlane)
+                            PerceptionResult, StabilityReport, TablePlane)
 
 W, H, F = 48, 36, 45.0
 BOX_EXTENTS = np.array([0.08, 0.06, 0.10])

@@ -123,12 +123,13 @@ class DreamUp3D(nn.Module):
         rng = np.random.default_rng(seed)
         b, s = shape_phi.shape[:2]
         vox_world = decanonicalise_points(self.voxels_can.expand(b, s, -1, -1), shape_boxes)
-        vox_np = vox_world.detach().cpu().numpy()
+        # .float(): numpy has no bfloat16 (CUDA autocast)
+        vox_np = vox_world.detach().float().cpu().numpy()
         occ_np = (shape_phi > cfg.occupancy_threshold).detach().cpu().numpy()
-        pts_np = slot_points.detach().cpu().numpy()
+        pts_np = slot_points.detach().float().cpu().numpy()
         obs_np = (slot_weight > 0.5).detach().cpu().numpy()
         centers, rots, exts = np.zeros((b, s, 3)), np.zeros((b, s, 3, 3)), np.zeros((b, s, 3))
-        seeds = shape_boxes.center.detach().cpu().numpy()
+        seeds = shape_boxes.center.detach().float().cpu().numpy()
         for i in range(b):
             for k in range(s):
                 obs = pts_np[i, k][obs_np[i, k]]
@@ -141,7 +142,7 @@ class DreamUp3D(nn.Module):
                     exts[i, k] = cfg.initial_box_m
                     continue
                 centers[i, k], rots[i, k], exts[i, k] = fit_slot_box(pts, cfg.min_box_m)
-        dev, dt = shape_phi.device, shape_phi.dtype
+        dev, dt = shape_phi.device, torch.float32
         extents = torch.as_tensor(exts, device=dev, dtype=dt)
         size = (extents.max(-1).values * cfg.box_margin).clamp(cfg.min_box_m, cfg.initial_box_m)
         return SlotBoxes(torch.as_tensor(centers, device=dev, dtype=dt),

@@ -26,7 +26,7 @@ MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
 # as the training defaults (TrainConfig): workspace crop and DBSCAN filter
 WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5
 DBSCAN_EPS_M, DBSCAN_MIN_POINTS = 0.02, 8
-_MODELS: dict[tuple[str, str], tuple[DreamUp3D, int]] = {}
+_MODELS: dict[tuple[str, str, int], tuple[DreamUp3D, int]] = {}
 
 
 def resolve_checkpoint(path: str) -> Path:
@@ -46,9 +46,11 @@ def get_model(cfg: BuildConfig) -> tuple[DreamUp3D, torch.device]:
     use_cuda = cfg.model.device == "cuda" or (cfg.model.device == "auto"
                                              and torch.cuda.is_available())
     device = torch.device("cuda" if use_cuda else "cpu")
-    key = (str(resolve_checkpoint(cfg.model.checkpoint)), device.type)
+    path = resolve_checkpoint(cfg.model.checkpoint)
+    # the file's mtime is part of the key: a re-copied checkpoint is reloaded
+    key = (str(path), device.type, path.stat().st_mtime_ns if path.is_file() else 0)
     if key not in _MODELS:
-        model, _, step = load_model(key[0], device)
+        model, _, step = load_model(path, device)
         _MODELS[key] = (model, step)
     return _MODELS[key][0], device
 
@@ -90,7 +92,8 @@ def prepare_points(frame: RGBDFrame, cfg: BuildConfig, table=None):
 def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = False,
                        observed_fraction: float = 1.0) -> PerceptionResult:
     """DreamUp3D perception of one frame (module docstring). observed_fraction in (0, 1]
-    keeps that share of each object's observed points for the box refit (paper Table III)."""
+    keeps that share of each object's observed points for the box refit (paper Table III);
+    it has no effect with shape_only (the geometric boxes are kept)."""
     from real2sim.perception.geometric import flag_object, sort_key
 
     if not 0.0 < observed_fraction <= 1.0:

@@ -13,6 +13,7 @@ Inputs are tiny synthetic captures ray-cast with tests/perception/perception_sce
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -34,8 +35,9 @@ ONE_BOX = Scene(shapes=[Box((0.02, 0.03), (0.10, 0.06, 0.08), 25.0, (0.2, 0.7, 0
 @pytest.fixture(scope="module")
 def build_config(tmp_path_factory) -> Path:
     """A TOML that turns off what these tests do not look at (preview, fidelity, worker
-    processes) and shares one CoACD cache between the test modules of the session."""
-    cache = tmp_path_factory.getbasetemp() / "coacd-cache"
+    processes) and uses $REAL2SIM_CACHE_DIR or one CoACD cache shared by the test modules of
+    the session."""
+    cache = os.environ.get("REAL2SIM_CACHE_DIR") or tmp_path_factory.getbasetemp() / "coacd-cache"
     path = tmp_path_factory.mktemp("config") / "fast.toml"
     path.write_text("[render]\npreview = false\nfidelity = false\n"
                     f"[decomposition]\nworkers = 1\ncache_dir = \"{cache}\"\n")

@@ -122,6 +122,8 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
     for k in range(1, s + 1):
         if (slot_of_sample == k).sum() < MIN_SLOT_POINTS:
             continue
+        if int((out.slot_weight[0, k - 1] > 0.5).sum()) < 4:
+            continue  # no confident point: the network kept the seed frame, not an object
         members = np.flatnonzero(slot_of_point == k)
         box = OrientedBox(center=out.object_boxes.center[0, k - 1].cpu().numpy().astype(float),
                           rotation=out.object_boxes.rotation[0, k - 1].cpu().numpy().astype(float),

@@ -47,7 +47,7 @@ class PerceptionConfig:
 @dataclass(frozen=True)
 class MeshConfig:
     iso_level: float = 0.5  # occupancy threshold phi_T for marching cubes
-    smooth_iterations: int = 5  # Taubin smoothing iterations after marching cubes
+    smooth_iterations: int = 2  # Taubin shrink+inflate pairs after marching cubes; more dents flat faces
     max_faces: int = 2000  # visual mesh face budget after simplification
     min_volume_m3: float = 1e-7  # meshes smaller than this are rejected (a flake, not an object)
 
@@ -56,18 +56,18 @@ class MeshConfig:
 class DecompositionConfig:
     """Mirrors CoACD's own arguments (coacd.run_coacd) one to one."""
 
-    threshold: float = 0.05  # concavity threshold; CoACD default 0.05 (relative to bbox)
-    max_convex_hull: int = 8  # cap on parts per object; -1 means no cap
+    threshold: float = 0.04  # CoACD concavity, bbox-relative (default 0.05); docs/decomposition.md
+    max_convex_hull: int = 64  # cap on parts per object; -1 no cap; a cup needs ~40 at 0.04
     preprocess_mode: str = "off"  # "auto" | "on" | "off"; our meshes are already manifold
     preprocess_resolution: int = 50  # CoACD default
-    resolution: int = 1000  # CoACD sampling resolution; lower is faster
+    resolution: int = 500  # CoACD sampling resolution (default 2000); 500 measured as enough
     mcts_nodes: int = 20  # CoACD default
-    mcts_iterations: int = 100  # CoACD default 150; 100 measured as good enough
+    mcts_iterations: int = 60  # CoACD default 150; 60 measured as good enough
     mcts_max_depth: int = 2  # CoACD default 3
     pca: bool = False  # CoACD default
     merge: bool = True  # CoACD default
-    decimate: bool = True  # cap hull vertices
-    max_ch_vertex: int = 64  # hull vertex cap, MuJoCo handles larger but slower
+    decimate: bool = False  # CoACD's own hull decimation loses up to 8 % volume; we cap instead
+    max_ch_vertex: int = 128  # hull vertex cap (farthest-point subset, always applied)
     extrude: bool = False  # CoACD default
     extrude_margin: float = 0.01  # CoACD default
     apx_mode: str = "ch"  # CoACD default

@@ -3,6 +3,12 @@
 Flags returned next to the parts:
   "hull_fallback": CoACD failed or gave nothing usable; the one part is the mesh's convex hull.
 
+Vertex cap: every part is re-hulled and, above cfg.max_ch_vertex vertices, reduced to a
+farthest-point subset (whatever cfg.decimate says): CoACD's own decimation lost 8 % of a
+cylinder's volume at 64 vertices, the farthest-point subset 2 %, and < 0.1 % at 128.
+real_metric (CoACD >= 1.0.9) makes `threshold` a distance in metres instead of a fraction of
+the normalised bounding box; measured worse for boxes (docs/decomposition.md), so off.
+
 Parts are deterministic: CoACD's seed comes from the config, vertices are rounded to
 VERTEX_ROUND_M and parts are sorted by centroid, so the same mesh and config give the same
 arrays (and the cache gives back exactly what a fresh run would).

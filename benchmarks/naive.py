@@ -1,0 +1,217 @@
+"""The naive pipeline a user would write, timed against ours in benchmarks/run.py.
+
+Per segmented object (the same PerceptionResult our build used, so the same observed
+points): open3d normals oriented towards the camera, Poisson reconstruction (depth 8, the
+open3d tutorial's recipe, cropped to the points' bounding box), then CoACD with its DEFAULT
+parameters (`coacd.run_coacd(mesh)`), one object after the other in one process, then an
+MJCF written with MjSpec (a table box, one free body per object, one mesh geom per hull).
+No completion, no cache, no validation, no render.
+
+CoACD with defaults can run for minutes on a Poisson mesh, so each object runs in a spawned
+worker process with a time limit; an object past it is reported as timed out (its time is
+then a lower bound). Times are measured inside the worker, so the spawn does not count.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+POISSON_DEPTH = 8  # open3d's Poisson octree depth; the tutorial uses 8-9
+NORMAL_RADIUS_M = 0.01  # neighbourhood for normal estimation (2.5 voxels of 4 mm)
+NORMAL_MAX_NN = 30  # open3d tutorial value
+CROP_MARGIN_M = 0.002  # the Poisson surface is cut to the points' box grown by this
+
+
+@dataclass
+class NaiveObject:
+    """One object of the naive pipeline, everything in the build's world (table) frame.
+
+    mesh: Poisson mesh (trimesh.Trimesh, usually not watertight after the crop) or None.
+    parts: CoACD's convex hulls (trimesh.Trimesh); empty when timed out or failed.
+    meshing_s / decomposition_s: seconds of normals + Poisson, and of CoACD (in the worker).
+    """
+
+    mesh: trimesh.Trimesh | None
+    parts: list
+    meshing_s: float
+    decomposition_s: float
+    timed_out: bool = False
+    error: str = ""
+
+
+@dataclass
+class NaiveResult:
+    """objects in perception order; timings_s has meshing, decomposition, mjcf (seconds)."""
+
+    objects: list[NaiveObject]
+    timings_s: dict[str, float]
+    xml_path: Path | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def reconstruct_poisson(points_world: np.ndarray, camera_world: np.ndarray,
+                        depth: int = POISSON_DEPTH) -> trimesh.Trimesh:
+    """Poisson surface of observed points (N, 3) metres, normals oriented towards the camera
+    centre camera_world (3,); cropped to the points' axis-aligned box (open3d tutorial)."""
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points_world, float)))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=NORMAL_RADIUS_M,
+                                                                max_nn=NORMAL_MAX_NN))
+    cloud.orient_normals_towards_camera_location(np.asarray(camera_world, float))
+    mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth)
+    low = np.asarray(points_world).min(axis=0) - CROP_MARGIN_M
+    high = np.asarray(points_world).max(axis=0) + CROP_MARGIN_M
+    mesh = mesh.crop(o3d.geometry.AxisAlignedBoundingBox(low, high))
+    return trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), process=True)
+
+
+def decompose_coacd_default(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
+    """CoACD with every parameter at its default; parts as trimesh hulls."""
+    import open3d  # noqa: F401  (open3d must be loaded before coacd)
+    import coacd
+
+    coacd.set_log_level("error")
+    raw = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, float),
+                                     np.asarray(mesh.faces, np.int32)))
+    return [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=False) for v, f in raw]
+
+
+def run_naive_object(points_world: np.ndarray, camera_world: np.ndarray) -> dict:
+    """Poisson then default CoACD on one object; plain arrays and seconds (picklable)."""
+    start = time.perf_counter()
+    mesh = reconstruct_poisson(points_world, camera_world)
+    meshing_s = time.perf_counter() - start
+    if len(mesh.faces) == 0:
+        return {"mesh": None, "parts": [], "meshing_s": meshing_s, "decomposition_s": 0.0,
+                "error": "Poisson gave no faces inside the points' box"}
+    start = time.perf_counter()
+    try:
+        parts = decompose_coacd_default(mesh)
+        error = ""
+    except Exception as exc:  # CoACD's C++ failures surface as many types
+        parts, error = [], f"CoACD failed: {type(exc).__name__}: {exc}"
+    return {"mesh": (np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+            "parts": [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts],
+            "meshing_s": meshing_s, "decomposition_s": time.perf_counter() - start,
+            "error": error}
+
+
+def _serve_jobs(conn) -> None:
+    """Worker loop: (points, camera) in, run_naive_object's dict out, until None arrives."""
+    import open3d  # noqa: F401  (before coacd)
+    while True:
+        job = conn.recv()
+        if job is None:
+            return
+        conn.send(run_naive_object(*job))
+
+
+class NaiveWorker:
+    """One spawned process that runs objects one at a time; killed and replaced on timeout."""
+
+    def __init__(self):
+        self._context = multiprocessing.get_context("spawn")
+        self._process = None
+        self._conn = None
+
+    def _start(self) -> None:
+        parent, child = self._context.Pipe()
+        self._process = self._context.Process(target=_serve_jobs, args=(child,), daemon=True)
+        self._process.start()
+        self._conn = parent
+
+    def run(self, points_world: np.ndarray, camera_world: np.ndarray,
+            timeout_s: float) -> dict | None:
+        """run_naive_object in the worker; None when it takes longer than timeout_s."""
+        if self._process is None:
+            self._start()
+        self._conn.send((np.asarray(points_world, float), np.asarray(camera_world, float)))
+        if self._conn.poll(timeout_s):
+            try:
+                return self._conn.recv()
+            except EOFError:
+                self.close(kill=True)
+                return {"mesh": None, "parts": [], "meshing_s": 0.0, "decomposition_s": 0.0,
+                        "error": "worker process died"}
+        self.close(kill=True)
+        return None
+
+    def close(self, kill: bool = False) -> None:
+        if self._process is None:
+            return
+        if kill:
+            self._process.kill()
+        else:
+            self._conn.send(None)
+        self._process.join(timeout=10)
+        self._process, self._conn = None, None
+
+
+def run_naive_geometry(perception, timeout_s: float) -> list[NaiveObject]:
+    """NaiveObject per perceived object, sequentially (as a user's loop would run)."""
+    camera_world = np.asarray(perception.table.world_from_cam, float)[:3, 3]
+    worker = NaiveWorker()
+    objects = []
+    try:
+        for obj in perception.objects:
+            out = worker.run(obj.points_world, camera_world, timeout_s)
+            if out is None:
+                objects.append(NaiveObject(None, [], float("nan"), float(timeout_s),
+                                           timed_out=True, error=f"over {timeout_s:.0f} s"))
+                continue
+            mesh = trimesh.Trimesh(*out["mesh"], process=False) if out["mesh"] else None
+            parts = [trimesh.Trimesh(v, f, process=False) for v, f in out["parts"]]
+            objects.append(NaiveObject(mesh, parts, out["meshing_s"], out["decomposition_s"],
+                                       error=out["error"]))
+    finally:
+        worker.close()
+    return objects
+
+
+def write_naive_mjcf(objects: list[NaiveObject], out_dir: Path) -> Path:
+    """scene.xml + one OBJ per hull: a 1 x 0.8 x 0.04 m table box under z = 0 and one free
+    body per object at the origin with its hulls as mesh geoms (world-frame vertices)."""
+    import mujoco
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    spec = mujoco.MjSpec()
+    spec.compiler.meshdir = "."
+    spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            size=[0.5, 0.4, 0.02], pos=[0, 0, -0.02])
+    for k, obj in enumerate(objects):
+        if not obj.parts:
+            continue
+        body = spec.worldbody.add_body(name=f"object_{k:02d}")
+        body.add_freejoint()
+        for j, part in enumerate(obj.parts):
+            name = f"object_{k:02d}_hull_{j:03d}"
+            part.export(out_dir / f"{name}.obj")
+            spec.add_mesh(name=name, file=f"{name}.obj")
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, density=500.0)
+    spec.compile()  # a user checks that MuJoCo loads it (raises ValueError when not)
+    xml_path = out_dir / "scene.xml"
+    xml_path.write_text(spec.to_xml())
+    return xml_path
+
+
+def run_naive_pipeline(perception, out_dir: Path, timeout_s: float = 300.0) -> NaiveResult:
+    """Naive meshing + decomposition + MJCF on a PerceptionResult, with per-stage seconds."""
+    objects = run_naive_geometry(perception, timeout_s)
+    notes = [f"object {k}: {o.error}" for k, o in enumerate(objects) if o.error]
+    start = time.perf_counter()
+    try:
+        xml_path = write_naive_mjcf(objects, out_dir)
+    except ValueError as exc:  # MuJoCo's compile error, e.g. a degenerate hull
+        xml_path = None
+        notes.append(f"MuJoCo rejected the naive scene: {exc}")
+    mjcf_s = time.perf_counter() - start
+    timings = {"meshing": float(np.nansum([o.meshing_s for o in objects])),
+               "decomposition": float(sum(o.decomposition_s for o in objects)),
+               "mjcf": mjcf_s}
+    return NaiveResult(objects, timings, xml_path, notes)

@@ -47,6 +47,8 @@ class PerceptionConfig:
 @dataclass(frozen=True)
 class MeshConfig:
     iso_level: float = 0.5  # occupancy threshold phi_T for marching cubes
+    occupancy_blur_voxels: float = 1.0  # Gaussian sigma on the grid before marching cubes;
+    # removes carving noise so CoACD needs ~10x fewer cuts (docs/decomposition.md); 0 = off
     smooth_iterations: int = 2  # Taubin shrink+inflate pairs after marching cubes; more dents flat faces
     max_faces: int = 2000  # visual mesh face budget after simplification
     min_volume_m3: float = 1e-7  # meshes smaller than this are rejected (a flake, not an object)
@@ -56,8 +58,8 @@ class MeshConfig:
 class DecompositionConfig:
     """Mirrors CoACD's own arguments (coacd.run_coacd) one to one."""
 
-    threshold: float = 0.04  # CoACD concavity, bbox-relative (default 0.05); docs/decomposition.md
-    max_convex_hull: int = 64  # cap on parts per object; -1 no cap; a cup needs ~40 at 0.04
+    threshold: float = 0.08  # CoACD concavity, bbox-relative (default 0.05); docs/decomposition.md
+    max_convex_hull: int = 16  # cap on parts per object; -1 no cap; measured enough on blurred grids
     preprocess_mode: str = "off"  # "auto" | "on" | "off"; our meshes are already manifold
     preprocess_resolution: int = 50  # CoACD default
     resolution: int = 500  # CoACD sampling resolution (default 2000); 500 measured as enough
@@ -129,8 +131,8 @@ def fast_config(cfg: BuildConfig) -> BuildConfig:
     Measured in docs/benchmarks.md."""
     return dataclasses.replace(
         cfg,
-        decomposition=dataclasses.replace(cfg.decomposition, threshold=0.1, max_convex_hull=4,
-                                          resolution=500, mcts_iterations=50, mcts_max_depth=1),
+        decomposition=dataclasses.replace(cfg.decomposition, threshold=0.12, max_convex_hull=8,
+                                          mcts_iterations=30, mcts_max_depth=2),
         mesh=dataclasses.replace(cfg.mesh, max_faces=800),
         validation=dataclasses.replace(cfg.validation, seconds=1.0),
         render=dataclasses.replace(cfg.render, preview=False),

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 import trimesh
 from skimage.measure import marching_cubes
 
@@ -42,13 +43,30 @@ def orient_outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
                            process=False)
 
 
+def blur_keeping_volume(occ: np.ndarray, iso_level: float, sigma_voxels: float
+                        ) -> tuple[np.ndarray, float]:
+    """Gaussian-blurred grid and the iso level at which it holds as many voxels as `occ` did
+    at `iso_level`: the blur rounds corners, and a fixed level would shrink small objects
+    (a 4-voxel cube loses half its volume at 0.5). The level stays within [0.2, 0.8]."""
+    blurred = ndimage.gaussian_filter(occ, sigma_voxels, mode="constant")
+    count = int((occ > iso_level).sum())
+    if count == 0:
+        return occ, iso_level
+    values = np.sort(blurred, axis=None)[::-1]
+    level = float(np.clip(values[count - 1], 0.2, 0.8))
+    if float(blurred.max()) <= level:
+        return occ, iso_level
+    return blurred, level
+
+
 def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> trimesh.Trimesh:
     """Iso-surface of `grid` at cfg.iso_level as a closed mesh in the box frame, metres.
 
     The grid is padded with one empty voxel on every side, so an object touching the grid's
     border is still closed there (flat cap on the border) instead of leaving a hole.
-    Vertex index coordinates i map to box coordinates origin_box + (i - 1) * voxel_size (the
-    -1 undoes the padding).
+    The padded grid is blurred (Gaussian, cfg.occupancy_blur_voxels) so carving noise does
+    not become surface detail that convex decomposition must follow. Vertex index coordinates
+    i map to box coordinates origin_box + (i - pad) * voxel_size.
 
     Components: every connected component whose volume exceeds cfg.min_volume_m3 is kept
     (a detached handle stays part of the object); smaller ones are flakes and are dropped.
@@ -67,10 +85,14 @@ def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> 
             f"{name}: no voxel of its occupancy grid is above iso_level {cfg.iso_level} "
             f"(max {float(occ.max()):.3f}); the object is empty - lower mesh.iso_level or check "
             "the perception output")
-    padded = np.pad(occ, 1, mode="constant", constant_values=0.0)
+    pad = 1 + int(np.ceil(3 * cfg.occupancy_blur_voxels))  # room for the blur to fade to 0
+    padded = np.pad(occ, pad, mode="constant", constant_values=0.0)
+    level = cfg.iso_level
+    if cfg.occupancy_blur_voxels > 0:
+        padded, level = blur_keeping_volume(padded, cfg.iso_level, cfg.occupancy_blur_voxels)
     vs = float(grid.voxel_size)
-    verts_idx, faces, _, _ = marching_cubes(padded, level=cfg.iso_level, allow_degenerate=False)
-    verts_box = np.asarray(grid.origin_box, float) + (verts_idx - 1.0) * vs  # (V, 3) metres
+    verts_idx, faces, _, _ = marching_cubes(padded, level=level, allow_degenerate=False)
+    verts_box = np.asarray(grid.origin_box, float) + (verts_idx - pad) * vs  # (V, 3) metres
     mesh = trimesh.Trimesh(verts_box, faces, process=True)
     return keep_solid_components(mesh, cfg.min_volume_m3, name)
 

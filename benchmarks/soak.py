@@ -13,8 +13,8 @@ Prints a table and exits 1 when RSS after the last build exceeds RSS after build
 by more than --bound-mb. The first builds are excluded because they import the pipeline's
 libraries, fill the CoACD cache (one cache for the whole run: build 1 decomposes, the rest hit
 it, as repeated builds of one scene do) and grow malloc arenas to their working size.
-The default bound, 50 MB over 25 builds (2 MB a build), is about 15x the growth measured
-(+3.2 MB, docs/errors.md) yet below what a real per-build leak adds: keeping one build's
+The default bound, 50 MB over 25 builds (2 MB a build), is over 15x the growth measured
+(+1.9 to +3.2 MB, docs/errors.md) yet below what a real per-build leak adds: keeping one build's
 frame and point clouds (640x480: colour, depth, labels and two (N, 3) float64 clouds of
 ~300k points, ~20 MB), its MjModel/MjData or an offscreen GL context (tens of MB) crosses it
 within 3-25 builds.

@@ -21,6 +21,8 @@ err = Console(stderr=True)
 
 
 def _fail(message: str, code: int) -> None:
+    # One line, always: MuJoCo's compiler messages span several.
+    message = "; ".join(line.strip() for line in message.splitlines() if line.strip())
     err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
@@ -41,7 +43,10 @@ def handles_errors(func):
             if os.environ.get("REAL2SIM_DEBUG"):
                 raise
             _fail(str(exc), exc.exit_code)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            written = getattr(exc, "output_complete", None)
+            if written:
+                _fail(f"interrupted after {written} was written completely", 130)
             _fail("interrupted; no output was changed", 130)
         except Exception as exc:  # a bug of ours: still one line, with a way to see more
             if os.environ.get("REAL2SIM_DEBUG"):

@@ -257,9 +257,6 @@ def test_sigterm_during_the_swap_leaves_a_complete_output(small_capture, target,
     assert leftovers(target.parent) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 6: after a completed swap the deferred SIGTERM "
-                   "makes the CLI print 'interrupted; no output was changed' although the "
-                   "output was replaced (see docs/errors.md)")
 def test_sigterm_during_the_swap_does_not_claim_nothing_changed(small_capture, target,
                                                                 monkeypatch):
     result = sigterm_during_swap(small_capture, target, monkeypatch)

@@ -240,9 +240,6 @@ def test_no_table_plane_a_ceiling(build_config, tmp_path):
     assert_fails_cleanly(result, 7, tmp_path / "o", "no table plane")
 
 
-@pytest.mark.xfail(strict=True, reason="issue 6: random-noise depth is reported as 'no object "
-                   "found', not 'no table plane': fit_support_plane measures the table share "
-                   "against the ~0.1% of points that survive denoising (see docs/errors.md)")
 def test_no_table_plane_random_noise(build_config, tmp_path):
     # 160x120 uniform noise over 0.3-2.5 m: denoising keeps a few dozen of 19200 points, and
     # for most seeds 4 of them lie on a plane that then passes as a "table".
@@ -376,9 +373,6 @@ def test_scene_mujoco_will_not_compile_writes_nothing(build_config, tmp_path, mo
     assert_fails_cleanly(result, 9, tmp_path / "o", "no_such_mesh", one_line=False)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 6: MuJoCo's compiler message has a second line "
-                   "('Element name ..., id N') that the CLI prints as is; _fail should join "
-                   "the lines (see docs/errors.md)")
 def test_scene_mujoco_will_not_compile_is_one_line(build_config, tmp_path, monkeypatch):
     _break_mujoco_compile(monkeypatch)
     capture = write_capture(tmp_path / "in")

@@ -26,7 +26,7 @@ _file_counter = itertools.count()
 
 
 class TerminatedError(KeyboardInterrupt):
-    """SIGTERM arrived inside `atomic_output_dir`; handled like Ctrl-C (exit code 143)."""
+    """SIGTERM arrived inside `atomic_output_dir`; handled like Ctrl-C (exit code 130, as Ctrl-C)."""
 
 
 def _pid_alive(pid: int) -> bool:
@@ -183,9 +183,10 @@ def atomic_output_dir(target: str | Path, overwrite: bool) -> Iterator[Path]:
                 raise OutputError(f"{target}: cannot move the finished output into place "
                                   f"({exc.strerror}); it is still in {tmp}") from None
         if pending:
-            if signal.SIGTERM in pending:
-                raise TerminatedError(f"terminated by signal {signal.SIGTERM}")
-            raise KeyboardInterrupt
+            exc = (TerminatedError(f"terminated by signal {signal.SIGTERM}")
+                   if signal.SIGTERM in pending else KeyboardInterrupt())
+            exc.output_complete = str(target)  # the CLI must not claim nothing changed
+            raise exc
     except BaseException:
         _remove(tmp)
         raise

@@ -130,7 +130,9 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
         plane = fit_plane_lstsq(remaining[inlier_ids])
         on_plane = np.abs(points_cam @ plane[:3] + plane[3]) < cfg.plane_distance_m
         on_plane = keep_largest_region(on_plane, points_cam, frame) if on_plane.any() else on_plane
-        fraction = on_plane.sum() / n_total
+        # Share of ALL valid pixels, not of the denoised points: noise that denoising
+        # thins to a few points must not pass as a table.
+        fraction = on_plane.sum() / max(n_total, int(np.count_nonzero(frame.depth_m > 0)))
         score = score_candidate(plane, points_cam[on_plane], frame) if on_plane.sum() else 0.0
         seen.append(f"normal {np.round(plane[:3], 2).tolist()} share {fraction:.2f}")
         if fraction >= cfg.min_table_fraction and score > best_score:

@@ -33,20 +33,23 @@ class NaiveObject:
 
     mesh: Poisson mesh (trimesh.Trimesh, usually not watertight after the crop) or None.
     parts: CoACD's convex hulls (trimesh.Trimesh); empty when timed out or failed.
-    meshing_s / decomposition_s: seconds of normals + Poisson, and of CoACD (in the worker).
+    meshing_s / decomposition_s: seconds of normals + Poisson, and of CoACD (in the worker);
+    decomposition_cpu_s: CPU seconds of CoACD (all its threads); nan when timed out.
     """
 
     mesh: trimesh.Trimesh | None
     parts: list
     meshing_s: float
     decomposition_s: float
+    decomposition_cpu_s: float = float("nan")
     timed_out: bool = False
     error: str = ""
 
 
 @dataclass
 class NaiveResult:
-    """objects in perception order; timings_s has meshing, decomposition, mjcf (seconds)."""
+    """objects in perception order; timings_s has meshing, decomposition, decomposition_cpu
+    (CPU seconds of the finished objects), mjcf (seconds)."""
 
     objects: list[NaiveObject]
     timings_s: dict[str, float]
@@ -82,34 +85,41 @@ def decompose_coacd_default(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
     return [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=False) for v, f in raw]
 
 
-def run_naive_object(points_world: np.ndarray, camera_world: np.ndarray) -> dict:
-    """Poisson then default CoACD on one object; plain arrays and seconds (picklable)."""
+def mesh_naive_object(points_world: np.ndarray, camera_world: np.ndarray) -> dict:
+    """Poisson step of one object: {"mesh": (vertices, faces) or None, "meshing_s"}."""
     start = time.perf_counter()
     mesh = reconstruct_poisson(points_world, camera_world)
-    meshing_s = time.perf_counter() - start
-    if len(mesh.faces) == 0:
-        return {"mesh": None, "parts": [], "meshing_s": meshing_s, "decomposition_s": 0.0,
+    mesh_arrays = (np.asarray(mesh.vertices), np.asarray(mesh.faces)) if len(mesh.faces) else None
+    return {"mesh": mesh_arrays, "meshing_s": time.perf_counter() - start}
+
+
+def decompose_naive_object(mesh_arrays) -> dict:
+    """CoACD step of one object: {"parts", "decomposition_s", "decomposition_cpu_s", "error"}."""
+    if mesh_arrays is None:
+        return {"parts": [], "decomposition_s": 0.0, "decomposition_cpu_s": 0.0,
                 "error": "Poisson gave no faces inside the points' box"}
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()  # process_time: all threads
     try:
-        parts = decompose_coacd_default(mesh)
+        parts = decompose_coacd_default(trimesh.Trimesh(*mesh_arrays, process=False))
         error = ""
     except Exception as exc:  # CoACD's C++ failures surface as many types
         parts, error = [], f"CoACD failed: {type(exc).__name__}: {exc}"
-    return {"mesh": (np.asarray(mesh.vertices), np.asarray(mesh.faces)),
-            "parts": [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts],
-            "meshing_s": meshing_s, "decomposition_s": time.perf_counter() - start,
-            "error": error}
+    return {"parts": [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts],
+            "decomposition_s": time.perf_counter() - start,
+            "decomposition_cpu_s": time.process_time() - cpu, "error": error}
 
 
 def _serve_jobs(conn) -> None:
-    """Worker loop: (points, camera) in, run_naive_object's dict out, until None arrives."""
+    """Worker loop: (points, camera) in; the Poisson result out, then the CoACD result (two
+    messages, so a timed-out CoACD still leaves its mesh and meshing time); None ends it."""
     import open3d  # noqa: F401  (before coacd)
     while True:
         job = conn.recv()
         if job is None:
             return
-        conn.send(run_naive_object(*job))
+        meshed = mesh_naive_object(*job)
+        conn.send(meshed)
+        conn.send(decompose_naive_object(meshed["mesh"]))
 
 
 class NaiveWorker:
@@ -127,20 +137,24 @@ class NaiveWorker:
         self._conn = parent
 
     def run(self, points_world: np.ndarray, camera_world: np.ndarray,
-            timeout_s: float) -> dict | None:
-        """run_naive_object in the worker; None when it takes longer than timeout_s."""
+            timeout_s: float) -> tuple[dict | None, dict | None]:
+        """(Poisson result, CoACD result) of one object from the worker; either is None when
+        the object's time (both steps together) ran past timeout_s."""
         if self._process is None:
             self._start()
         self._conn.send((np.asarray(points_world, float), np.asarray(camera_world, float)))
-        if self._conn.poll(timeout_s):
+        deadline = time.perf_counter() + timeout_s
+        replies = []
+        for _ in range(2):
+            if not self._conn.poll(max(0.0, deadline - time.perf_counter())):
+                break
             try:
-                return self._conn.recv()
-            except EOFError:
-                self.close(kill=True)
-                return {"mesh": None, "parts": [], "meshing_s": 0.0, "decomposition_s": 0.0,
-                        "error": "worker process died"}
-        self.close(kill=True)
-        return None
+                replies.append(self._conn.recv())
+            except EOFError:  # the worker died (CoACD can abort the process)
+                break
+        if len(replies) < 2:
+            self.close(kill=True)
+        return tuple(replies + [None] * (2 - len(replies)))
 
     def close(self, kill: bool = False) -> None:
         if self._process is None:
@@ -160,15 +174,18 @@ def run_naive_geometry(perception, timeout_s: float) -> list[NaiveObject]:
     objects = []
     try:
         for obj in perception.objects:
-            out = worker.run(obj.points_world, camera_world, timeout_s)
-            if out is None:
-                objects.append(NaiveObject(None, [], float("nan"), float(timeout_s),
-                                           timed_out=True, error=f"over {timeout_s:.0f} s"))
+            meshed, decomposed = worker.run(obj.points_world, camera_world, timeout_s)
+            mesh = (trimesh.Trimesh(*meshed["mesh"], process=False)
+                    if meshed and meshed["mesh"] else None)
+            meshing_s = meshed["meshing_s"] if meshed else float("nan")
+            if decomposed is None:
+                objects.append(NaiveObject(mesh, [], meshing_s, timeout_s - np.nan_to_num(
+                    meshing_s), timed_out=True, error=f"over {timeout_s:.0f} s"))
                 continue
-            mesh = trimesh.Trimesh(*out["mesh"], process=False) if out["mesh"] else None
-            parts = [trimesh.Trimesh(v, f, process=False) for v, f in out["parts"]]
-            objects.append(NaiveObject(mesh, parts, out["meshing_s"], out["decomposition_s"],
-                                       error=out["error"]))
+            parts = [trimesh.Trimesh(v, f, process=False) for v, f in decomposed["parts"]]
+            objects.append(NaiveObject(mesh, parts, meshing_s, decomposed["decomposition_s"],
+                                       decomposed["decomposition_cpu_s"],
+                                       error=decomposed["error"]))
     finally:
         worker.close()
     return objects
@@ -213,5 +230,6 @@ def run_naive_pipeline(perception, out_dir: Path, timeout_s: float = 300.0) -> N
     mjcf_s = time.perf_counter() - start
     timings = {"meshing": float(np.nansum([o.meshing_s for o in objects])),
                "decomposition": float(sum(o.decomposition_s for o in objects)),
+               "decomposition_cpu": float(np.nansum([o.decomposition_cpu_s for o in objects])),
                "mjcf": mjcf_s}
     return NaiveResult(objects, timings, xml_path, notes)

@@ -100,6 +100,14 @@ def make_synth_scenes(root: Path, counts: list[int], seed: int, tag: str) -> lis
     return scenes
 
 
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its reaped children (the decomposition
+    pool's workers are joined when decompose_many returns, so they count)."""
+    import resource
+    return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
+
+
 class GeometrySplit:
     """Times meshing and decomposition inside the pipeline's `geometry` stage by wrapping the
     two functions build_objects_geometry calls (real2sim.geometry.object's globals)."""
@@ -108,6 +116,7 @@ class GeometrySplit:
 
     def __enter__(self):
         self.seconds = {stage: 0.0 for stage in self.NAMES.values()}
+        self.seconds["decomposition_cpu"] = 0.0
         self._saved = {name: getattr(geometry_object, name) for name in self.NAMES}
         for name, stage in self.NAMES.items():
             setattr(geometry_object, name, self._timed(self._saved[name], stage))
@@ -115,11 +124,13 @@ class GeometrySplit:
 
     def _timed(self, func, stage):
         def wrapper(*args, **kwargs):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), cpu_seconds()
             try:
                 return func(*args, **kwargs)
             finally:
                 self.seconds[stage] += time.perf_counter() - start
+                if stage == "decomposition":
+                    self.seconds["decomposition_cpu"] += cpu_seconds() - cpu
         return wrapper
 
     def __exit__(self, *exc):
@@ -133,17 +144,19 @@ def time_build(scene: BenchScene, cfg: BuildConfig, work_dir: Path, cache_dir: P
     cfg = dataclasses.replace(cfg, decomposition=dataclasses.replace(
         cfg.decomposition, cache_dir=str(cache_dir)))
     with GeometrySplit() as split:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), cpu_seconds()
         result = build_scene(scene.color_path, scene.depth_path, work_dir / "out" / scene.name,
                              cfg, camera=str(scene.camera_path), overwrite=True)
-        total = time.perf_counter() - start
+        total, total_cpu = time.perf_counter() - start, cpu_seconds() - cpu
     t = result.timings_s
     stages = {k: float(v) for k, v in t.items() if k.startswith("perception.")}
     stages.update({k: float(t.get(k, 0.0)) for k in
                    ("load", "perception", "mjcf", "validation", "fidelity", "preview")})
     stages.update(split.seconds)
-    stages["mass"] = max(0.0, t["geometry"] - sum(split.seconds.values()))
+    stages["mass"] = max(0.0, t["geometry"] - split.seconds["meshing"]
+                         - split.seconds["decomposition"])
     stages["total"] = total
+    stages["total_cpu"] = total_cpu
     fallbacks = sum("hull_fallback" in o.flags for o in result.objects)
     return result, stages, fallbacks
 
@@ -355,7 +368,7 @@ def run_benchmarks(args: argparse.Namespace, argv: list[str], log=print) -> dict
 # ---- report: machine, tables, markdown -------------------------------------------------
 
 STAGE_COLUMNS = ("load", "perception", "meshing", "decomposition", "mass", "mjcf", "validation",
-                 "fidelity", "preview", "total")
+                 "fidelity", "preview", "total", "decomposition_cpu", "total_cpu")
 SUB_STAGES = ("backproject", "denoise", "plane", "segment", "boxes", "completion", "labels")
 LOAD_WARNING = 1.5  # 1-minute load above this on 2 cores: the figures are pessimistic
 
@@ -388,13 +401,14 @@ def describe_machine() -> dict:
     def git(*words):
         try:
             return subprocess.run(["git", *words], cwd=REPO, capture_output=True, text=True,
-                                  timeout=10).stdout.strip()
+                                  timeout=10).stdout
         except (OSError, subprocess.SubprocessError):
             return ""
-    dirty = [line[3:] for line in git("status", "--porcelain", "--", "real2sim").splitlines()]
+    dirty = [line[3:] for line in git("status", "--porcelain", "--", "real2sim").splitlines()
+             if len(line) > 3]
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
             "versions": versions, "omp_num_threads": os.environ.get("OMP_NUM_THREADS", "unset"),
-            "git": git("rev-parse", "--short", "HEAD"), "dirty": dirty}
+            "git": git("rev-parse", "--short", "HEAD").strip(), "dirty": dirty}
 
 
 def command_line(argv: list[str]) -> str:
@@ -458,21 +472,27 @@ def make_tables(results: dict) -> list[dict]:
         naive_geo = nv["meshing"] + nv["decomposition"] + nv["mjcf"]
         naive_total = ours["load"] + ours["perception"] + naive_geo
         bound = ">=" if s["naive"]["timed_out"] else ""
+        cpu_ratio = nv["decomposition_cpu"] / max(ours["decomposition_cpu"], 1e-9)
         naive_rows.append([s["scene"], str(first(s)["objects"]), fmt(ours_geo), fmt(nv["meshing"]),
                            fmt(nv["decomposition"]), fmt(nv["mjcf"]), bound + fmt(naive_geo),
-                           bound + fmt(naive_geo / ours_geo, 1), fmt(ours["total"]),
-                           bound + fmt(naive_total), bound + fmt(naive_total / ours["total"], 1),
+                           bound + fmt(naive_geo / ours_geo, 1), fmt(ours["decomposition_cpu"]),
+                           bound + fmt(nv["decomposition_cpu"]), bound + fmt(cpu_ratio, 1),
+                           fmt(ours["total"]), bound + fmt(naive_total),
+                           bound + fmt(naive_total / ours["total"], 1),
                            str(s["naive"]["timed_out"])])
         quality_rows.append([s["scene"], "naive"] + summarise_quality(s["naive"]["quality"]))
     tables.append({"title": "Naive pipeline (Poisson + default CoACD) against ours (first mode), "
                             "seconds", "headers": [
                                 "scene", "objects", "ours geometry+mjcf", "naive meshing",
                                 "naive CoACD", "naive mjcf", "naive geometry+mjcf", "ratio",
+                                "ours CoACD CPU s", "naive CoACD CPU s", "CPU ratio",
                                 "ours total", "naive total", "ratio total", "timed out"],
                    "rows": naive_rows, "notes": [
                        "naive total = our load + perception (the same perception result) + its "
                        "geometry and MJCF; ours also validates and renders. '>=' marks a lower "
-                       "bound (an object hit --naive-timeout)."]})
+                       "bound (an object hit --naive-timeout; its CPU seconds are left out of "
+                       "the CPU columns, so those are lower bounds too). CPU seconds count every "
+                       "process and thread, so they hold up under load better than wall time."]})
     tables.append({"title": "Quality of the collision geometry", "headers": [
         "scene", "pipeline", "objects", "parts", "IoU gt mean", "IoU gt min", "vol/gt",
         "vol/mesh", "IoU mesh", "in target"], "rows": quality_rows, "notes": [

@@ -59,10 +59,10 @@ def handles_errors(func):
 
 def _build_config(config: Optional[Path], **flags):
     import dataclasses
-    from real2sim.config import fast_config, load_config, merge_config
-    cfg = load_config(config)
-    if flags.pop("fast"):
-        cfg = fast_config(cfg)
+    from real2sim.config import BuildConfig, fast_config, load_config, merge_config
+    # Precedence: defaults, then --fast, then the config file, then the explicit flags.
+    base = fast_config(BuildConfig()) if flags.pop("fast") else BuildConfig()
+    cfg = load_config(config, base=base)
     overrides: dict = {}
     for key, value in flags.items():
         if value is None:

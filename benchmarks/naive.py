@@ -198,7 +198,7 @@ def write_naive_mjcf(objects: list[NaiveObject], out_dir: Path) -> Path:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     spec = mujoco.MjSpec()
-    spec.compiler.meshdir = "."
+    spec.compiler.meshdir = str(out_dir.resolve())  # MuJoCo resolves files from the cwd
     spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX,
                             size=[0.5, 0.4, 0.02], pos=[0, 0, -0.02])
     for k, obj in enumerate(objects):

@@ -84,3 +84,18 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, tmp_path):
     assert "benchmarks/run.py --scenes synth" in text
     assert "| scene | mode | gt/built |" in text
     assert "Load average" in text and "CPU cores" in text
+
+
+def test_naive_mjcf_loads_in_mujoco_with_one_body_per_object(tmp_path, monkeypatch):
+    import mujoco
+    import trimesh
+    naive = _load("naive")
+    monkeypatch.chdir(tmp_path)  # mesh files must resolve from the scene folder, not the cwd
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    box.apply_translation([0, 0, 0.025])
+    objects = [naive.NaiveObject(None, [box, box.copy().apply_translation([0.1, 0, 0])], 0, 0),
+               naive.NaiveObject(None, [], 0, 0, timed_out=True)]
+    xml_path = naive.write_naive_mjcf(objects, tmp_path / "scene")
+    model = mujoco.MjModel.from_xml_path(str(xml_path))
+    assert model.nbody == 2  # world + the one object that has hulls
+    assert model.nmesh == 2 and model.ngeom == 3

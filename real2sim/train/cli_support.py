@@ -1,4 +1,4 @@
-"""Glue for `real2sim train` and `python -m real2sim.train.run`: config loading, progress
+"""Glue for the `real2sim train` command and `python -m real2sim.train.run`: config loading, progress
 lines on a console, the final summary."""
 from __future__ import annotations
 

@@ -27,3 +27,9 @@ def perceive_dreamup3d_full(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionRes
 def perceive_dreamup3d_shape(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
     from real2sim.model.backend import perceive_dreamup3d
     return perceive_dreamup3d(frame, cfg, shape_only=True)
+
+
+def perceive_dreamup3d_fraction(frame: RGBDFrame, cfg: BuildConfig,
+                                observed_fraction: float) -> PerceptionResult:
+    from real2sim.model.backend import perceive_dreamup3d
+    return perceive_dreamup3d(frame, cfg, observed_fraction=observed_fraction)

@@ -9,7 +9,9 @@ Output folder layout (all paths relative, deterministic bytes for the same input
 """
 from __future__ import annotations
 
+import functools
 import json
+import re
 import tempfile
 import time
 from contextlib import contextmanager
@@ -55,10 +57,19 @@ class BuildResult:
 
 
 def resolve_backend(name: str) -> Callable:
-    """The perception function of a backend name; ConfigError lists the valid names."""
+    """The perception function of a backend name; ConfigError lists the valid names.
+
+    `dreamup3d_obsNN` (NN in 1..100) is dreamup3d refitting each box over only NN % of the
+    object's observed points plus its completed points (the paper's Table III variants)."""
+    match = re.fullmatch(r"dreamup3d_obs(\d{1,3})", name)
+    if match and 1 <= int(match.group(1)) <= 100:
+        from real2sim.backends import perceive_dreamup3d_fraction
+        return functools.partial(perceive_dreamup3d_fraction,
+                                 observed_fraction=int(match.group(1)) / 100)
     if name not in BACKENDS:
         raise ConfigError(
-            f"unknown backend '{name}'; choose one of: {', '.join(sorted(BACKENDS))}")
+            f"unknown backend '{name}'; choose one of: {', '.join(sorted(BACKENDS))}, "
+            "dreamup3d_obsNN")
     module_name, func_name, _ = BACKENDS[name]
     import importlib
     return getattr(importlib.import_module(module_name), func_name)

@@ -58,8 +58,17 @@ def distance_to_parts(points_world: np.ndarray, parts: list[trimesh.Trimesh]) ->
     points_world = np.asarray(points_world, dtype=float).reshape(-1, 3)
     if not len(points_world) or not parts:
         return np.zeros(0) if not len(points_world) else np.full(len(points_world), np.inf)
-    signed = np.stack([trimesh.proximity.signed_distance(p, points_world) for p in parts])  # (P, N)
-    inside = signed.max(axis=0)  # > 0 inside some part (trimesh: positive inside)
+    import open3d as o3d  # ray-casting distances: ~100x faster than trimesh's proximity
+
+    query = o3d.core.Tensor(points_world.astype(np.float32))
+    signed = []
+    for part in parts:
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(o3d.core.Tensor(np.asarray(part.vertices, np.float32)),
+                            o3d.core.Tensor(np.asarray(part.faces, np.uint32)))
+        signed.append(-scene.compute_signed_distance(query).numpy())  # open3d: negative inside
+    signed = np.stack(signed).astype(float)  # (P, N), positive inside
+    inside = signed.max(axis=0)  # > 0 inside some part
     outside = np.abs(signed).min(axis=0)
     return np.where(inside > 0, inside, outside)
 

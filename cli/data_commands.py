@@ -47,13 +47,17 @@ def synth(
 @handles_errors
 def evaluate(
     data: Path = typer.Argument(..., help="a data set made by `real2sim synth`"),
-    backend: List[str] = typer.Option(["geometric"], help="backend(s) to evaluate; repeat the flag"),
+    backend: Optional[List[str]] = typer.Option(
+        None, help="backend(s) to evaluate; repeat the flag (default geometric; dreamup3d "
+                   "with --matching)"),
     views: str = typer.Option("first", help="'first' or a view index to build from"),
     out_json: Optional[Path] = typer.Option(None, "--out", help="write metrics JSON here"),
     compare: bool = typer.Option(False, help="one table, backends as rows (paper Tables I/III)"),
     limit: Optional[int] = typer.Option(None, help="evaluate only the first N scenes"),
     config: Optional[Path] = typer.Option(None, help="TOML/JSON BuildConfig overrides"),
     quiet: bool = typer.Option(False, help="no progress bar"),
+    matching: bool = typer.Option(False, help="instead: object matching between views 0 and 1 "
+                                              "by latent z_k similarity (paper Table II)"),
 ) -> None:
     """Build every scene from one view with each backend and score it against ground truth."""
     from rich.progress import Progress
@@ -61,6 +65,25 @@ def evaluate(
     from real2sim.eval.report import print_report
     from real2sim.eval.runner import evaluate_dataset
     cfg = load_config(config)
+    if matching:
+        from real2sim.errors import ConfigError
+        from real2sim.eval.matching import evaluate_object_matching, print_matching_report
+        from real2sim.eval.runner import write_eval_json
+        chosen = backend or ["dreamup3d"]
+        if len(chosen) != 1 or not chosen[0].startswith("dreamup3d"):
+            raise ConfigError(f"--matching needs one backend with object latents (dreamup3d, "
+                              f"dreamup3d_shape or dreamup3d_obsNN), got {', '.join(chosen)}; "
+                              "drop --backend or pass --backend dreamup3d")
+        with Progress(disable=quiet, console=out) as bar:
+            task = bar.add_task("matching", total=None)
+            result = evaluate_object_matching(
+                data, cfg, backend=chosen[0], limit=limit,
+                progress=lambda done, total: bar.update(task, completed=done, total=total))
+        if out_json is not None:
+            write_eval_json(result, out_json)
+        print_matching_report(result, out)
+        return
+    backend = backend or ["geometric"]
     view = "first" if views == "first" else int(views)
     with Progress(disable=quiet, console=out) as bar:
         task = bar.add_task("evaluating", total=None)

@@ -11,7 +11,7 @@ Descriptors compared: the object latent z_k (ObjectEstimate.latent, the posterio
 cosine similarity (the paper's main row) and by L2 distance (its ablation), z_k standardised
 over the data set then cosine, and a non-learned baseline (mean observed colour + sorted box
 extents, standardised over the data set, cosine) in the role of the paper's pretrained-feature
-comparison. Chance is the expected accuracy of a uniform guess: the mean over counted objects
+comparison. Each is also scored with a one-to-one (Hungarian) assignment. Chance is the expected accuracy of a uniform guess: the mean over counted objects
 of 1 / (candidates in view b).
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.errors import ConfigError, Real2SimError
@@ -36,12 +37,19 @@ MATCHING_VERSION = 1
 PerceiveFn = Callable[[RGBDFrame, BuildConfig], PerceptionResult]
 Progress = Callable[[int, int], None]  # (scenes done, scenes in total)
 
-# method key -> (descriptor, similarity, table title)
-METHODS: dict[str, tuple[str, str, str]] = {
-    "latent_cosine": ("latent", "cosine", "z_k, cosine (paper)"),
-    "latent_l2": ("latent", "l2", "z_k, L2 distance (paper ablation)"),
-    "latent_std_cosine": ("latent_std", "cosine", "z_k standardised, cosine"),
-    "baseline_cosine": ("baseline_std", "cosine", "colour + extents, cosine (no learning)"),
+# method key -> (descriptor, similarity, assignment, table title). "best" takes each object's
+# most similar candidate (the paper's protocol); "one_to_one" the Hungarian assignment that
+# maximises total similarity, as a rearrangement planner that knows the objects are the same
+# set would.
+METHODS: dict[str, tuple[str, str, str, str]] = {
+    "latent_cosine": ("latent", "cosine", "best", "z_k, cosine (paper)"),
+    "latent_l2": ("latent", "l2", "best", "z_k, L2 distance (paper ablation)"),
+    "latent_std_cosine": ("latent_std", "cosine", "best", "z_k standardised, cosine"),
+    "latent_cosine_one_to_one": ("latent", "cosine", "one_to_one", "z_k, cosine, one-to-one"),
+    "baseline_cosine": ("baseline_std", "cosine", "best",
+                        "colour + extents, cosine (no learning)"),
+    "baseline_cosine_one_to_one": ("baseline_std", "cosine", "one_to_one",
+                                   "colour + extents, cosine, one-to-one"),
 }
 
 
@@ -116,10 +124,25 @@ def similarity_matrix(desc_a: np.ndarray, desc_b: np.ndarray, metric: str = "cos
     raise ConfigError(f"similarity metric '{metric}' is unknown; choose cosine or l2")
 
 
-def match_by_similarity(similarity: np.ndarray) -> np.ndarray:
-    """(A,) index of the most similar view-b object for each view-a row of (A, B); ties go to
-    the lowest index (deterministic)."""
-    return np.argmax(np.asarray(similarity, float), axis=1)
+def match_by_similarity(similarity: np.ndarray, assignment: str = "best") -> np.ndarray:
+    """(A,) view-b index chosen for each view-a row of the (A, B) similarity.
+
+    "best": the most similar candidate (several rows may pick the same one; ties go to the
+    lowest index). "one_to_one": the Hungarian assignment of maximum total similarity (needs
+    A <= B).
+    """
+    similarity = np.asarray(similarity, float)
+    if assignment == "best":
+        return np.argmax(similarity, axis=1)
+    if assignment == "one_to_one":
+        if similarity.shape[0] > similarity.shape[1]:
+            raise ConfigError(f"one-to-one matching of {similarity.shape[0]} objects to "
+                              f"{similarity.shape[1]} candidates is impossible; use 'best'")
+        rows, cols = linear_sum_assignment(-similarity)
+        chosen = np.empty(similarity.shape[0], int)
+        chosen[rows] = cols
+        return chosen
+    raise ConfigError(f"assignment '{assignment}' is unknown; choose best or one_to_one")
 
 
 def standardise(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,9 +224,9 @@ def _score_records(records: list[dict]) -> None:
             descriptors[key] = ((r[f"_{kind}_a"] - mean) / std, (r[f"_{kind}_b"] - mean) / std)
         names = r["common"]
         r["matches"] = {}
-        for method, (desc, metric, _) in METHODS.items():
+        for method, (desc, metric, assignment, _) in METHODS.items():
             sim = similarity_matrix(*descriptors[desc], metric=metric)
-            best = match_by_similarity(sim)
+            best = match_by_similarity(sim, assignment)
             r["matches"][method] = {"pred": [names[j] for j in best],
                                     "correct": int(np.sum(best == np.arange(len(names)))),
                                     "similarity": sim}
@@ -296,7 +319,7 @@ def print_matching_report(result: dict, console) -> None:
     table.add_column("descriptor")
     table.add_column("accuracy", justify="right")
     table.add_column("correct", justify="right")
-    for method, (_, _, title) in METHODS.items():
+    for method, (_, _, _, title) in METHODS.items():
         entry = summary["methods"][method]
         acc = "-" if entry["accuracy"] is None else f"{100 * entry['accuracy']:.1f} %"
         table.add_row(title, acc, f"{entry['n_correct']}/{summary['n_objects']}")

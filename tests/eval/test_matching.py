@@ -144,6 +144,16 @@ def test_similarity_and_argmax():
         similarity_matrix(a, b, "dot")
 
 
+def test_one_to_one_assignment_resolves_shared_favourites():
+    sim = np.array([[0.9, 0.1], [0.8, 0.7]])
+    assert list(match_by_similarity(sim, "best")) == [0, 0]
+    assert list(match_by_similarity(sim, "one_to_one")) == [0, 1]
+    with pytest.raises(ConfigError, match="impossible"):
+        match_by_similarity(sim[:, :1], "one_to_one")
+    with pytest.raises(ConfigError, match="best or one_to_one"):
+        match_by_similarity(sim, "greedy")
+
+
 def test_baseline_descriptor_and_standardise():
     d = describe_baseline(_estimate(1, None))
     assert d.shape == (6,)
@@ -168,6 +178,7 @@ def test_perfect_latents_match_every_object(data_dir):
     assert s["methods"]["latent_cosine"]["accuracy"] == 1.0
     assert s["methods"]["latent_l2"]["accuracy"] == 1.0
     assert s["methods"]["latent_std_cosine"]["accuracy"] == 1.0
+    assert s["methods"]["latent_cosine_one_to_one"]["accuracy"] == 1.0
     # colours and extents differ per object and agree across views: the baseline is right too
     assert s["methods"]["baseline_cosine"]["accuracy"] == 1.0
     assert s["chance"] == pytest.approx(1 / 3)
@@ -185,6 +196,7 @@ def test_swapped_latents_match_no_object(data_dir):
     s = evaluate_object_matching(data_dir, BuildConfig(), perceive_fn=fake)["summary"]
     assert s["methods"]["latent_cosine"]["accuracy"] == 0.0
     assert s["methods"]["latent_l2"]["accuracy"] == 0.0
+    assert s["methods"]["latent_cosine_one_to_one"]["accuracy"] == 0.0
     assert s["methods"]["baseline_cosine"]["accuracy"] == 1.0  # the baseline does not see z_k
 
 
@@ -248,3 +260,21 @@ def test_cli_refuses_other_backends_with_matching(data_dir):
     text = result.output.strip()
     assert text.startswith("error:") and "\n" not in text
     assert "--matching" in text and "dreamup3d" in text
+
+
+HELDOUT = Path(__file__).resolve().parents[2] / "data" / "heldout"
+CHECKPOINT = Path(__file__).resolve().parents[2] / "assets" / "models" / "dreamup3d_small.pt"
+
+
+@pytest.mark.skipif(not (HELDOUT / "dataset.json").is_file() or not CHECKPOINT.is_file(),
+                    reason="needs data/heldout and the shipped checkpoint")
+def test_shipped_model_on_one_heldout_scene():
+    # the real perception: both views perceived, latents present, gt objects assigned
+    result = evaluate_object_matching(HELDOUT, BuildConfig(), backend="dreamup3d", limit=1)
+    scene = result["scenes"][0]
+    assert scene["error"] is None and scene["n_views_run"] == 2
+    assert min(scene["n_assigned"]) >= 1
+    if scene["skipped"] is None:
+        sim = np.asarray(scene["matches"]["latent_cosine"]["similarity"])
+        assert sim.shape == (len(scene["common"]),) * 2
+        assert np.all(np.abs(sim) <= 1.0 + 1e-6)

@@ -132,12 +132,13 @@ class _nullcontext:
 def _print_build_summary(result, target: Path) -> None:
     from rich.table import Table
     table = Table(title=f"{target / 'scene.xml'}", show_lines=False)
-    for col in ("object", "position (m)", "extents (m)", "mass (kg)", "parts", "drift (mm/deg)", "flags"):
-        table.add_column(col)
+    for col in ("object", "position (m)", "extents (m)", "mass (kg)", "parts", "drift (mm/deg)"):
+        table.add_column(col, no_wrap=True)
+    table.add_column("flags")
     for obj in result.scene["objects"]:
         st = obj["stability"]
-        table.add_row(obj["name"], " ".join(f"{v:+.3f}" for v in obj["position"]),
-                      " ".join(f"{v:.3f}" for v in obj["box_extents"]), f"{obj['mass_kg']:.3f}",
+        table.add_row(obj["name"], ",".join(f"{v:+.3f}" for v in obj["position"]),
+                      "x".join(f"{v:.3f}" for v in obj["box_extents"]), f"{obj['mass_kg']:.3f}",
                       str(obj["convex_parts"]),
                       f"{1000 * (st['translation_m'] or 0):.1f} / {st['rotation_deg'] or 0:.1f}",
                       ", ".join(obj["flags"]))

@@ -371,6 +371,7 @@ STAGE_COLUMNS = ("load", "perception", "meshing", "decomposition", "mass", "mjcf
                  "fidelity", "preview", "total", "decomposition_cpu", "total_cpu")
 SUB_STAGES = ("backproject", "denoise", "plane", "segment", "boxes", "completion", "labels")
 LOAD_WARNING = 1.5  # 1-minute load above this on 2 cores: the figures are pessimistic
+NOTES_MARKER = "<!-- hand-written notes below: kept when benchmarks/run.py rewrites this file -->"
 
 
 def log(message: str) -> None:
@@ -601,7 +602,8 @@ def main(argv: list[str] | None = None) -> int:
     tables = make_tables(results)
     print_tables(tables)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(render_markdown(results, tables))
+    kept = args.out.read_text().partition(NOTES_MARKER)[2] if args.out.is_file() else ""
+    args.out.write_text(render_markdown(results, tables) + "\n" + NOTES_MARKER + kept)
     log(f"wrote {args.out} and {args.work_dir / 'results.json'}")
     return 0
 

@@ -65,6 +65,7 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, tmp_path):
             "--curve", "1", "--curve-modes", "fast", "--naive-timeout", "30",
             "--checkpoint", str(tmp_path / "absent.pt"), "--work-dir", str(tmp_path / "work"),
             "--out", str(out)]
+    out.write_text("stale tables\n" + run_module.NOTES_MARKER + "\nhand-written finding\n")
     assert run_module.main(argv) == 0
     results = json.loads((tmp_path / "work" / "results.json").read_text())
     stages = results["scenes"][0]["modes"]["fast"]["stages"]
@@ -84,6 +85,7 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, tmp_path):
     assert "benchmarks/run.py --scenes synth" in text
     assert "| scene | mode | gt/built |" in text
     assert "Load average" in text and "CPU cores" in text
+    assert "stale tables" not in text and text.endswith("hand-written finding\n")
 
 
 def test_naive_mjcf_loads_in_mujoco_with_one_body_per_object(tmp_path, monkeypatch):

@@ -131,8 +131,9 @@ def fast_config(cfg: BuildConfig) -> BuildConfig:
     Measured in docs/benchmarks.md."""
     return dataclasses.replace(
         cfg,
+        # In-process: at this size a worker's start-up costs more than it saves.
         decomposition=dataclasses.replace(cfg.decomposition, threshold=0.12, max_convex_hull=8,
-                                          mcts_iterations=30, mcts_max_depth=2),
+                                          mcts_iterations=30, mcts_max_depth=2, workers=1),
         mesh=dataclasses.replace(cfg.mesh, max_faces=800),
         validation=dataclasses.replace(cfg.validation, seconds=1.0),
         render=dataclasses.replace(cfg.render, preview=False),

@@ -118,8 +118,11 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
 
+    from real2sim.geometry.decompose import start_decomposition_pool
+
     timer = _Timer(progress)
     perceive = resolve_backend(cfg.backend)
+    start_decomposition_pool(cfg.decomposition)  # workers import CoACD while perception runs
     with timer.stage("perception"):
         perception = perceive(frame, cfg)
     if not perception.objects and not allow_empty:

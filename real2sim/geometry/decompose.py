@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import atexit
 import os
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -215,6 +216,41 @@ def _worker_init(threads: int) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
 
 
+def _warm_up() -> bool:
+    import coacd  # noqa: F401  (the import is the slow part of a worker's start)
+    return True
+
+
+# One pool per process, started early (start_decomposition_pool) so its workers import CoACD
+# while perception runs, and reused by later builds of the same process.
+_POOL: dict = {}
+
+
+def start_decomposition_pool(cfg: DecompositionConfig) -> ProcessPoolExecutor | None:
+    """The process pool decompose_many uses (None when cfg.workers <= 1), started now if it is
+    not running yet. Call it before slow work that does not need the cores fully."""
+    if cfg.workers <= 1:
+        return None
+    key = cfg.workers
+    pool = _POOL.get(key)
+    if pool is None:
+        threads = max(1, (os.cpu_count() or 1) // cfg.workers)
+        pool = ProcessPoolExecutor(max_workers=cfg.workers,
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init, initargs=(threads,))
+        for _ in range(cfg.workers):
+            pool.submit(_warm_up)
+        _POOL[key] = pool
+        atexit.register(pool.shutdown, wait=False, cancel_futures=True)
+    return pool
+
+
+def _discard_pool(cfg: DecompositionConfig) -> None:
+    pool = _POOL.pop(cfg.workers, None)
+    if pool is not None:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _decompose_arrays(vertices: np.ndarray, faces: np.ndarray, cfg: DecompositionConfig,
                       name: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
     """Process-pool entry point: plain arrays in and out (cheap to pickle)."""
@@ -247,19 +283,20 @@ def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
         for i in misses:
             results[i] = decompose_convex(meshes[i], cfg, names[i])
         return results
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_worker_init, initargs=(threads,)) as pool:
-        futures = {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
-                                  np.asarray(meshes[i].faces), cfg, names[i]) for i in misses}
-        for i, future in futures.items():
-            try:
-                arrays, flags = future.result()
-                results[i] = ([trimesh.Trimesh(v, f, process=False) for v, f in arrays], flags)
-            except GeometryError:
-                raise
-            except (BrokenProcessPool, OSError, RuntimeError):
-                results[i] = (hull_fallback(meshes[i], cfg.max_ch_vertex, names[i]),
-                              [HULL_FALLBACK])
+    pool = start_decomposition_pool(cfg)
+    futures = {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
+                              np.asarray(meshes[i].faces), cfg, names[i]) for i in misses}
+    broken = False
+    for i, future in futures.items():
+        try:
+            arrays, flags = future.result()
+            results[i] = ([trimesh.Trimesh(v, f, process=False) for v, f in arrays], flags)
+        except GeometryError:
+            raise
+        except (BrokenProcessPool, OSError, RuntimeError):
+            broken = True
+            results[i] = (hull_fallback(meshes[i], cfg.max_ch_vertex, names[i]),
+                          [HULL_FALLBACK])
+    if broken:
+        _discard_pool(cfg)  # the next build starts a fresh one
     return results

@@ -25,6 +25,9 @@ from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scen
 from real2sim.types import TablePlane
 
 MAX_ITERATIONS = 100  # each iteration removes the deepest penetration of every pair
+STACKED_MIN_HEIGHT_M = 0.01  # a body lower than this above the table stands on it
+FALLBACK_ITERATIONS = 200  # centre-to-centre separation steps when normals did not suffice
+FALLBACK_STEP_M = 0.002  # smallest separation step of the fallback
 VERTICAL_NORMAL_Z = 0.7  # |n_z| above this (45 deg from horizontal) counts as stacking
 # Move a little past zero so the pair stays apart after MuJoCo's solver tolerance; a quarter
 # of the tolerance keeps resting contact (no visible gap).
@@ -102,6 +105,9 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
             shift[i, 2] = -verts[:, 2].min() + slack
             lifted[i] = True
 
+    lowest = np.array([obj.collision_vertices_world()[:, 2].min()
+                       if len(obj.collision_vertices_world()) else 0.0
+                       for obj in objects]) + shift[:, 2]  # (N,) after the table lift
     unresolved = set()
     for _ in range(MAX_ITERATIONS + 1):
         for i, adr in enumerate(qpos_adr):
@@ -113,7 +119,25 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
             unresolved = set()
             break
         unresolved = {index_of[b] for pair in pairs for b in pair if b in index_of}
+        centres = start + shift
         for (b1, b2), (depth, normal) in sorted(pairs.items()):
+            if b1 in index_of and b2 in index_of:
+                # Interlocking part sets give contacts whose vertical normals disagree; lifting
+                # by each would make the pair climb over each other. Let the body centres
+                # decide which is on top, once for the whole pair.
+                up = centres[index_of[b2], 2] - centres[index_of[b1], 2]
+                upper = index_of[b2] if normal[2] > 0 else index_of[b1]
+                # A body that stands on the table cannot rest on another: separate sideways.
+                on_table = lowest[upper] < STACKED_MIN_HEIGHT_M
+                if abs(normal[2]) >= VERTICAL_NORMAL_Z and (
+                        on_table or np.sign(normal[2]) != np.sign(up)):
+                    normal = normal * np.array([1.0, 1.0, 0.0])
+                    if np.linalg.norm(normal) < 1e-6:
+                        normal = centres[index_of[b2]] - centres[index_of[b1]]
+                        normal[2] = 0.0
+                        if np.linalg.norm(normal) < 1e-9:
+                            normal = np.array([1.0, 0.0, 0.0])
+                    normal = normal / np.linalg.norm(normal)
             move1, move2 = _shifts_for_pair(depth + slack, normal)
             for body, move in ((b1, move1), (b2, move2)):
                 if body not in index_of or not move.any():
@@ -125,6 +149,31 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
                     pushed[i] = True
                 else:
                     lifted[i] = True
+
+    if unresolved:
+        # Contact normals of deeply interpenetrating part sets can cancel out; fall back to
+        # moving each pair apart along the line between their centres, which always ends.
+        centres = start + shift
+        for _ in range(FALLBACK_ITERATIONS):
+            pairs = {k: v for k, v in pairs.items() if k[0] in index_of and k[1] in index_of}
+            if not pairs:
+                break
+            for (b1, b2), (depth, _) in sorted(pairs.items()):
+                i, j = index_of[b1], index_of[b2]
+                away = (centres[j] - centres[i]) * np.array([1.0, 1.0, 0.0])
+                norm = np.linalg.norm(away)
+                away = away / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+                step = max(depth, FALLBACK_STEP_M) / 2 + slack
+                shift[i] -= step * away
+                shift[j] += step * away
+                pushed[i] = pushed[j] = True
+            for k, adr in enumerate(qpos_adr):
+                data.qpos[adr:adr + 3] = start[k] + shift[k]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_collision(model, data)
+            pairs = _deepest_pairs(model, data, tolerance)
+            centres = start + shift
+        unresolved = {index_of[b] for pair in pairs for b in pair if b in index_of}
 
     placed = []
     for i, obj in enumerate(objects):

@@ -72,6 +72,20 @@ def test_stacked_boxes_lift_the_upper_one():
     np.testing.assert_allclose(placed[1].overlap_shift_world[:2], 0.0, atol=1e-9)
 
 
+def test_objects_standing_on_the_table_are_separated_sideways_not_stacked():
+    # A low box overlapping a tall one: both stand on the table, so lifting the tall one (the
+    # contact normal looks vertical at the low box's top) would leave it in mid-air.
+    table = example_scene()[0]
+    objects = [_box("object_00", (0.10, 0.10, 0.03), _pose(0.0, 0.0, 0.015)),
+               _box("object_01", (0.06, 0.06, 0.12), _pose(0.07, 0.0, 0.06))]
+    assert _deepest_penetration(objects) > 0.005
+    placed = resolve_overlaps(objects, table, CFG)
+    assert _deepest_penetration(placed) < CFG.overlap_tolerance_m
+    for obj in placed:
+        assert abs(obj.overlap_shift_world[2]) < 1e-9
+        assert "overlap_unresolved" not in obj.flags
+
+
 def test_resting_scene_is_unchanged_and_resolution_is_deterministic():
     table, objects, _, _ = example_scene()
     placed = resolve_overlaps(objects, table, CFG)

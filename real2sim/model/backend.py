@@ -22,6 +22,7 @@ from real2sim.model.pointcloud import crop_workspace, sample_clean_points
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
 
 MIN_SLOT_POINTS = 12  # sampled points a slot needs to count as an object (of N = 2048)
+MIN_SOLID_VOLUMES = 4  # a learned grid needs this many mesh.min_volume_m3 of solid to be meshed
 MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
 # as the training defaults (TrainConfig): workspace crop and DBSCAN filter
 WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5
@@ -129,11 +130,15 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
                           rotation=out.object_boxes.rotation[0, k - 1].cpu().numpy().astype(float),
                           extents=out.object_boxes.extents[0, k - 1].cpu().numpy().astype(float))
         grid = make_grid(model, out, k - 1, cfg.perception.completion_voxel_m)
+        flags = flag_object(pixels[members], box.extents, frame, cfg.perception)
+        if not grid_is_usable(grid, cfg):
+            from real2sim.perception.completion import complete_observed_only
+            grid = complete_observed_only(pts[members], box, cfg.perception)
+            flags = sorted(set(flags) | {LEARNED_SHAPE_FALLBACK})
         objects.append(ObjectEstimate(points_world=pts[members], colors=cols[members],
                                       pixel_indices=pixels[members], box=box, grid=grid,
                                       latent=out.z_mu[0, k - 1].cpu().numpy().astype(np.float32),
-                                      flags=flag_object(pixels[members], box.extents, frame,
-                                                        cfg.perception)))
+                                      flags=flags))
     objects.sort(key=sort_key)
     labels = np.where(frame.depth_m.reshape(-1) > 0, 0, -1).astype(np.int32)
     for k, obj in enumerate(objects):
@@ -141,6 +146,17 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
     timings["total"] = time.perf_counter() - t0
     return PerceptionResult(table=table, objects=objects,
                             labels=labels.reshape(frame.depth_m.shape), timings_s=timings)
+
+
+LEARNED_SHAPE_FALLBACK = "learned_shape_fallback"
+
+
+def grid_is_usable(grid: OccupancyGrid, cfg: BuildConfig) -> bool:
+    """Whether the learned occupancy holds a solid worth meshing; an under-trained GRAF can
+    stay below phi_T everywhere, and the object must not be dropped for that (the caller
+    falls back to the observed-only shape and flags it)."""
+    solid_m3 = float((grid.occupancy > cfg.mesh.iso_level).sum()) * grid.voxel_size ** 3
+    return solid_m3 >= MIN_SOLID_VOLUMES * cfg.mesh.min_volume_m3
 
 
 def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
@@ -168,9 +184,13 @@ def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
         out = model(p_t, c_t, masks_override=torch.as_tensor(masks, device=device).unsqueeze(0),
                     boxes_override=boxes)
     for k, obj in enumerate(geo.objects):
-        obj.grid = make_grid(model, out, k, cfg.perception.completion_voxel_m)
+        grid = make_grid(model, out, k, cfg.perception.completion_voxel_m)
         obj.latent = out.z_mu[0, k].cpu().numpy().astype(np.float32)
-        obj.flags = sorted(set(obj.flags) | {"learned_completion"})
+        if grid_is_usable(grid, cfg):
+            obj.grid = grid
+            obj.flags = sorted(set(obj.flags) | {"learned_completion"})
+        else:  # keep the observed-only grid perceive_geometric made
+            obj.flags = sorted(set(obj.flags) | {LEARNED_SHAPE_FALLBACK})
     return geo
 
 

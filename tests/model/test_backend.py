@@ -60,7 +60,11 @@ def test_shape_only_keeps_geometric_segmentation(tiny_setup):
     assert np.array_equal(geo.labels, learned.labels)
     for a, b in zip(geo.objects, learned.objects):
         assert np.allclose(a.box.center, b.box.center)
-        assert "learned_completion" in b.flags and b.latent is not None
+        # An untrained tiny GRAF may stay below phi_T: then the observed-only grid is kept.
+        assert b.latent is not None
+        assert ("learned_completion" in b.flags) != ("learned_shape_fallback" in b.flags)
+        if "learned_shape_fallback" in b.flags:
+            assert np.array_equal(a.grid.occupancy, b.grid.occupancy)
 
 
 def test_bad_options_and_checkpoints_raise(tiny_setup, tmp_path):
@@ -81,3 +85,17 @@ def test_real_capture_runs(real_capture_dirs, tiny_setup):
     frame = load_frame(d / "color.png", d / "depth.png", None, None, InputConfig())
     result = perceive_dreamup3d(frame, cfg)
     assert result.labels.shape == frame.depth_m.shape
+
+
+def test_grid_below_the_iso_level_is_not_usable():
+    import numpy as np
+
+    from real2sim.config import BuildConfig
+    from real2sim.model.backend import grid_is_usable
+    from real2sim.types import OccupancyGrid
+
+    cfg = BuildConfig()
+    faint = OccupancyGrid(np.full((8, 8, 8), 0.4, np.float32), np.zeros(3), 0.004)
+    solid = OccupancyGrid(np.full((8, 8, 8), 0.9, np.float32), np.zeros(3), 0.004)
+    assert not grid_is_usable(faint, cfg)
+    assert grid_is_usable(solid, cfg)

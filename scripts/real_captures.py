@@ -50,7 +50,9 @@ def main() -> None:
         "",
         f"Produced by `.venv/bin/python scripts/real_captures.py --backend {args.backend}` on "
         f"{os.cpu_count()} cores (1-minute load {load:.1f} at the end; times are pessimistic "
-        "when the load is above ~1). Previews: `build/real/<capture>/preview.png`.",
+        "when the load is above ~1; a rebuild of the same meshes reuses the CoACD cache, so "
+        "set REAL2SIM_CACHE_DIR to an empty folder for cold times). Previews: "
+        "`build/real/<capture>/preview.png`.",
         "",
         "| capture | objects | passes validation | max drift | points to collision geometry "
         "(mean / p95) | depth MAE of render | build time |",

@@ -23,6 +23,7 @@ import numpy as np
 
 from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
+from real2sim.scene_report import json_ready
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 
@@ -193,22 +194,8 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
     return fidelity
 
 
-def _round_floats(value, digits: int = 6):
-    if isinstance(value, float):
-        return round(value, digits) + 0.0  # + 0.0 turns -0.0 into 0.0
-    if isinstance(value, dict):
-        return {k: _round_floats(v, digits) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_round_floats(v, digits) for v in value]
-    if isinstance(value, np.ndarray):
-        return _round_floats(value.tolist(), digits)
-    if isinstance(value, np.generic):
-        return _round_floats(value.item(), digits)
-    return value
-
-
 def _write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(_round_floats(data), indent=2, sort_keys=True) + "\n")
+    path.write_text(json.dumps(json_ready(data), indent=2, sort_keys=True) + "\n")
 
 
 def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildConfig,

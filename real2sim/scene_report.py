@@ -4,12 +4,29 @@ Deterministic: no timings (those go to timings.json), no absolute paths, sorted 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 SCENE_JSON_VERSION = 1
+
+
+def json_ready(value, digits: int = 6):
+    """A copy with numpy types made plain, floats rounded, nan/inf as None, tuple keys joined."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v, digits) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v, digits) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist(), digits)
+    if isinstance(value, np.generic):
+        return json_ready(value.item(), digits)
+    if isinstance(value, float):
+        return None if not math.isfinite(value) else round(value, digits) + 0.0
+    return value
 
 
 def object_names(count: int) -> list[str]:

@@ -11,6 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
+from real2sim.scene_report import json_ready  # noqa: F401  (re-exported)
 from real2sim.errors import InputFileError
 
 # (key in the summary, column title, scale, format): DHD and chamfer are shown in millimetres.
@@ -38,21 +39,6 @@ COMPARE_GROUPS: dict[str, list[tuple[str, str, float, str]]] = {
     ],
 }
 COMPARE_COLUMNS = [column for group in COMPARE_GROUPS.values() for column in group]
-
-
-def json_ready(value, digits: int = 6):
-    """A copy with numpy types made plain, floats rounded, nan/inf as None, tuple keys joined."""
-    if isinstance(value, dict):
-        return {str(k): json_ready(v, digits) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v, digits) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist(), digits)
-    if isinstance(value, np.generic):
-        return json_ready(value.item(), digits)
-    if isinstance(value, float):
-        return None if not math.isfinite(value) else round(value, digits) + 0.0
-    return value
 
 
 def _mean(values) -> float | None:

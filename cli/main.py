@@ -9,7 +9,7 @@ import os
 import sys
 from functools import wraps
 from pathlib import Path
-from typing import List, Optional
+from typing import Optional
 
 import typer
 from rich.console import Console
@@ -58,7 +58,6 @@ def handles_errors(func):
 
 
 def _build_config(config: Optional[Path], **flags):
-    import dataclasses
     from real2sim.config import BuildConfig, fast_config, load_config, merge_config
     # Precedence: defaults, then --fast, then the config file, then the explicit flags.
     base = fast_config(BuildConfig()) if flags.pop("fast") else BuildConfig()

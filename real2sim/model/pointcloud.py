@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from real2sim.errors import PerceptionError
+from real2sim.perception.plane import transform_points  # noqa: F401  (re-exported)
 from real2sim.types import CameraIntrinsics
 
 
@@ -22,11 +23,6 @@ def backproject_pixels(depth_m: np.ndarray, intrinsics: CameraIntrinsics
     x = (cols - intrinsics.cx) / intrinsics.fx * z
     y = (rows - intrinsics.cy) / intrinsics.fy * z
     return np.stack([x, y, z], axis=1), flat
-
-
-def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply a (4, 4) transform to (P, 3) points."""
-    return points @ transform[:3, :3].T + transform[:3, 3]
 
 
 def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarray:

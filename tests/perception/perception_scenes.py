@@ -15,6 +15,7 @@ import pytest
 
 from real2sim.config import InputConfig
 from real2sim.types import CameraIntrinsics, RGBDFrame
+from real2sim.synth.render import look_at  # the library's camera convention
 
 SHARED_REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
 TABLE_RGB = (0.55, 0.45, 0.35)
@@ -45,19 +46,6 @@ class Scene:
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)
     size: tuple[int, int] = (200, 150)  # W, H
     focal_px: float = 180.0
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(4, 4) world_from_cam of an OpenCV camera at eye looking at target, world z up."""
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    world_from_cam = np.eye(4)
-    world_from_cam[:3, :3] = np.stack([x, y, z], axis=1)
-    world_from_cam[:3, 3] = eye
-    return world_from_cam
 
 
 def hit_box(o: np.ndarray, d: np.ndarray, box: Box) -> np.ndarray:

@@ -9,17 +9,7 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(4, 4) world_from_cam for an OpenCV camera at eye looking at target (world z up)."""
-    f = target - eye
-    f /= np.linalg.norm(f)
-    x = np.cross(f, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(f, x)
-    t = np.eye(4)
-    t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = x, y, f, eye
-    return t
+from real2sim.synth.render import look_at  # the library's camera convention
 
 
 def write_tiny_dataset(root: Path, n_scenes: int = 1, n_views: int = 2, width: int = 64,

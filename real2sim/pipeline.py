@@ -19,11 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 
 from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
-from real2sim.scene_report import json_ready
+from real2sim.scene_report import json_ready, scene_from_table_frame
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 
@@ -140,9 +139,9 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                            geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)))
                for name, obj, geom in zip(names, perception.objects, geometries)]
 
-    world_from_table = None
-    if frame.world_from_cam is not None:
-        world_from_table = frame.world_from_cam @ np.linalg.inv(perception.table.world_from_cam)
+    # None keeps the MJCF in the table frame; with --extrinsics it is the user's world.
+    world_from_table = (None if frame.world_from_cam is None
+                        else scene_from_table_frame(frame, perception.table))
     with timer.stage("mjcf"):
         xml_path, objects = place_and_write_scene(
             perception.table, objects, frame.intrinsics, perception.table.world_from_cam,
@@ -176,10 +175,7 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
         if cfg.render.fidelity:
             from real2sim.sim.fidelity import measure_fidelity
             with timer.stage("fidelity"):
-                scene_from_table = np.eye(4)
-                if frame.world_from_cam is not None:
-                    scene_from_table = frame.world_from_cam @ np.linalg.inv(
-                        perception.table.world_from_cam)
+                scene_from_table = scene_from_table_frame(frame, perception.table)
                 points = [o.points_world @ scene_from_table[:3, :3].T + scene_from_table[:3, 3]
                           for o in perception.objects]
                 fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics, points)

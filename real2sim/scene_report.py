@@ -29,6 +29,14 @@ def json_ready(value, digits: int = 6):
     return value
 
 
+def scene_from_table_frame(frame: RGBDFrame, table) -> np.ndarray:
+    """(4, 4) from the table frame perception works in to the frame the MJCF is written in:
+    the user's --extrinsics world when given, else the table frame itself (identity)."""
+    if frame.world_from_cam is None:
+        return np.eye(4)
+    return frame.world_from_cam @ np.linalg.inv(table.world_from_cam)
+
+
 def object_names(count: int) -> list[str]:
     """MJCF body names in scene order: object_00, object_01, ..."""
     return [f"object_{i:02d}" for i in range(count)]
@@ -58,9 +66,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
     """scene.json as a dict. Poses are in the MJCF world frame (the table frame, or the
     --extrinsics frame when given)."""
     table = perception.table
-    scene_from_table = np.eye(4)
-    if frame.world_from_cam is not None:
-        scene_from_table = frame.world_from_cam @ np.linalg.inv(table.world_from_cam)
+    scene_from_table = scene_from_table_frame(frame, table)
     k = frame.intrinsics
     entries = []
     for obj, est in zip(objects, perception.objects):

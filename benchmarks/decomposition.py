@@ -24,7 +24,6 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before coacd loads its OpenMP runtime
 
 import numpy as np  # noqa: E402
-import open3d  # noqa: E402,F401  (before coacd)
 
 from real2sim.config import DecompositionConfig, MeshConfig  # noqa: E402
 from real2sim.geometry.decompose import decompose_uncached  # noqa: E402

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from real2sim.native import load_coacd
+
 POISSON_DEPTH = 8  # open3d's Poisson octree depth; the tutorial uses 8-9
 NORMAL_RADIUS_M = 0.01  # neighbourhood for normal estimation (2.5 voxels of 4 mm)
 NORMAL_MAX_NN = 30  # open3d tutorial value
@@ -76,10 +78,7 @@ def reconstruct_poisson(points_world: np.ndarray, camera_world: np.ndarray,
 
 def decompose_coacd_default(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
     """CoACD with every parameter at its default; parts as trimesh hulls."""
-    import open3d  # noqa: F401  (open3d must be loaded before coacd)
-    import coacd
-
-    coacd.set_log_level("error")
+    coacd = load_coacd()
     raw = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, float),
                                      np.asarray(mesh.faces, np.int32)))
     return [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=False) for v, f in raw]
@@ -112,7 +111,6 @@ def decompose_naive_object(mesh_arrays) -> dict:
 def _serve_jobs(conn) -> None:
     """Worker loop: (points, camera) in; the Poisson result out, then the CoACD result (two
     messages, so a timed-out CoACD still leaves its mesh and meshing time); None ends it."""
-    import open3d  # noqa: F401  (before coacd)
     while True:
         job = conn.recv()
         if job is None:

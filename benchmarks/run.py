@@ -33,12 +33,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")  # previews and fidelity render offscreen
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(Path(__file__).resolve().parent)]
 
 import numpy as np  # noqa: E402
-import open3d  # noqa: E402,F401  (before anything imports coacd)
 import trimesh  # noqa: E402
 from PIL import Image  # noqa: E402
 

@@ -32,9 +32,6 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before open3d/coacd load their OpenMP runtime
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-
-import open3d  # noqa: E402,F401  (before coacd, see docs/architecture.md)
 
 from real2sim.config import BuildConfig, fast_config  # noqa: E402
 

@@ -24,7 +24,6 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "real_captures.md")
     args = parser.parse_args()
 
-    import open3d  # noqa: F401  (before coacd, see README)
     from real2sim.config import BuildConfig, merge_config
     from real2sim.pipeline import build_scene
 

@@ -286,7 +286,6 @@ def evaluate_object_matching(data_dir: str | Path, cfg: BuildConfig | None = Non
     cfg = dataclasses.replace(cfg, backend=backend)
     match_cfg = MatchingConfig() if match_cfg is None else match_cfg
     if perceive_fn is None:
-        import open3d  # noqa: F401  before any perception: importing coacd first breaks open3d
         from real2sim.pipeline import resolve_backend
         perceive_fn = resolve_backend(backend)
     dataset = load_dataset(data_dir)

@@ -113,7 +113,6 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
     build_fn / fit_box: injectable for tests; default the pipeline and perception's fitter.
     progress(done, total) is called after each build (total = scenes x backends).
     """
-    import open3d  # noqa: F401  before any build: importing coacd first breaks open3d
     from real2sim.synth.dataset import load_dataset
 
     if not backends:

@@ -30,6 +30,7 @@ import numpy as np
 import trimesh
 
 from real2sim.config import DecompositionConfig
+from real2sim.native import load_coacd
 from real2sim.errors import ConfigError, GeometryError
 
 VERTEX_ROUND_M = 1e-7  # parts' vertices are rounded to this, metres
@@ -118,10 +119,7 @@ def store_cached(path: Path, parts: list[trimesh.Trimesh]) -> None:
 
 def run_coacd(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple]:
     """Raw CoACD call: vertices (V, 3) float64, faces (F, 3) int -> [(verts, faces), ...]."""
-    import open3d  # noqa: F401  (open3d must be loaded before coacd in every process)
-    import coacd
-
-    coacd.set_log_level("error")
+    coacd = load_coacd()
     mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64),
                       np.ascontiguousarray(faces, np.int32))
     return coacd.run_coacd(mesh, **args)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# open3d must be imported before coacd anywhere in the process (coacd first breaks open3d).
 import open3d as o3d
 import manifold3d
 import numpy as np

@@ -28,7 +28,7 @@ def backproject_pixels(depth_m: np.ndarray, intrinsics: CameraIntrinsics
 def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarray:
     """(P,) bool: points that belong to a DBSCAN cluster (paper: DBSCAN removes the depth
     noise at object edges; isolated flying pixels end up as DBSCAN noise)."""
-    import open3d as o3d  # local import: open3d must load before coacd (see docs)
+    import open3d as o3d
 
     if len(points) == 0:
         return np.zeros(0, dtype=bool)

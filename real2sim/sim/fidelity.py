@@ -3,7 +3,6 @@ the observed object points lie from each object's collision geometry.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 from pathlib import Path
 

@@ -12,7 +12,6 @@ collision is, and pairs are handled in contact order.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 import dataclasses
 

@@ -1,13 +1,12 @@
 """Offscreen rendering from the scene's cameras and the preview image.
 
 Headless machines need MUJOCO_GL=osmesa, and MuJoCo reads it only once, at `import mujoco`.
-real2sim.sim.scene sets it (when unset, on Linux without a display) and is imported below
-before mujoco. When mujoco was imported earlier (MUJOCO_GL unset, so GLFW was chosen) on a
+real2sim.native sets it (when unset, on Linux without a display) when the package is imported,
+so before mujoco. When mujoco was imported earlier (MUJOCO_GL unset, so GLFW was chosen) on a
 headless machine, the renderer swaps GLFW for OSMesa when it is made; a renderer that still fails raises SimulationError saying to set MUJOCO_GL=osmesa.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 import os
 import sys

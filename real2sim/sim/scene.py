@@ -1,28 +1,12 @@
-"""The object record the sim stage works on, and the headless-GL switch every sim module uses.
-
-MuJoCo picks its OpenGL backend once, when `import mujoco` runs, from MUJOCO_GL. Every sim
-module imports this file before mujoco, so a headless Linux machine gets OSMesa (the only
-backend that works without a display or GPU) unless the user chose one.
-"""
+"""The object record the sim stage works on (the headless-GL switch is in real2sim/native.py)."""
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from real2sim.types import ObjectGeometry
 
-
-def select_headless_gl() -> None:
-    """Default MUJOCO_GL to osmesa on Linux without a display; must run before `import mujoco`."""
-    if sys.platform.startswith("linux") and not (
-            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        os.environ.setdefault("MUJOCO_GL", "osmesa")
-
-
-select_headless_gl()
 
 # Flags the sim stage adds to SceneObject.flags (documented strings):
 FLAG_LIFTED = "lifted_out_of_table"  # overlap resolution raised the object out of the table

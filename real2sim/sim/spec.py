@@ -8,7 +8,6 @@ on disk, so a spec compiles in memory before anything is written.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 import math
 

@@ -6,7 +6,6 @@ simply reports no drift.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 import dataclasses
 import math

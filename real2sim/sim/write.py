@@ -6,7 +6,6 @@ mesh files are written in sorted order and no path is absolute.
 """
 from __future__ import annotations
 
-from real2sim.sim import scene as _scene  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 
 from pathlib import Path
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import open3d as o3d  # noqa: F401  (import before anything that may pull in coacd)
+import open3d as o3d
 import numpy as np
 import trimesh
 

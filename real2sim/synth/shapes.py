@@ -190,7 +190,7 @@ def repair_mesh(mesh: trimesh.Trimesh, what: str = "mesh",
 
 
 def _remesh_signed_distance(mesh: trimesh.Trimesh, pitch_m: float) -> trimesh.Trimesh:
-    import open3d as o3d  # before any coacd import (known clash)
+    import open3d as o3d
     from skimage import measure
 
     scene = o3d.t.geometry.RaycastingScene()

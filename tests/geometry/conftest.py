@@ -7,7 +7,6 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import open3d  # noqa: F401  (before coacd, which the decomposition imports lazily)
 from real2sim.config import DecompositionConfig
 from real2sim.types import OccupancyGrid
 

@@ -19,15 +19,38 @@ def test_sphere_object_has_consistent_geometry(grids, dec_cfg):
     assert geom.collision_parts and all(p.is_convex for p in geom.collision_parts)
 
 
-def test_many_objects_keep_order_and_names(grids, dec_cfg):
+def test_many_objects_keep_order_and_names(grids, dec_cfg, monkeypatch):
+    # Record the name each per-object step receives with each mesh, so a shuffled or
+    # default-named ("object") call is caught, not only a shuffled result.
+    import real2sim.geometry.object as geometry_object
+    mass_calls, decompose_calls = [], []
+    real_mass, real_decompose = (geometry_object.compute_mass_properties,
+                                 geometry_object.decompose_many)
+
+    def mass_spy(mesh, density, name="object"):
+        props = real_mass(mesh, density, name)
+        mass_calls.append((name, props.volume_m3))
+        return props
+
+    def decompose_spy(meshes, cfg, names=None):
+        decompose_calls.append((list(names or []), [m.volume for m in meshes]))
+        return real_decompose(meshes, cfg, names)
+
+    monkeypatch.setattr(geometry_object, "compute_mass_properties", mass_spy)
+    monkeypatch.setattr(geometry_object, "decompose_many", decompose_spy)
+    names = ["object_02", "object_00", "object_01"]  # not sorted: order must come from input
     shapes = [grids.box((4, 4, 4)), grids.l_shape(), grids.box((8, 4, 3))]
-    geoms = build_objects_geometry(shapes, ["object_00", "object_01", "object_02"],
-                                   MeshConfig(), dataclasses.replace(dec_cfg, workers=1), 800.0)
+    geoms = build_objects_geometry(shapes, names, MeshConfig(),
+                                   dataclasses.replace(dec_cfg, workers=1), 800.0)
     volumes = [g.mass.volume_m3 for g in geoms]
     v = grids.voxel_m ** 3
     assert volumes[0] == pytest.approx(64 * v, rel=0.15)
     assert volumes[2] == pytest.approx(96 * v, rel=0.15)
     assert len(geoms[1].collision_parts) >= 2
+    assert mass_calls == list(zip(names, volumes))
+    assert len(decompose_calls) == 1 and decompose_calls[0][0] == names
+    np.testing.assert_allclose(decompose_calls[0][1], volumes, rtol=1e-9)
+
 
 
 def test_empty_object_raises_with_its_name(grids, dec_cfg):

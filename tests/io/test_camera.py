@@ -11,8 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from real2sim.errors import CameraError, Real2SimError
-from real2sim.io.camera import (PRESETS, find_camera_file, load_extrinsics, load_intrinsics,
-                                read_depth_scale)
+from real2sim.io.camera import (FOV_RANGE_DEG, PRESETS, find_camera_file, load_extrinsics,
+                                load_intrinsics, read_depth_scale)
 
 FUZZ = settings(max_examples=50, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -234,17 +234,50 @@ camera_keys = st.sampled_from(["fx", "fy", "cx", "cy", "width", "height", "K", "
                                "image_width", "image_height", "camera_matrix", "depth_scale"])
 
 
+def assert_plausible_intrinsics(intr, width: int = 64, height: int = 48) -> None:
+    """What load_intrinsics promises when it returns: the image's size, finite positive
+    focal lengths with a field of view in FOV_RANGE_DEG and the principal point inside."""
+    assert (intr.width, intr.height) == (width, height)
+    values = np.array([intr.fx, intr.fy, intr.cx, intr.cy], float)
+    assert np.isfinite(values).all() and intr.fx > 0 and intr.fy > 0
+    lo, hi = FOV_RANGE_DEG
+    for focal, side in ((intr.fx, width), (intr.fy, height)):
+        assert lo <= math.degrees(2 * math.atan(side / (2 * focal))) <= hi
+    assert 0 <= intr.cx <= width and 0 <= intr.cy <= height
+
+
+def assert_rigid(matrix) -> None:
+    """What load_extrinsics promises when it returns: a finite (4, 4) float64 rigid transform."""
+    assert isinstance(matrix, np.ndarray) and matrix.shape == (4, 4)
+    assert matrix.dtype == np.float64 and np.isfinite(matrix).all()
+    np.testing.assert_allclose(matrix[3], [0.0, 0.0, 0.0, 1.0], atol=1e-6)
+    rotation = matrix[:3, :3]
+    np.testing.assert_allclose(rotation.T @ rotation, np.eye(3), atol=1e-3)
+    assert np.linalg.det(rotation) > 0
+
+
+def assert_depth_scale(scale) -> None:
+    """What read_depth_scale promises when it returns: None or metres per unit in (0, 1]."""
+    assert scale is None or (isinstance(scale, float) and 0.0 < scale <= 1.0), scale
+
+
 @FUZZ
 @given(data=st.dictionaries(camera_keys, json_values, max_size=8))
 def test_random_camera_dicts_raise_only_camera_errors(tmp_path, data):
     path = tmp_path / "cam.json"
     path.write_text(json.dumps(data))
-    for call in (lambda: load_intrinsics(str(path), tmp_path / "c.png", 64, 48),
-                 lambda: read_depth_scale(path), lambda: load_extrinsics(path)):
+    checks = ((lambda: load_intrinsics(str(path), tmp_path / "c.png", 64, 48),
+               assert_plausible_intrinsics),
+              (lambda: read_depth_scale(path), assert_depth_scale),
+              (lambda: load_extrinsics(path), assert_rigid))
+    for call, check in checks:
         try:
-            call()
+            value = call()
         except CameraError:
-            pass
+            continue
+        check(value)
+    if "depth_scale" not in data:
+        assert read_depth_scale(path) is None
 
 
 @FUZZ
@@ -253,6 +286,21 @@ def test_random_text_files_raise_only_real2sim_errors(tmp_path, text, suffix):
     path = tmp_path / f"cam{suffix}"
     path.write_text(text)
     try:
-        load_intrinsics(str(path), tmp_path / "c.png", 64, 48)
+        intr = load_intrinsics(str(path), tmp_path / "c.png", 64, 48)
     except Real2SimError:
-        pass
+        return
+    assert_plausible_intrinsics(intr)
+
+
+@FUZZ
+@given(fx=st.floats(1.0, 500.0), cx=st.floats(0.0, 64.0), cy=st.floats(0.0, 48.0))
+def test_random_plausible_files_load_their_values(tmp_path, fx, cx, cy):
+    # The other side of the fuzz tests above: a valid file comes back unchanged.
+    write_json(tmp_path / "cam.json", {"fx": fx, "fy": fx, "cx": cx, "cy": cy})
+    try:
+        intr = load_intrinsics(str(tmp_path / "cam.json"), tmp_path / "c.png", 64, 48)
+    except CameraError as exc:
+        assert "field of view" in str(exc)  # the only check a focal in 1-500 px can fail
+        return
+    assert_plausible_intrinsics(intr)
+    assert (intr.fx, intr.fy, intr.cx, intr.cy) == (fx, fx, cx, cy)

@@ -13,7 +13,8 @@ from hypothesis.extra import numpy as hnp
 from PIL import Image
 
 from real2sim.errors import ConfigError, DepthError, InputFileError, Real2SimError
-from real2sim.io.images import load_color, load_depth, suggest_depth_scale
+from real2sim.io.images import (MEDIAN_TOO_FAR_M, MEDIAN_TOO_NEAR_M, load_color, load_depth,
+                               suggest_depth_scale)
 
 FUZZ = settings(max_examples=50, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -246,36 +247,65 @@ def test_real_captures_load_in_metres(real_capture_dirs):
         assert 0.3 < float(np.median(depth[depth > 0])) < 1.5, folder.name
 
 
-# ---- fuzzing: only Real2SimError subclasses may come out ------------------------------------
+# ---- fuzzing: a Real2SimError subclass, or a result that keeps the functions' promises ------
+
+def assert_valid_color(color) -> None:
+    """What load_color promises when it returns: (H, W, 3) uint8 with H, W > 0."""
+    assert isinstance(color, np.ndarray) and color.dtype == np.uint8
+    assert color.ndim == 3 and color.shape[2] == 3 and color.shape[0] > 0 and color.shape[1] > 0
+
+
+def assert_valid_depth(depth) -> None:
+    """What load_depth promises when it returns: (H, W) float32 metres, finite, 0 = invalid,
+    some valid pixels and a median valid depth at a plausible distance."""
+    assert isinstance(depth, np.ndarray) and depth.dtype == np.float32 and depth.ndim == 2
+    assert np.isfinite(depth).all() and (depth >= 0).all() and (depth > 0).any()
+    assert MEDIAN_TOO_NEAR_M <= float(np.median(depth[depth > 0])) <= MEDIAN_TOO_FAR_M
+
+
+def load_or_error(call):
+    """call()'s result, or None when it raised a Real2SimError (anything else propagates)."""
+    try:
+        return call()
+    except Real2SimError:
+        return None
+
 
 @FUZZ
 @given(data=st.binary(max_size=300), suffix=st.sampled_from([".png", ".npy", ".exr"]))
 def test_random_bytes_raise_only_real2sim_errors(tmp_path, data, suffix):
     path = tmp_path / f"f{suffix}"
     path.write_bytes(data)
-    for call in (lambda: load_color(path), lambda: load_depth(path, 0.001)):
-        try:
-            call()
-        except Real2SimError:
-            pass
+    color = load_or_error(lambda: load_color(path))
+    if color is not None:
+        assert_valid_color(color)
+    depth = load_or_error(lambda: load_depth(path, 0.001))
+    if depth is not None:
+        assert_valid_depth(depth)
 
 
 @FUZZ
 @given(cut=st.integers(min_value=0, max_value=2000), flip=st.integers(0, 2000))
 def test_truncated_or_flipped_pngs_raise_only_real2sim_errors(tmp_path, samples, cut, flip):
-    samples.write_depth_png(tmp_path / "d.png", samples.plane_depth_mm(12, 16))
-    samples.write_color(tmp_path / "c.png", 12, 16)
+    depth_mm = samples.plane_depth_mm(12, 16)
+    samples.write_depth_png(tmp_path / "d.png", depth_mm)
+    expected_color = samples.write_color(tmp_path / "c.png", 12, 16)
     for name in ("d.png", "c.png"):
         data = bytearray((tmp_path / name).read_bytes())
+        intact = flip >= len(data) and cut >= len(data)
         if flip < len(data):
             data[flip] ^= 0x5A
         (tmp_path / "bad.png").write_bytes(bytes(data[: max(cut, 1)]))
-        for call in (lambda: load_color(tmp_path / "bad.png"),
-                     lambda: load_depth(tmp_path / "bad.png", 0.001)):
-            try:
-                call()
-            except Real2SimError:
-                pass
+        color = load_or_error(lambda: load_color(tmp_path / "bad.png"))
+        depth = load_or_error(lambda: load_depth(tmp_path / "bad.png", 0.001))
+        if color is not None:
+            assert_valid_color(color)
+        if depth is not None:
+            assert_valid_depth(depth)
+        if intact and name == "c.png":  # the untouched file reads back exactly
+            np.testing.assert_array_equal(color, expected_color)
+        if intact and name == "d.png":
+            np.testing.assert_allclose(depth, depth_mm * 0.001, rtol=1e-6)
 
 
 @FUZZ

@@ -10,7 +10,6 @@ Output folder layout (all paths relative, deterministic bytes for the same input
 from __future__ import annotations
 
 import functools
-import json
 import re
 import tempfile
 import time
@@ -22,7 +21,8 @@ from typing import Callable
 
 from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
-from real2sim.scene_report import json_ready, scene_from_table_frame
+from real2sim.io.json_format import format_json
+from real2sim.scene_report import scene_from_table_frame
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 
@@ -191,7 +191,7 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(json_ready(data), indent=2, sort_keys=True) + "\n")
+    path.write_text(format_json(data))
 
 
 def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildConfig,

@@ -4,29 +4,12 @@ Deterministic: no timings (those go to timings.json), no absolute paths, sorted 
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 SCENE_JSON_VERSION = 1
-
-
-def json_ready(value, digits: int = 6):
-    """A copy with numpy types made plain, floats rounded, nan/inf as None, tuple keys joined."""
-    if isinstance(value, dict):
-        return {str(k): json_ready(v, digits) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v, digits) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist(), digits)
-    if isinstance(value, np.generic):
-        return json_ready(value.item(), digits)
-    if isinstance(value, float):
-        return None if not math.isfinite(value) else round(value, digits) + 0.0
-    return value
 
 
 def scene_from_table_frame(frame: RGBDFrame, table) -> np.ndarray:
@@ -40,14 +23,6 @@ def scene_from_table_frame(frame: RGBDFrame, table) -> np.ndarray:
 def object_names(count: int) -> list[str]:
     """MJCF body names in scene order: object_00, object_01, ..."""
     return [f"object_{i:02d}" for i in range(count)]
-
-
-def quat_wxyz_from_matrix(rotation: np.ndarray) -> list[float]:
-    """(3, 3) rotation -> unit quaternion (w, x, y, z) with w >= 0 (one sign, for stable files)."""
-    import mujoco
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=np.float64).reshape(9))
-    return (quat if quat[0] >= 0 else -quat).tolist()
 
 
 def _versions() -> dict[str, str]:
@@ -65,6 +40,8 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
                   stability: StabilityReport, fidelity: dict, cfg: BuildConfig) -> dict:
     """scene.json as a dict. Poses are in the MJCF world frame (the table frame, or the
     --extrinsics frame when given)."""
+    from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
+
     table = perception.table
     scene_from_table = scene_from_table_frame(frame, table)
     k = frame.intrinsics
@@ -74,7 +51,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
         entry = {
             "name": obj.name,
             "position": pose[:3, 3].tolist(),
-            "quaternion_wxyz": quat_wxyz_from_matrix(pose[:3, :3]),
+            "quaternion_wxyz": quat_from_matrix(pose[:3, :3]).tolist(),
             "box_extents": np.asarray(est.box.extents).tolist(),
             "volume_m3": obj.geometry.mass.volume_m3,
             "mass_kg": obj.geometry.mass.mass,

@@ -28,7 +28,7 @@ from scipy.optimize import linear_sum_assignment
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.errors import ConfigError, Real2SimError
 from real2sim.eval.metrics import match_objects
-from real2sim.eval.report import json_ready
+from real2sim.io.json_format import json_ready
 from real2sim.types import ObjectEstimate, PerceptionResult, RGBDFrame
 
 MATCHING_FORMAT = "real2sim-matching"

@@ -11,7 +11,6 @@ from typing import Sequence
 
 import numpy as np
 
-from real2sim.scene_report import json_ready  # noqa: F401  (re-exported)
 from real2sim.errors import InputFileError
 
 # (key in the summary, column title, scale, format): DHD and chamfer are shown in millimetres.

@@ -7,7 +7,6 @@ gt_world_from_pred = gt_world_from_cam @ inv(pred.table.world_from_cam).
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 from typing import Callable
@@ -16,7 +15,8 @@ import numpy as np
 
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.errors import ConfigError, OutputError, Real2SimError
-from real2sim.eval.report import json_ready, summarise_scenes
+from real2sim.eval.report import summarise_scenes
+from real2sim.io.json_format import format_json, json_ready
 from real2sim.eval.score import (BoxFitter, EvalConfig, PredObject, PredScene, make_gt_objects,
                                  score_failed_build, score_scene)
 from real2sim.types import OrientedBox, RGBDFrame
@@ -163,7 +163,7 @@ def write_eval_json(result: dict, path: str | Path) -> None:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(json_ready(result), indent=2, sort_keys=True) + "\n")
+        path.write_text(format_json(result))
     except OSError as exc:
         raise OutputError(f"{path}: cannot write the evaluation JSON ({exc.strerror}); "
                           "choose a writable path") from None

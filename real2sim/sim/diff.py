@@ -28,6 +28,8 @@ import mujoco
 import numpy as np
 
 from real2sim.errors import ConfigError, InputFileError, SimulationError
+from real2sim.io.json_format import DIFF_SIGNIFICANT, json_ready, round_float
+from real2sim.sim.quaternions import quat_angle_deg
 
 ELEMENTS = ("option", "body", "joint", "geom", "mesh", "camera", "light")
 RGBA_TOL = 1.0 / 255.0  # one 8-bit colour step
@@ -245,8 +247,7 @@ def _compare_field(element: str, name: str, fname: str, how: str, tol: float | N
                     _REL_FLOOR)
         delta = float(np.max(np.abs(va - vb), initial=0.0)) / scale
     elif how == "rot":
-        dot = abs(float(np.dot(va / np.linalg.norm(va), vb / np.linalg.norm(vb))))
-        delta = float(np.degrees(2.0 * np.arccos(min(dot, 1.0))))
+        delta = quat_angle_deg(va, vb)
     elif how == "dir":
         na, nb = np.linalg.norm(va), np.linalg.norm(vb)
         if na < _REL_FLOOR or nb < _REL_FLOOR:
@@ -428,18 +429,8 @@ def _summary(record: dict) -> str:
 
 
 def _round(x: float) -> float:
-    return float(f"{x:.9g}")
+    return round_float(x, significant=DIFF_SIGNIFICANT)  # why 9 significant: io/json_format
 
 
 def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return [_jsonable(v) for v in value.tolist()]
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return _round(float(value))
-    return value
+    return json_ready(value, significant=DIFF_SIGNIFICANT)

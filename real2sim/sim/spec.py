@@ -16,6 +16,7 @@ import numpy as np
 
 from real2sim.config import SceneConfig
 from real2sim.errors import ConfigError, SimulationError
+from real2sim.sim.quaternions import quat_from_matrix
 from real2sim.sim.scene import SceneObject
 from real2sim.types import CameraIntrinsics, TablePlane
 
@@ -49,13 +50,6 @@ def format_obj(vertices: np.ndarray, faces: np.ndarray) -> bytes:
     lines = ["v %.6f %.6f %.6f" % tuple(v) for v in vertices]
     lines += ["f %d %d %d" % tuple(f) for f in faces + 1]
     return ("\n".join(lines) + "\n").encode("ascii")
-
-
-def quat_from_matrix(rotation: np.ndarray) -> np.ndarray:
-    """(4,) unit quaternion wxyz of a (3, 3) rotation, sign fixed so w >= 0."""
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=float).reshape(9))
-    return -quat if quat[0] < 0 else quat
 
 
 def new_scene_spec(cfg: SceneConfig, meshdir: str = "meshes") -> mujoco.MjSpec:

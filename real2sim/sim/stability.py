@@ -8,7 +8,6 @@ from __future__ import annotations
 
 
 import dataclasses
-import math
 from pathlib import Path
 
 import mujoco
@@ -16,6 +15,7 @@ import numpy as np
 
 from real2sim.config import ValidationConfig
 from real2sim.errors import ConfigError, SimulationError
+from real2sim.sim.quaternions import quat_angle_deg
 from real2sim.sim.scene import SceneObject
 from real2sim.sim.write import load_model
 from real2sim.types import StabilityReport
@@ -30,12 +30,6 @@ def _free_bodies(model: mujoco.MjModel) -> list[tuple[str, int]]:
             name = model.body(body).name or f"body_{body}"
             found.append((name, int(model.jnt_qposadr[j])))
     return found
-
-
-def _rotation_deg(quat_a: np.ndarray, quat_b: np.ndarray) -> float:
-    """Angle of the rotation between two unit quaternions (wxyz), degrees in [0, 180]."""
-    dot = abs(float(np.dot(quat_a / np.linalg.norm(quat_a), quat_b / np.linalg.norm(quat_b))))
-    return math.degrees(2.0 * math.acos(min(1.0, dot)))
 
 
 def _warning_names(data: mujoco.MjData) -> list[str]:
@@ -85,7 +79,7 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
     for name, adr in bodies:
         pos, quat = data.qpos[adr:adr + 3].copy(), data.qpos[adr + 3:adr + 7].copy()
         translation[name] = float(np.linalg.norm(pos - start[name][:3]))
-        rotation[name] = _rotation_deg(start[name][3:], quat) if np.all(np.isfinite(quat)) \
+        rotation[name] = quat_angle_deg(start[name][3:], quat) if np.all(np.isfinite(quat)) \
             else float("nan")
         quat = quat / np.linalg.norm(quat) if np.all(np.isfinite(quat)) else quat
         settled[name] = (pos.tolist(), quat.tolist())

@@ -21,15 +21,17 @@ def perceive_observed_only(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResu
 
 def perceive_dreamup3d_full(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
     from real2sim.model.backend import perceive_dreamup3d
-    return perceive_dreamup3d(frame, cfg)
+    return perceive_dreamup3d(frame, cfg.model, cfg.perception, cfg.mesh, seed=cfg.seed)
 
 
 def perceive_dreamup3d_shape(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
     from real2sim.model.backend import perceive_dreamup3d
-    return perceive_dreamup3d(frame, cfg, shape_only=True)
+    return perceive_dreamup3d(frame, cfg.model, cfg.perception, cfg.mesh, seed=cfg.seed,
+                              shape_only=True)
 
 
 def perceive_dreamup3d_fraction(frame: RGBDFrame, cfg: BuildConfig,
                                 observed_fraction: float) -> PerceptionResult:
     from real2sim.model.backend import perceive_dreamup3d
-    return perceive_dreamup3d(frame, cfg, observed_fraction=observed_fraction)
+    return perceive_dreamup3d(frame, cfg.model, cfg.perception, cfg.mesh, seed=cfg.seed,
+                              observed_fraction=observed_fraction)

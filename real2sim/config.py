@@ -146,6 +146,8 @@ def config_to_dict(cfg: Any) -> dict:
 
 
 def _apply(cls: type, base: Any, overrides: dict, where: str) -> Any:
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"{where}: expected a table of {cls.__name__} keys, got {overrides!r}")
     known = {f.name: f for f in fields(cls)}
     changes = {}
     for key, value in overrides.items():
@@ -157,6 +159,10 @@ def _apply(cls: type, base: Any, overrides: dict, where: str) -> Any:
             if not isinstance(value, dict):
                 raise ConfigError(f"{where}.{key}: expected a table, got {value!r}")
             changes[key] = _apply(type(current), current, value, f"{where}.{key}")
+        elif isinstance(current, tuple):
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(f"{where}.{key}: expected a list, got {value!r}")
+            changes[key] = tuple(value)
         else:
             if isinstance(current, bool) != isinstance(value, bool) or (
                     isinstance(current, (int, float)) and not isinstance(value, (int, float))) or (
@@ -170,6 +176,13 @@ def _apply(cls: type, base: Any, overrides: dict, where: str) -> Any:
 def merge_config(base: Any, overrides: dict, where: str = "config") -> Any:
     """Return `base` with nested `overrides` applied; unknown keys raise ConfigError."""
     return _apply(type(base), base, overrides, where)
+
+
+def config_from_dict(cls: type, data: dict, where: str = "config") -> Any:
+    """The one dict-to-config loader: `cls()` defaults with nested `data` applied (TOML
+    tables, JSON written by config_to_dict, checkpoint configs); an unknown key raises
+    ConfigError naming it and the valid keys, a wrongly typed value names the expected type."""
+    return merge_config(cls(), data, where)
 
 
 def load_config(path: str | Path | None, base: Any = None) -> Any:

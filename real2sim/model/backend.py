@@ -14,19 +14,19 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from real2sim.config import BuildConfig
+from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.model.compose import SlotBoxes
+from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,
+                                   WORKSPACE_TOP_M)
 from real2sim.model.dreamup3d import DreamUp3D, ModelOutput
 from real2sim.model.pointcloud import crop_workspace, sample_clean_points
+from real2sim.model.weights import load_model
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
 
 MIN_SLOT_POINTS = 12  # sampled points a slot needs to count as an object (of N = 2048)
 MIN_SOLID_VOLUMES = 4  # a learned grid needs this many mesh.min_volume_m3 of solid to be meshed
 MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
-# as the training defaults (TrainConfig): workspace crop and DBSCAN filter
-WORKSPACE_HALF_M, WORKSPACE_TOP_M = 0.6, 0.5
-DBSCAN_EPS_M, DBSCAN_MIN_POINTS = 0.02, 8
 _MODELS: dict[tuple[str, str, int], tuple[DreamUp3D, int]] = {}
 
 
@@ -38,20 +38,17 @@ def resolve_checkpoint(path: str) -> Path:
     return p
 
 
-def get_model(cfg: BuildConfig) -> tuple[DreamUp3D, torch.device]:
-    """Load (once per process) the checkpoint named by cfg.model."""
-    from real2sim.train.checkpoint import load_model
-
-    if cfg.model.device not in ("auto", "cpu", "cuda"):
-        raise ConfigError(f"model.device '{cfg.model.device}' is not valid; use auto, cpu, cuda")
-    use_cuda = cfg.model.device == "cuda" or (cfg.model.device == "auto"
-                                             and torch.cuda.is_available())
+def get_model(cfg: ModelConfig) -> tuple[DreamUp3D, torch.device]:
+    """Load (once per process) the checkpoint named by cfg (BuildConfig.model)."""
+    if cfg.device not in ("auto", "cpu", "cuda"):
+        raise ConfigError(f"model.device '{cfg.device}' is not valid; use auto, cpu, cuda")
+    use_cuda = cfg.device == "cuda" or (cfg.device == "auto" and torch.cuda.is_available())
     device = torch.device("cuda" if use_cuda else "cpu")
-    path = resolve_checkpoint(cfg.model.checkpoint)
+    path = resolve_checkpoint(cfg.checkpoint)
     # the file's mtime is part of the key: a re-copied checkpoint is reloaded
     key = (str(path), device.type, path.stat().st_mtime_ns if path.is_file() else 0)
     if key not in _MODELS:
-        model, _, step = load_model(path, device)
+        model, step = load_model(path, device)
         _MODELS[key] = (model, step)
     return _MODELS[key][0], device
 
@@ -72,42 +69,45 @@ def make_grid(model: DreamUp3D, out: ModelOutput, slot: int, voxel_m: float
     return OccupancyGrid(occupancy=phi.astype(np.float32), origin_box=origin, voxel_size=voxel)
 
 
-def prepare_points(frame: RGBDFrame, cfg: BuildConfig, table=None):
-    """Back-project, fit the table (unless given), crop to the workspace: table, world
+def prepare_points(frame: RGBDFrame, cfg: PerceptionConfig, table=None):
+    """Back-project, fit the table (unless given), crop to the workspace: table, table-frame
     points, colours, pixel ids (DBSCAN filtering happens when sampling N points)."""
     from real2sim.perception.backproject import backproject_depth
     from real2sim.perception.plane import fit_support_plane, transform_points
 
     points_cam, colors, pixels = backproject_depth(frame)
     if table is None:
-        table = fit_support_plane(points_cam, colors, frame, cfg.perception)
-    points_world = transform_points(table.world_from_cam, points_cam)
-    keep = crop_workspace(points_world, WORKSPACE_HALF_M, WORKSPACE_TOP_M)
+        table = fit_support_plane(points_cam, colors, frame, cfg)
+    points_table = transform_points(table.table_from_cam, points_cam)
+    keep = crop_workspace(points_table, WORKSPACE_HALF_M, WORKSPACE_TOP_M)
     if keep.sum() < 16:
         raise PerceptionError(f"only {int(keep.sum())} depth points lie in the {WORKSPACE_HALF_M}"
                               " m workspace around the table centre; point the camera at the "
                               "table or use the geometric backend")
-    return table, points_world[keep], colors[keep], pixels[keep]
+    return table, points_table[keep], colors[keep], pixels[keep]
 
 
-def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = False,
+def perceive_dreamup3d(frame: RGBDFrame, model_cfg: ModelConfig, cfg: PerceptionConfig,
+                       mesh_cfg: MeshConfig, seed: int = 0, shape_only: bool = False,
                        observed_fraction: float = 1.0) -> PerceptionResult:
-    """DreamUp3D perception of one frame (module docstring). observed_fraction in (0, 1]
-    keeps that share of each object's observed points for the box refit (paper Table III);
-    it has no effect with shape_only (the geometric boxes are kept)."""
+    """DreamUp3D perception of one frame (module docstring), with BuildConfig's model,
+    perception and mesh sub-configs (the mesh thresholds decide whether a learned grid is
+    solid enough) and its seed (point sampling). observed_fraction in (0, 1] keeps that
+    share of each object's observed points for the box refit (paper Table III); it has no
+    effect with shape_only (the geometric boxes are kept)."""
     from real2sim.perception.geometric import flag_object, sort_key
 
     if not 0.0 < observed_fraction <= 1.0:
         raise ConfigError(f"observed_fraction={observed_fraction} must lie in (0, 1]")
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    model, device = get_model(cfg)
+    model, device = get_model(model_cfg)
     n = model.cfg.num_points
     if shape_only:
-        return complete_shapes(frame, cfg, model, device)
+        return complete_shapes(frame, cfg, mesh_cfg, seed, model, device)
     table, pts, cols, pixels = prepare_points(frame, cfg)
     timings["prepare"] = time.perf_counter() - t0
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(seed)
     sample = sample_clean_points(pts, n, DBSCAN_EPS_M, DBSCAN_MIN_POINTS, rng)
     p_t = torch.as_tensor(pts[sample], dtype=torch.float32, device=device).unsqueeze(0)
     c_t = torch.as_tensor(cols[sample], dtype=torch.float32, device=device).unsqueeze(0)
@@ -129,13 +129,13 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
         box = OrientedBox(center=out.object_boxes.center[0, k - 1].cpu().numpy().astype(float),
                           rotation=out.object_boxes.rotation[0, k - 1].cpu().numpy().astype(float),
                           extents=out.object_boxes.extents[0, k - 1].cpu().numpy().astype(float))
-        grid = make_grid(model, out, k - 1, cfg.perception.completion_voxel_m)
-        flags = flag_object(pixels[members], box.extents, frame, cfg.perception)
-        if not grid_is_usable(grid, cfg):
+        grid = make_grid(model, out, k - 1, cfg.completion_voxel_m)
+        flags = flag_object(pixels[members], box.extents, frame, cfg)
+        if not grid_is_usable(grid, mesh_cfg):
             from real2sim.perception.completion import complete_observed_only
-            grid = complete_observed_only(pts[members], box, cfg.perception)
+            grid = complete_observed_only(pts[members], box, cfg)
             flags = sorted(set(flags) | {LEARNED_SHAPE_FALLBACK})
-        objects.append(ObjectEstimate(points_world=pts[members], colors=cols[members],
+        objects.append(ObjectEstimate(points_table=pts[members], colors=cols[members],
                                       pixel_indices=pixels[members], box=box, grid=grid,
                                       latent=out.z_mu[0, k - 1].cpu().numpy().astype(np.float32),
                                       flags=flags))
@@ -151,24 +151,24 @@ def perceive_dreamup3d(frame: RGBDFrame, cfg: BuildConfig, shape_only: bool = Fa
 LEARNED_SHAPE_FALLBACK = "learned_shape_fallback"
 
 
-def grid_is_usable(grid: OccupancyGrid, cfg: BuildConfig) -> bool:
+def grid_is_usable(grid: OccupancyGrid, cfg: MeshConfig) -> bool:
     """Whether the learned occupancy holds a solid worth meshing; an under-trained GRAF can
     stay below phi_T everywhere, and the object must not be dropped for that (the caller
     falls back to the observed-only shape and flags it)."""
-    solid_m3 = float((grid.occupancy > cfg.mesh.iso_level).sum()) * grid.voxel_size ** 3
-    return solid_m3 >= MIN_SOLID_VOLUMES * cfg.mesh.min_volume_m3
+    solid_m3 = float((grid.occupancy > cfg.iso_level).sum()) * grid.voxel_size ** 3
+    return solid_m3 >= MIN_SOLID_VOLUMES * cfg.min_volume_m3
 
 
-def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
-                    device: torch.device) -> PerceptionResult:
+def complete_shapes(frame: RGBDFrame, cfg: PerceptionConfig, mesh_cfg: MeshConfig, seed: int,
+                    model: DreamUp3D, device: torch.device) -> PerceptionResult:
     """Geometric segmentation and boxes; grids and latents from the object-GRAF."""
     from real2sim.perception.geometric import perceive_geometric
 
-    geo = perceive_geometric(frame, cfg.perception, complete=False)
+    geo = perceive_geometric(frame, cfg, complete=False)
     if not geo.objects:
         return geo
     _, pts, cols, pixels = prepare_points(frame, cfg, table=geo.table)
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(seed)
     sample = sample_clean_points(pts, model.cfg.num_points, DBSCAN_EPS_M, DBSCAN_MIN_POINTS, rng)
     label_of_pixel = geo.labels.reshape(-1)
     lab = label_of_pixel[pixels[sample]]  # 0 table, k+1 object k, -1 none
@@ -184,9 +184,9 @@ def complete_shapes(frame: RGBDFrame, cfg: BuildConfig, model: DreamUp3D,
         out = model(p_t, c_t, masks_override=torch.as_tensor(masks, device=device).unsqueeze(0),
                     boxes_override=boxes)
     for k, obj in enumerate(geo.objects):
-        grid = make_grid(model, out, k, cfg.perception.completion_voxel_m)
+        grid = make_grid(model, out, k, cfg.completion_voxel_m)
         obj.latent = out.z_mu[0, k].cpu().numpy().astype(np.float32)
-        if grid_is_usable(grid, cfg):
+        if grid_is_usable(grid, mesh_cfg):
             obj.grid = grid
             obj.flags = sorted(set(obj.flags) | {"learned_completion"})
         else:  # keep the observed-only grid perceive_geometric made

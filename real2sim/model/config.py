@@ -7,10 +7,17 @@ resolution, C tri-plane channels, G shape-voxel resolution (the paper's S^3 voxe
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 from real2sim.errors import ConfigError
+
+
+# Input preparation, the same at training (TrainConfig's defaults) and inference
+# (model/backend.py): the workspace crop and the DBSCAN noise filter before sampling N points.
+WORKSPACE_HALF_M = 0.6  # points kept within |x|, |y| <= this (table frame), metres
+WORKSPACE_TOP_M = 0.5  # and -0.05 <= z <= this
+DBSCAN_EPS_M = 0.02  # DBSCAN radius of the input noise filter
+DBSCAN_MIN_POINTS = 8  # DBSCAN core size; points outside all clusters are dropped
 
 
 @dataclass(frozen=True)
@@ -54,20 +61,6 @@ class DreamUp3DConfig:
         if not 0.0 < self.occupancy_threshold < 1.0:
             raise ConfigError(f"DreamUp3DConfig: occupancy_threshold={self.occupancy_threshold}"
                               " must lie in (0, 1)")
-
-
-def model_config_from_dict(data: dict, where: str = "model") -> DreamUp3DConfig:
-    """Build a DreamUp3DConfig from a plain dict (TOML table or checkpoint JSON)."""
-    known = {f.name: f for f in dataclasses.fields(DreamUp3DConfig)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys: "
-                          f"{', '.join(sorted(known))}")
-    values = {}
-    for key, value in data.items():
-        default = getattr(DreamUp3DConfig(), key)
-        values[key] = tuple(value) if isinstance(default, tuple) else type(default)(value)
-    return DreamUp3DConfig(**values)
 
 
 def tiny_model_config(**overrides) -> DreamUp3DConfig:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from real2sim.config import config_from_dict
 from real2sim.errors import ConfigError
 
 SHAPE_FAMILIES = ("box", "cylinder", "sphere", "ellipsoid", "capsule", "cone", "cup",
@@ -92,8 +93,4 @@ class SynthConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "SynthConfig":
         """Inverse of to_dict; unknown keys raise ConfigError."""
-        known = {f.name: f for f in dataclasses.fields(cls)}
-        bad = sorted(set(data) - set(known))
-        if bad:
-            raise ConfigError(f"synth config: unknown keys {bad}; valid: {', '.join(known)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        return config_from_dict(cls, data, where="synth config")

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from real2sim.errors import ConfigError
-from real2sim.model.config import DreamUp3DConfig, model_config_from_dict
+from real2sim.config import config_from_dict, load_config
+from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,
+                                   WORKSPACE_TOP_M, DreamUp3DConfig)
 
 
 @dataclass(frozen=True)
@@ -41,10 +41,10 @@ class TrainConfig:
     depth_stride: int = 4  # supervision depth maps are kept at 1/stride resolution
     empty_margin_m: float = 0.01  # a voxel is empty if this far in front of the observed depth
     mask_pairs: int = 512  # point pairs per scene for the auxiliary mask loss
-    workspace_half_m: float = 0.6  # input points kept within |x|, |y| <= this (world), metres
-    workspace_top_m: float = 0.5  # and -0.05 <= z <= this
-    dbscan_eps_m: float = 0.02  # DBSCAN radius of the input noise filter
-    dbscan_min_points: int = 8  # DBSCAN core size; points outside all clusters are dropped
+    workspace_half_m: float = WORKSPACE_HALF_M  # input crop |x|, |y| <= this, metres
+    workspace_top_m: float = WORKSPACE_TOP_M  # and -0.05 <= z <= this
+    dbscan_eps_m: float = DBSCAN_EPS_M  # DBSCAN radius of the input noise filter
+    dbscan_min_points: int = DBSCAN_MIN_POINTS  # DBSCAN core size; the rest are dropped
     checkpoint_every: int = 100  # steps between checkpoints
     log_every: int = 10  # steps between log.jsonl lines
     max_scenes: int = 0  # use only the first this many scenes (0 = all)
@@ -53,35 +53,9 @@ class TrainConfig:
     threads: int = 1  # torch CPU threads (the team shares two cores)
 
 
-def train_config_from_dict(data: dict, where: str = "train config") -> TrainConfig:
-    """TrainConfig from a nested dict; unknown keys raise ConfigError naming them."""
-    data = dict(data)
-    model = model_config_from_dict(data.pop("model", {}), where=f"{where}.model")
-    loss_data = data.pop("losses", {})
-    known_l = {f.name for f in dataclasses.fields(LossWeights)}
-    bad = sorted(set(loss_data) - known_l)
-    if bad:
-        raise ConfigError(f"{where}.losses: unknown key(s) {bad}; valid: {sorted(known_l)}")
-    losses = LossWeights(**{k: float(v) for k, v in loss_data.items()})
-    known = {f.name: f for f in dataclasses.fields(TrainConfig)}
-    bad = sorted(set(data) - set(known))
-    if bad:
-        raise ConfigError(f"{where}: unknown key(s) {bad}; valid: {sorted(known)}")
-    values = {k: type(getattr(TrainConfig(), k))(v) for k, v in data.items()}
-    return TrainConfig(model=model, losses=losses, **values)
-
-
 def load_train_config(path: str | Path) -> TrainConfig:
     """Read a TOML training config (see configs/small_cpu.toml)."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read training config ({exc.strerror}); pass an "
-                          "existing file such as configs/small_cpu.toml") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return train_config_from_dict(data, where=str(path))
+    return load_config(path, base=TrainConfig())
 
 
 def train_config_to_json(cfg: TrainConfig) -> str:
@@ -89,4 +63,4 @@ def train_config_to_json(cfg: TrainConfig) -> str:
 
 
 def train_config_from_json(text: str) -> TrainConfig:
-    return train_config_from_dict(json.loads(text), where="checkpoint config")
+    return config_from_dict(TrainConfig, json.loads(text), where="checkpoint config")

@@ -16,6 +16,11 @@ from real2sim.train.config import TrainConfig
 from real2sim.types import CameraIntrinsics, RGBDFrame
 
 
+def perceive(frame: RGBDFrame, cfg: BuildConfig, **kwargs):
+    """perceive_dreamup3d with the sub-configs of cfg, as backends.py passes them."""
+    return perceive_dreamup3d(frame, cfg.model, cfg.perception, cfg.mesh, seed=cfg.seed, **kwargs)
+
+
 @pytest.fixture(scope="module")
 def tiny_setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("backend")
@@ -34,7 +39,7 @@ def tiny_setup(tmp_path_factory):
 
 def test_full_backend_returns_a_consistent_perception_result(tiny_setup):
     frame, cfg = tiny_setup
-    result = perceive_dreamup3d(frame, cfg)
+    result = perceive(frame, cfg)
     assert result.labels.shape == frame.depth_m.shape
     assert (result.labels[frame.depth_m == 0] == -1).all()
     assert result.labels.max() == len(result.objects)
@@ -44,9 +49,9 @@ def test_full_backend_returns_a_consistent_perception_result(tiny_setup):
         assert g.ndim == 3 and g.shape[0] == g.shape[1] == g.shape[2]
         assert ((g >= 0) & (g <= 1)).all() and obj.latent.shape == (8,)
         assert np.allclose(obj.box.rotation.T @ obj.box.rotation, np.eye(3), atol=1e-5)
-    again = perceive_dreamup3d(frame, cfg)
+    again = perceive(frame, cfg)
     assert np.array_equal(again.labels, result.labels)
-    partial = perceive_dreamup3d(frame, cfg, observed_fraction=0.3)
+    partial = perceive(frame, cfg, observed_fraction=0.3)
     assert partial.labels.shape == frame.depth_m.shape
 
 
@@ -55,7 +60,7 @@ def test_shape_only_keeps_geometric_segmentation(tiny_setup):
 
     frame, cfg = tiny_setup
     geo = perceive_geometric(frame, cfg.perception, complete=False)
-    learned = perceive_dreamup3d(frame, cfg, shape_only=True)
+    learned = perceive(frame, cfg, shape_only=True)
     assert len(geo.objects) == len(learned.objects) == 2  # the two ray-cast boxes
     assert np.array_equal(geo.labels, learned.labels)
     for a, b in zip(geo.objects, learned.objects):
@@ -70,10 +75,10 @@ def test_shape_only_keeps_geometric_segmentation(tiny_setup):
 def test_bad_options_and_checkpoints_raise(tiny_setup, tmp_path):
     frame, cfg = tiny_setup
     with pytest.raises(ConfigError, match="observed_fraction"):
-        perceive_dreamup3d(frame, cfg, observed_fraction=0.0)
+        perceive(frame, cfg, observed_fraction=0.0)
     missing = BuildConfig(model=ModelConfig(checkpoint=str(tmp_path / "none.pt")))
     with pytest.raises(ModelError, match="not found"):
-        perceive_dreamup3d(frame, missing)
+        perceive(frame, missing)
 
 
 def test_real_capture_runs(real_capture_dirs, tiny_setup):
@@ -83,7 +88,7 @@ def test_real_capture_runs(real_capture_dirs, tiny_setup):
     _, cfg = tiny_setup
     d = real_capture_dirs[0]
     frame = load_frame(d / "color.png", d / "depth.png", None, None, InputConfig())
-    result = perceive_dreamup3d(frame, cfg)
+    result = perceive(frame, cfg)
     assert result.labels.shape == frame.depth_m.shape
 
 
@@ -97,5 +102,5 @@ def test_grid_below_the_iso_level_is_not_usable():
     cfg = BuildConfig()
     faint = OccupancyGrid(np.full((8, 8, 8), 0.4, np.float32), np.zeros(3), 0.004)
     solid = OccupancyGrid(np.full((8, 8, 8), 0.9, np.float32), np.zeros(3), 0.004)
-    assert not grid_is_usable(faint, cfg)
-    assert grid_is_usable(solid, cfg)
+    assert not grid_is_usable(faint, cfg.mesh)
+    assert grid_is_usable(solid, cfg.mesh)

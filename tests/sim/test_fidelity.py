@@ -23,16 +23,14 @@ def _surface_points_world(obj, count: int, offset_m: float = 0.0) -> np.ndarray:
 
 
 @pytest.fixture()
-def scene(tmp_path):
+def scene(tmp_path, offscreen):
     table, objects, intrinsics, cam = example_scene()
     xml = assemble_scene(table, objects, intrinsics, cam, SceneConfig(), tmp_path)
     model = load_model(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    try:
+    with offscreen():
         _, depth = render_camera(model, data, "input_camera", intrinsics.width, intrinsics.height)
-    except SimulationError as exc:
-        pytest.skip(str(exc))
     return xml, objects, intrinsics, depth
 
 

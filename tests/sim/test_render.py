@@ -16,25 +16,21 @@ from real2sim.sim.write import assemble_scene, load_model
 from real2sim.types import CameraIntrinsics
 
 
-def _render(tmp_path, intrinsics=None):
+def _render(tmp_path, offscreen, intrinsics=None):
     table, objects, default_intrinsics, cam = example_scene()
     intrinsics = intrinsics or default_intrinsics
     xml = assemble_scene(table, objects, intrinsics, cam, SceneConfig(), tmp_path)
     model = load_model(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    try:
+    with offscreen():
         rgb, depth = render_camera(model, data, "input_camera", intrinsics.width,
                                    intrinsics.height)
-    except SimulationError as exc:
-        if "offscreen rendering is unavailable" in str(exc):
-            pytest.skip(str(exc))
-        raise
     return xml, rgb, depth
 
 
-def test_depth_matches_known_distances(tmp_path):
-    _, rgb, depth = _render(tmp_path)
+def test_depth_matches_known_distances(tmp_path, offscreen):
+    _, rgb, depth = _render(tmp_path, offscreen)
     assert rgb.shape == (240, 320, 3) and rgb.dtype == np.uint8
     assert depth.shape == (240, 320) and depth.dtype == np.float32
     # Centre pixel sees the table top 0.6 m below the camera.
@@ -49,9 +45,9 @@ def test_depth_matches_known_distances(tmp_path):
     assert green[1] > green[0] + 40 and green[1] > green[2] + 40
 
 
-def test_off_centre_principal_point_and_unequal_focal(tmp_path):
+def test_off_centre_principal_point_and_unequal_focal(tmp_path, offscreen):
     intrinsics = CameraIntrinsics(fx=280.0, fy=320.0, cx=140.0, cy=131.0, width=320, height=240)
-    _, _, depth = _render(tmp_path, intrinsics)
+    _, _, depth = _render(tmp_path, offscreen, intrinsics)
     # The top face of object_00 (depth 0.54 m) is a rectangle centred on its projection;
     # look only left of the image centre (the cylinder's side also passes 0.54 m).
     v_idx, u_idx = np.nonzero(np.abs(depth[:, :120] - 0.54) < 0.002)
@@ -66,7 +62,7 @@ def test_off_centre_principal_point_and_unequal_focal(tmp_path):
     assert height_px == pytest.approx(intrinsics.fy * 0.06 / 0.54, abs=1.5)
 
 
-def test_collision_group_is_hidden(tmp_path):
+def test_collision_group_is_hidden(tmp_path, offscreen):
     table, objects, intrinsics, cam = example_scene()
     # Visual mesh smaller than its collision hull: the render must show the visual one.
     small = dataclasses.replace(objects[0].geometry,
@@ -76,24 +72,22 @@ def test_collision_group_is_hidden(tmp_path):
     model = load_model(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    try:
+    with offscreen():
         _, depth = render_camera(model, data, "input_camera", 320, 240)
-    except SimulationError as exc:
-        pytest.skip(str(exc))
     # The half-size visual cube (3 cm, centred at 3 cm) has its top 0.555 m away.
     u = int(round(159.5 + 300.0 * -0.1 / 0.555))
     assert depth[120, u] == pytest.approx(0.555, abs=0.003)
 
 
-def test_unknown_camera_raises(tmp_path):
-    xml, _, _ = _render(tmp_path)
+def test_unknown_camera_raises(tmp_path, offscreen):
+    xml, _, _ = _render(tmp_path, offscreen)
     model = load_model(xml)
     with pytest.raises(SimulationError, match="input_camera"):
         render_camera(model, mujoco.MjData(model), "no_such_camera", 32, 24)
 
 
-def test_preview_png_layout(tmp_path):
-    xml, rgb, _ = _render(tmp_path)
+def test_preview_png_layout(tmp_path, offscreen):
+    xml, rgb, _ = _render(tmp_path, offscreen)
     labels = np.zeros((240, 320), np.int32)
     labels[100:140, 40:80] = 1
     labels[0:5, :] = -1
@@ -122,3 +116,23 @@ def test_overlay_palette_is_deterministic_and_checks_shape(tmp_path):
     np.testing.assert_array_equal(overlay_labels(color, np.full((4, 4), 9))[0, 0], first[0, 1])
     small = write_preview(color, labels, np.zeros((2, 2, 3), np.uint8), tmp_path / "p.png")
     assert Image.open(small).size == (12, 4)
+
+
+def test_only_unavailable_offscreen_rendering_skips(tmp_path, offscreen, monkeypatch):
+    # The message render.py raises when no GL context can be made is the one skip reason ...
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("gladLoadGL error")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_gl)
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><camera name='c'/></worldbody>"
+                                           "</mujoco>")
+    with pytest.raises(pytest.skip.Exception, match="offscreen rendering is unavailable"):
+        with offscreen():
+            render_camera(model, mujoco.MjData(model), "c", 32, 24)
+    # ... every other SimulationError fails the test (a skip here would hide it).
+    try:
+        with pytest.raises(SimulationError, match="no_such_camera"):
+            with offscreen():
+                render_camera(model, mujoco.MjData(model), "no_such_camera", 32, 24)
+    except pytest.skip.Exception:
+        pytest.fail("offscreen() skipped on an error that is not about offscreen rendering")

@@ -13,8 +13,6 @@ import torch
 from torch import nn
 
 from real2sim.model.backbone import Backbone
-from real2sim.errors import Real2SimError
-from real2sim.model.boxes import fit_upright_box
 from real2sim.model.compose import (SlotBoxes, canonicalise_points, compose_scene,
                                     decanonicalise_points, interpolate_voxels,
                                     make_voxel_centres)
@@ -22,19 +20,16 @@ from real2sim.model.config import DreamUp3DConfig
 from real2sim.model.encoders import (GaussianEncoder, PointSetEncoder, encoder_in_channels)
 from real2sim.model.icsbp import ICSBP
 from real2sim.model.triplane import TriplaneGRAF, occupancy_from_sigma
+from real2sim.perception.boxes import fit_min_volume_box
 
 
 def fit_slot_box(points_world: np.ndarray, min_extent_m: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Upright min-volume box (center, world_from_box, extents) of one slot's points: the
-    project's perception fitter (bottom on the table, as objects rest on it), or the model's
-    own fitter when perception cannot fit this point set."""
-    try:
-        from real2sim.perception.boxes import fit_min_volume_box
-        box = fit_min_volume_box(points_world, upright=True)
-        return box.center, box.rotation, np.maximum(box.extents, min_extent_m)
-    except (ImportError, Real2SimError):
-        return fit_upright_box(points_world, min_extent_m)
+    """Upright min-volume box (center (3,), world_from_box (3, 3), extents (3,)) of one slot's
+    (N, 3) points, N >= 1: perception's fitter (bottom on the table, as objects rest on it),
+    every extent at least min_extent_m."""
+    box = fit_min_volume_box(points_world, upright=True)
+    return box.center, box.rotation, np.maximum(box.extents, min_extent_m)
 
 
 @dataclass

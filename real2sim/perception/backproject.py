@@ -4,7 +4,27 @@ from __future__ import annotations
 import numpy as np
 
 from real2sim.errors import DepthError
-from real2sim.types import RGBDFrame
+from real2sim.types import CameraIntrinsics, RGBDFrame
+
+
+def backproject_pixels(depth_m: np.ndarray, intrinsics: CameraIntrinsics
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Lift the valid pixels of an (H, W) depth image (metres) to camera-frame points.
+
+    Returns points_cam (N, 3) float64 metres and pixel_indices (N,) int64 flat, ascending
+    (row-major) indices into the image. A pixel is valid when its depth is finite and > 0.
+    The one back-projection of the project: inference (backproject_depth) and the training
+    data (train/data.py, synth depth without an RGBDFrame) both call it.
+    """
+    k = intrinsics
+    w = depth_m.shape[1]
+    flat_depth = np.asarray(depth_m).reshape(-1).astype(np.float64)
+    pixel_indices = np.flatnonzero(np.isfinite(flat_depth) & (flat_depth > 0)).astype(np.int64)
+    z = flat_depth[pixel_indices]
+    v, u = np.divmod(pixel_indices, w)
+    x = (u - k.cx) * z / k.fx
+    y = (v - k.cy) * z / k.fy
+    return np.stack([x, y, z], axis=1), pixel_indices
 
 
 def backproject_depth(frame: RGBDFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -25,14 +45,7 @@ def backproject_depth(frame: RGBDFrame) -> tuple[np.ndarray, np.ndarray, np.ndar
     if color.shape[:2] != (h, w):
         raise DepthError(f"colour image is {color.shape[:2]} but depth is {(h, w)}; "
                          "colour and depth must be registered at the same resolution.")
-    k = frame.intrinsics
-    flat_depth = depth_m.reshape(-1).astype(np.float64)
-    pixel_indices = np.flatnonzero(np.isfinite(flat_depth) & (flat_depth > 0)).astype(np.int64)
-    z = flat_depth[pixel_indices]
-    v, u = np.divmod(pixel_indices, w)
-    x = (u - k.cx) * z / k.fx
-    y = (v - k.cy) * z / k.fy
-    points_cam = np.stack([x, y, z], axis=1)
+    points_cam, pixel_indices = backproject_pixels(depth_m, frame.intrinsics)
     colors = color.reshape(-1, 3)[pixel_indices].astype(np.float64) / 255.0
     return points_cam, colors, pixel_indices
 

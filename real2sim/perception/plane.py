@@ -35,6 +35,23 @@ def fit_plane_lstsq(points: np.ndarray) -> np.ndarray:
     return np.array([*normal, d])
 
 
+def fit_plane_ransac(points: np.ndarray, distance_m: float, iterations: int,
+                     seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The plane holding most of (N, 3) points (N >= 3), by open3d's RANSAC on 3-point samples.
+
+    Returns plane (4,) a, b, c, d (unit normal, sign as open3d gives it) and inlier_ids (I,)
+    int64 indices of the points within distance_m of it. seed: reseeds open3d's global
+    generator first; None continues its current stream (fit_support_plane seeds once for
+    all its candidates). The one RANSAC plane of the project: also the training data's
+    table-height estimate (train/data.py).
+    """
+    if seed is not None:
+        o3d.utility.random.seed(seed)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    plane, inlier_ids = pcd.segment_plane(distance_m, 3, iterations)
+    return np.asarray(plane, dtype=np.float64), np.asarray(inlier_ids, np.int64)
+
+
 def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
                         ) -> np.ndarray:
     """Restrict an (N,) inlier mask to its largest 8-connected region in the image.
@@ -122,9 +139,7 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     for _ in range(cfg.plane_candidates):
         if len(remaining) < 3:
             break
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(remaining))
-        model, inlier_ids = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
-        inlier_ids = np.asarray(inlier_ids, np.int64)
+        _, inlier_ids = fit_plane_ransac(remaining, cfg.plane_distance_m, cfg.plane_iterations)
         if len(inlier_ids) < 3:
             break
         plane = fit_plane_lstsq(remaining[inlier_ids])

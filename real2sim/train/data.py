@@ -20,8 +20,9 @@ import torch
 from torch.utils.data import Dataset
 
 from real2sim.errors import DataError, PerceptionError
-from real2sim.model.pointcloud import (backproject_pixels, crop_workspace, fit_plane_ransac,
-                                       sample_clean_points, sample_fixed, transform_points)
+from real2sim.model.pointcloud import crop_workspace, sample_clean_points, sample_fixed
+from real2sim.perception.backproject import backproject_pixels
+from real2sim.perception.plane import fit_plane_ransac, transform_points
 from real2sim.synth.dataset import SynthScene, load_dataset
 from real2sim.train.config import TrainConfig
 from real2sim.train.losses import LossBatch
@@ -63,7 +64,8 @@ def prepare_scene_views(scene: SynthScene, cfg: TrainConfig, rng: np.random.Gene
         except PerceptionError as exc:
             raise DataError(f"{scene.path}/view_{v:02d}: {exc}; check the camera pose") from None
         sub = rng.choice(len(pts_world), min(len(pts_world), 3000), replace=False)
-        plane, _ = fit_plane_ransac(pts_world[sub], 0.008, 100, rng)
+        plane, _ = fit_plane_ransac(pts_world[sub], 0.008, 100, seed=int(rng.integers(2**31)))
+        plane = plane if plane[2] >= 0 else -plane  # normal up, so -d / c is the table height
         plane_z = float(np.clip(-plane[3] / max(plane[2], 1e-3), -0.03, 0.03))
         inputs.append({"points": pts_world[idx], "colors": cols[idx], "labels": labels[idx],
                        "plane_z": np.float32(plane_z)})

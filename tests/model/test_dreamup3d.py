@@ -1,12 +1,11 @@
 import numpy as np
 import torch
 
-from real2sim.model.boxes import fit_upright_box
 from real2sim.model.compose import (SlotBoxes, canonicalise_points, compose_scene,
                                     decanonicalise_points, interpolate_voxels,
                                     make_voxel_centres)
 from real2sim.model.config import tiny_model_config
-from real2sim.model.dreamup3d import DreamUp3D
+from real2sim.model.dreamup3d import DreamUp3D, fit_slot_box
 
 
 def scene_points(b=2, n=64, seed=0):
@@ -79,7 +78,7 @@ def test_upright_box_recovers_a_rotated_box():
     local = rng.uniform(-0.5, 0.5, (400, 3)) * [0.2, 0.1, 0.3]
     yaw = 0.4
     r = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
-    centre, rot, ext = fit_upright_box(local @ r.T + [0.3, -0.1, 0.15])
+    centre, rot, ext = fit_slot_box(local @ r.T + [0.3, -0.1, 0.15], 1e-3)
     assert np.allclose(ext, [0.2, 0.1, 0.3], atol=0.01)
     assert np.allclose(centre, [0.3, -0.1, 0.15], atol=0.01)
     assert abs(abs(rot[:, 0] @ r[:, 0]) - 1) < 1e-3

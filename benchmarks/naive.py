@@ -31,7 +31,7 @@ CROP_MARGIN_M = 0.002  # the Poisson surface is cut to the points' box grown by 
 
 @dataclass
 class NaiveObject:
-    """One object of the naive pipeline, everything in the build's world (table) frame.
+    """One object of the naive pipeline, everything in the build's table frame.
 
     mesh: Poisson mesh (trimesh.Trimesh, usually not watertight after the crop) or None.
     parts: CoACD's convex hulls (trimesh.Trimesh); empty when timed out or failed.
@@ -59,19 +59,19 @@ class NaiveResult:
     notes: list[str] = field(default_factory=list)
 
 
-def reconstruct_poisson(points_world: np.ndarray, camera_world: np.ndarray,
+def reconstruct_poisson(points_table: np.ndarray, camera_table: np.ndarray,
                         depth: int = POISSON_DEPTH) -> trimesh.Trimesh:
     """Poisson surface of observed points (N, 3) metres, normals oriented towards the camera
-    centre camera_world (3,); cropped to the points' axis-aligned box (open3d tutorial)."""
+    centre camera_table (3,); cropped to the points' axis-aligned box (open3d tutorial)."""
     import open3d as o3d
 
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points_world, float)))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points_table, float)))
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=NORMAL_RADIUS_M,
                                                                 max_nn=NORMAL_MAX_NN))
-    cloud.orient_normals_towards_camera_location(np.asarray(camera_world, float))
+    cloud.orient_normals_towards_camera_location(np.asarray(camera_table, float))
     mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth)
-    low = np.asarray(points_world).min(axis=0) - CROP_MARGIN_M
-    high = np.asarray(points_world).max(axis=0) + CROP_MARGIN_M
+    low = np.asarray(points_table).min(axis=0) - CROP_MARGIN_M
+    high = np.asarray(points_table).max(axis=0) + CROP_MARGIN_M
     mesh = mesh.crop(o3d.geometry.AxisAlignedBoundingBox(low, high))
     return trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), process=True)
 
@@ -84,10 +84,10 @@ def decompose_coacd_default(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
     return [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=False) for v, f in raw]
 
 
-def mesh_naive_object(points_world: np.ndarray, camera_world: np.ndarray) -> dict:
+def mesh_naive_object(points_table: np.ndarray, camera_table: np.ndarray) -> dict:
     """Poisson step of one object: {"mesh": (vertices, faces) or None, "meshing_s"}."""
     start = time.perf_counter()
-    mesh = reconstruct_poisson(points_world, camera_world)
+    mesh = reconstruct_poisson(points_table, camera_table)
     mesh_arrays = (np.asarray(mesh.vertices), np.asarray(mesh.faces)) if len(mesh.faces) else None
     return {"mesh": mesh_arrays, "meshing_s": time.perf_counter() - start}
 
@@ -134,13 +134,13 @@ class NaiveWorker:
         self._process.start()
         self._conn = parent
 
-    def run(self, points_world: np.ndarray, camera_world: np.ndarray,
+    def run(self, points_table: np.ndarray, camera_table: np.ndarray,
             timeout_s: float) -> tuple[dict | None, dict | None]:
         """(Poisson result, CoACD result) of one object from the worker; either is None when
         the object's time (both steps together) ran past timeout_s."""
         if self._process is None:
             self._start()
-        self._conn.send((np.asarray(points_world, float), np.asarray(camera_world, float)))
+        self._conn.send((np.asarray(points_table, float), np.asarray(camera_table, float)))
         deadline = time.perf_counter() + timeout_s
         replies = []
         for _ in range(2):
@@ -167,12 +167,12 @@ class NaiveWorker:
 
 def run_naive_geometry(perception, timeout_s: float) -> list[NaiveObject]:
     """NaiveObject per perceived object, sequentially (as a user's loop would run)."""
-    camera_world = np.asarray(perception.table.world_from_cam, float)[:3, 3]
+    camera_table = np.asarray(perception.table.table_from_cam, float)[:3, 3]
     worker = NaiveWorker()
     objects = []
     try:
         for obj in perception.objects:
-            meshed, decomposed = worker.run(obj.points_world, camera_world, timeout_s)
+            meshed, decomposed = worker.run(obj.points_table, camera_table, timeout_s)
             mesh = (trimesh.Trimesh(*meshed["mesh"], process=False)
                     if meshed and meshed["mesh"] else None)
             meshing_s = meshed["meshing_s"] if meshed else float("nan")
@@ -191,7 +191,7 @@ def run_naive_geometry(perception, timeout_s: float) -> list[NaiveObject]:
 
 def write_naive_mjcf(objects: list[NaiveObject], out_dir: Path) -> Path:
     """scene.xml + one OBJ per hull: a 1 x 0.8 x 0.04 m table box under z = 0 and one free
-    body per object at the origin with its hulls as mesh geoms (world-frame vertices)."""
+    body per object at the origin with its hulls as mesh geoms (table-frame vertices)."""
     import mujoco
 
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -57,17 +57,17 @@ IOU_SAMPLES = 20000
 
 @dataclass
 class BenchScene:
-    """Input files of one scene and its ground truth in the gt world frame.
+    """Input files of one scene and its ground truth in the gt table frame.
 
-    gt_meshes_world: watertight trimesh per gt object.  gt_world_from_cam: (4, 4).
+    gt_meshes: watertight trimesh per gt object.  gt_from_cam: (4, 4).
     gt_masks: (H, W) int, k + 1 = gt object k.  requested: objects asked of the generator."""
 
     name: str
     color_path: Path
     depth_path: Path
     camera_path: Path
-    gt_meshes_world: list
-    gt_world_from_cam: np.ndarray
+    gt_meshes: list
+    gt_from_cam: np.ndarray
     gt_masks: np.ndarray
     requested: int | None = None
 
@@ -84,7 +84,7 @@ def load_example_scene(folder: Path = EXAMPLE) -> BenchScene:
 
 def make_synth_scenes(root: Path, counts: list[int], seed: int, tag: str) -> list[BenchScene]:
     """One generated scene of exactly k objects per k (the generator may drop objects that
-    fall off the table; BenchScene.gt_meshes_world has what it kept)."""
+    fall off the table; BenchScene.gt_meshes has what it kept)."""
     scenes = []
     for k in counts:
         data = generate_dataset(root / f"{tag}_k{k:02d}", 1, 1, seed,
@@ -184,7 +184,7 @@ def match_gt(labels: np.ndarray, gt_masks: np.ndarray, k: int) -> int | None:
 
 
 def score_parts(parts_gt: list, gt_mesh: trimesh.Trimesh, own_mesh, seed: int) -> dict:
-    """Quality of convex parts (gt world frame) against the gt mesh and their own mesh."""
+    """Quality of convex parts (gt table frame) against the gt mesh and their own mesh."""
     parts_gt = [p for p in parts_gt if len(p.faces)]
     if not parts_gt:
         return {"iou_gt": 0.0, "volume_gt": 0.0, "volume_mesh": None, "iou_mesh": None, "parts": 0}
@@ -199,22 +199,22 @@ def score_parts(parts_gt: list, gt_mesh: trimesh.Trimesh, own_mesh, seed: int) -
 
 def score_build(scene: BenchScene, result) -> list[dict]:
     """Per perceived object: score_parts of our collision parts (own mesh = visual)."""
-    gt_from_pred = scene.gt_world_from_cam @ np.linalg.inv(result.perception.table.world_from_cam)
+    gt_from_pred = scene.gt_from_cam @ np.linalg.inv(result.perception.table.table_from_cam)
     rows = []
     for k, obj in enumerate(result.objects):
         g = match_gt(result.perception.labels, scene.gt_masks, k)
         if g is None:
             continue
-        gt_from_body = gt_from_pred @ np.asarray(obj.world_from_body, float)
+        gt_from_body = gt_from_pred @ np.asarray(obj.table_from_body, float)
         parts = [p.copy().apply_transform(gt_from_body) for p in obj.geometry.collision_parts]
         visual = obj.geometry.visual.copy().apply_transform(gt_from_body)
-        rows.append(score_parts(parts, scene.gt_meshes_world[g], visual, seed=k))
+        rows.append(score_parts(parts, scene.gt_meshes[g], visual, seed=k))
     return rows
 
 
 def score_naive(scene: BenchScene, perception, result: naive.NaiveResult) -> list[dict]:
     """Per perceived object: score_parts of the naive hulls (own mesh = Poisson mesh)."""
-    gt_from_pred = scene.gt_world_from_cam @ np.linalg.inv(perception.table.world_from_cam)
+    gt_from_pred = scene.gt_from_cam @ np.linalg.inv(perception.table.table_from_cam)
     rows = []
     for k, obj in enumerate(result.objects):
         g = match_gt(perception.labels, scene.gt_masks, k)
@@ -222,7 +222,7 @@ def score_naive(scene: BenchScene, perception, result: naive.NaiveResult) -> lis
             continue
         parts = [p.copy().apply_transform(gt_from_pred) for p in obj.parts]
         mesh = obj.mesh.copy().apply_transform(gt_from_pred) if obj.mesh is not None else None
-        rows.append(score_parts(parts, scene.gt_meshes_world[g], mesh, seed=k))
+        rows.append(score_parts(parts, scene.gt_meshes[g], mesh, seed=k))
     return rows
 
 
@@ -253,7 +253,7 @@ def time_repeats(scene: BenchScene, cfg: BuildConfig, repeats: int, budget_s: fl
 def bench_scene(scene: BenchScene, args: argparse.Namespace, log) -> dict:
     """All modes of one scene (+ warm rebuild, quality, naive on the first mode's perception)."""
     record = {"scene": scene.name, "requested": scene.requested,
-              "gt_objects": len(scene.gt_meshes_world), "modes": {}}
+              "gt_objects": len(scene.gt_meshes), "modes": {}}
     for mode in args.modes:
         first, runs, warm, fallbacks = time_repeats(
             scene, MODES[mode](BuildConfig()), args.repeats, args.budget, args.work_dir, log,
@@ -300,7 +300,7 @@ def bench_curve(args: argparse.Namespace, log) -> dict:
             first, runs, _, fallbacks = time_repeats(
                 scene, MODES[mode](BuildConfig()), args.curve_repeats, args.budget,
                 args.work_dir, log, f"curve {mode} k={scene.requested}", warm=False)
-            points.append({"requested": scene.requested, "gt_objects": len(scene.gt_meshes_world),
+            points.append({"requested": scene.requested, "gt_objects": len(scene.gt_meshes),
                            "objects": len(first.objects), "hull_fallbacks": fallbacks,
                            "runs": len(runs), "stages": median_stages(runs)})
         fit = fit_growth([p["objects"] for p in points], [p["stages"]["total"] for p in points])

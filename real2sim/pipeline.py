@@ -135,26 +135,26 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
         geometries = build_objects_geometry(
             [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
             cfg.scene.density_kg_m3)
-    objects = [SceneObject(name=name, world_from_body=obj.box.world_from_box(),
+    objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
                            geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)))
                for name, obj, geom in zip(names, perception.objects, geometries)]
 
-    # None keeps the MJCF in the table frame; with --extrinsics it is the user's world.
-    world_from_table = (None if frame.world_from_cam is None
+    # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
+    scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
     with timer.stage("mjcf"):
         xml_path, objects = place_and_write_scene(
-            perception.table, objects, frame.intrinsics, perception.table.world_from_cam,
-            cfg.scene, out_dir, world_from_table=world_from_table)
+            perception.table, objects, frame.intrinsics, perception.table.table_from_cam,
+            cfg.scene, out_dir, scene_from_table=scene_from_table)
     with timer.stage("validation"):
         stability = check_stability(xml_path, cfg.validation)
     if cfg.validation.settle:
         from real2sim.sim.stability import apply_settled_poses
         with timer.stage("settle"):
-            objects = apply_settled_poses(objects, stability, world_from_table)
+            objects = apply_settled_poses(objects, stability, scene_from_table)
             xml_path, objects = place_and_write_scene(
-                perception.table, objects, frame.intrinsics, perception.table.world_from_cam,
-                cfg.scene, out_dir, world_from_table=world_from_table)
+                perception.table, objects, frame.intrinsics, perception.table.table_from_cam,
+                cfg.scene, out_dir, scene_from_table=scene_from_table)
             stability = check_stability(xml_path, cfg.validation)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
@@ -176,9 +176,10 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
             from real2sim.sim.fidelity import measure_fidelity
             with timer.stage("fidelity"):
                 scene_from_table = scene_from_table_frame(frame, perception.table)
-                points = [o.points_world @ scene_from_table[:3, :3].T + scene_from_table[:3, 3]
-                          for o in perception.objects]
-                fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics, points)
+                points_scene = [o.points_table @ scene_from_table[:3, :3].T
+                                + scene_from_table[:3, 3] for o in perception.objects]
+                fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics,
+                                            points_scene)
         if cfg.render.preview:
             from real2sim.sim.render import render_scene_preview
             with timer.stage("preview"):

@@ -13,11 +13,12 @@ SCENE_JSON_VERSION = 1
 
 
 def scene_from_table_frame(frame: RGBDFrame, table) -> np.ndarray:
-    """(4, 4) from the table frame perception works in to the frame the MJCF is written in:
-    the user's --extrinsics world when given, else the table frame itself (identity)."""
-    if frame.world_from_cam is None:
+    """(4, 4) scene_from_table: from the table frame perception works in to the scene frame the
+    MJCF is written in (the user's --extrinsics frame when given, else the table frame itself:
+    identity)."""
+    if frame.scene_from_cam is None:
         return np.eye(4)
-    return frame.world_from_cam @ np.linalg.inv(table.world_from_cam)
+    return frame.scene_from_cam @ np.linalg.inv(table.table_from_cam)
 
 
 def object_names(count: int) -> list[str]:
@@ -38,8 +39,9 @@ def _versions() -> dict[str, str]:
 
 def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
                   stability: StabilityReport, fidelity: dict, cfg: BuildConfig) -> dict:
-    """scene.json as a dict. Poses are in the MJCF world frame (the table frame, or the
-    --extrinsics frame when given)."""
+    """scene.json as a dict. Poses are in the scene frame (the MJCF world: the table frame, or
+    the --extrinsics frame when given); "world_from_camera" is scene_from_cam, named as in the
+    --extrinsics file; "extent_table_frame" is TablePlane.extent_table."""
     from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
 
     table = perception.table
@@ -47,7 +49,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
     k = frame.intrinsics
     entries = []
     for obj, est in zip(objects, perception.objects):
-        pose = scene_from_table @ obj.world_from_body
+        pose = scene_from_table @ obj.table_from_body
         entry = {
             "name": obj.name,
             "position": pose[:3, 3].tolist(),
@@ -55,7 +57,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "box_extents": np.asarray(est.box.extents).tolist(),
             "volume_m3": obj.geometry.mass.volume_m3,
             "mass_kg": obj.geometry.mass.mass,
-            "observed_points": int(len(est.points_world)),
+            "observed_points": int(len(est.points_table)),
             "convex_parts": len(obj.geometry.collision_parts),
             "mean_color": np.asarray(est.mean_color).tolist(),
             "flags": list(obj.flags),
@@ -74,10 +76,10 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
         "intrinsics": {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
                        "width": k.width, "height": k.height},
         "input_downsample_factor": frame.downsample_factor,
-        "world_from_camera": (scene_from_table @ table.world_from_cam).tolist(),
+        "world_from_camera": (scene_from_table @ table.table_from_cam).tolist(),
         "table": {
             "plane_cam": np.asarray(table.plane_cam).tolist(),
-            "extent_table_frame": list(table.extent_world),
+            "extent_table_frame": list(table.extent_table),
             "inlier_count": int(table.inlier_count),
             "scene_from_table": scene_from_table.tolist(),
         },

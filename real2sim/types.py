@@ -1,8 +1,14 @@
 """Dataclasses that cross stage boundaries. Frames and units are in the names.
 
-World frame (unless --extrinsics gives one): z along the table normal towards the camera,
-origin where the optical axis meets the table, x along the camera's x projected on the table.
-Box frame: origin at the box centre, axes the box's axes; the object's body frame in MJCF.
+Frames (docs/architecture.md, "Frames"); `a_from_b` is a (4, 4) mapping b to a coordinates:
+- cam: OpenCV camera frame (x right, y down, z forward).
+- table: table top z = 0, z along the table normal towards the camera, origin where the
+  optical axis meets the table, x along the camera's x projected on the table. Perception
+  computes it (TablePlane.table_from_cam); every field below that is not `*_cam` is in it.
+- scene: the frame the MJCF is written in (MuJoCo's world): the user's frame from
+  --extrinsics when given (RGBDFrame.scene_from_cam), else the table frame itself.
+- box / body: an object's oriented-box frame, origin at the box centre, axes the box's axes;
+  the object's body frame in the MJCF.
 """
 from __future__ import annotations
 
@@ -39,42 +45,45 @@ class RGBDFrame:
 
     color: (H, W, 3) uint8 RGB.
     depth_m: (H, W) float32 metres, 0 where invalid.
-    world_from_cam: (4, 4) given by --extrinsics, or None (the table defines the world).
+    scene_from_cam: (4, 4) the camera pose in the user's frame, given by --extrinsics, or None
+        (then the scene frame is the table frame).
     """
 
     color: np.ndarray
     depth_m: np.ndarray
     intrinsics: CameraIntrinsics
-    world_from_cam: np.ndarray | None = None
+    scene_from_cam: np.ndarray | None = None
     downsample_factor: int = 1  # >1 when a large input was reduced (documented behaviour)
 
 
 @dataclass
 class TablePlane:
-    """The support plane and the world frame it defines.
+    """The support plane and the table frame it defines.
 
-    world_from_cam: (4, 4) maps camera coordinates to world coordinates; table is z = 0.
-    extent_world: (xmin, xmax, ymin, ymax) of the observed table points, metres.
-    plane_cam: (4,) a, b, c, d with a x + b y + c z + d = 0, unit normal towards the camera.
+    table_from_cam: (4, 4) maps camera coordinates to table coordinates; table top is z = 0.
+    extent_table: (xmin, xmax, ymin, ymax) of the observed table points, table frame, metres.
+    plane_cam: (4,) a, b, c, d with a x + b y + c z + d = 0, camera frame, unit normal
+        towards the camera.
     """
 
-    world_from_cam: np.ndarray
-    extent_world: tuple[float, float, float, float]
+    table_from_cam: np.ndarray
+    extent_table: tuple[float, float, float, float]
     plane_cam: np.ndarray
     inlier_count: int
 
 
 @dataclass
 class OrientedBox:
-    """A box in the world frame: centre (3,), rotation (3, 3) world_from_box, extents (3,) full
-    edge lengths in metres."""
+    """A box in the table frame: centre (3,) table frame, metres; rotation (3, 3) the rotation
+    part of table_from_box (columns: the box axes in the table frame); extents (3,) full edge
+    lengths along the box axes, metres."""
 
     center: np.ndarray
     rotation: np.ndarray
     extents: np.ndarray
 
-    def world_from_box(self) -> np.ndarray:
-        """(4, 4) transform from box coordinates to world coordinates."""
+    def table_from_box(self) -> np.ndarray:
+        """(4, 4) transform from box coordinates to table coordinates."""
         t = np.eye(4)
         t[:3, :3] = self.rotation
         t[:3, 3] = self.center
@@ -107,17 +116,17 @@ class OccupancyGrid:
 class ObjectEstimate:
     """What a perception backend knows about one object.
 
-    points_world: (N, 3) observed points, metres.  colors: (N, 3) float in [0, 1].
+    points_table: (N, 3) observed points, table frame, metres.  colors: (N, 3) float in [0, 1].
     pixel_indices: (N,) flat indices into the (H, W) input image of those points.
     latent: the learned object latent z_k (dreamup3d backend), else None.
     flags: documented strings, e.g. "cut_by_border", "small", "hull_fallback".
     """
 
-    points_world: np.ndarray
+    points_table: np.ndarray
     colors: np.ndarray
     pixel_indices: np.ndarray
-    box: OrientedBox
-    grid: OccupancyGrid
+    box: OrientedBox  # table frame
+    grid: OccupancyGrid  # box frame
     latent: np.ndarray | None = None
     flags: list[str] = field(default_factory=list)
 
@@ -159,7 +168,8 @@ class ObjectGeometry:
 
 @dataclass
 class StabilityReport:
-    """Result of stepping a scene: per-body drift and the verdict."""
+    """Result of stepping a scene: per-body drift and the verdict. Poses are in the scene
+    frame (the MJCF world the scene was written in)."""
 
     passed: bool
     seconds: float
@@ -168,4 +178,5 @@ class StabilityReport:
     max_penetration_m: float
     warnings: list[str]
     has_nan: bool
-    settled_poses: dict[str, tuple[list[float], list[float]]]  # name -> (pos xyz, quat wxyz)
+    # name -> (pos xyz, quat wxyz) in the scene frame
+    settled_poses: dict[str, tuple[list[float], list[float]]]

@@ -52,7 +52,7 @@ def test_naive_poisson_closes_a_sampled_sphere():
     rng = np.random.default_rng(0)
     directions = rng.normal(size=(3000, 3))
     points = 0.05 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
-    mesh = naive.reconstruct_poisson(points, camera_world=np.array([0.0, 0.0, 1.0]))
+    mesh = naive.reconstruct_poisson(points, camera_table=np.array([0.0, 0.0, 1.0]))
     radii = np.linalg.norm(mesh.vertices, axis=1)
     assert len(mesh.faces) > 100
     assert np.abs(mesh.vertices).max() <= 0.05 + naive.CROP_MARGIN_M + 1e-9  # the points' box

@@ -46,8 +46,8 @@ def check_box(box: OrientedBox, what: str = "box") -> None:
         raise BoxMetricError(f"{what}: rotation is not orthonormal; re-orthonormalise it (SVD)")
 
 
-def box_corners_world(box: OrientedBox) -> np.ndarray:
-    """(8, 3) corners of `box` in the world frame, metres."""
+def box_corners_table(box: OrientedBox) -> np.ndarray:
+    """(8, 3) corners of `box` in the table frame, metres."""
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     corners_box = signs * (np.asarray(box.extents, float) / 2.0)
     return corners_box @ np.asarray(box.rotation, float).T + np.asarray(box.center, float)
@@ -55,7 +55,7 @@ def box_corners_world(box: OrientedBox) -> np.ndarray:
 
 def box_halfspaces(box: OrientedBox) -> np.ndarray:
     """(6, 4) halfspaces [n, c] with n . x + c <= 0 inside `box` (scipy's convention); n is the
-    unit outward face normal in the world frame."""
+    unit outward face normal in the table frame."""
     rotation = np.asarray(box.rotation, float)
     center = np.asarray(box.center, float)
     half = np.asarray(box.extents, float) / 2.0
@@ -96,7 +96,7 @@ def box_intersection_volume(box_a: OrientedBox, box_b: OrientedBox) -> float:
 
 
 def box_iou_3d(box_a: OrientedBox, box_b: OrientedBox) -> float:
-    """Exact IoU in [0, 1] of two oriented boxes (world frame)."""
+    """Exact IoU in [0, 1] of two oriented boxes (table frame)."""
     check_box(box_a, "box_a")
     check_box(box_b, "box_b")
     inter = box_intersection_volume(box_a, box_b)
@@ -104,16 +104,16 @@ def box_iou_3d(box_a: OrientedBox, box_b: OrientedBox) -> float:
     return float(np.clip(inter / union, 0.0, 1.0))
 
 
-def refit_box_in_axes(points_world: np.ndarray, rotation: np.ndarray) -> OrientedBox:
+def refit_box_in_axes(points_table: np.ndarray, rotation: np.ndarray) -> OrientedBox:
     """The smallest box with the given axes that holds the points.
 
-    points_world: (N, 3) metres, N >= 1.  rotation: (3, 3) world_from_box axes to use.
+    points_table: (N, 3) metres, N >= 1.  rotation: (3, 3) table_from_box axes to use.
     """
-    points_world = np.asarray(points_world, float).reshape(-1, 3)
-    if len(points_world) == 0:
+    points_table = np.asarray(points_table, float).reshape(-1, 3)
+    if len(points_table) == 0:
         raise BoxMetricError("refit_box_in_axes: no points; pass the object's points or corners")
     rotation = np.asarray(rotation, float)
-    points_box = points_world @ rotation  # (N, 3) coordinates along the given axes
+    points_box = points_table @ rotation  # (N, 3) coordinates along the given axes
     lo, hi = points_box.min(axis=0), points_box.max(axis=0)
     extents = np.maximum(hi - lo, 1e-9)
     center = rotation @ ((lo + hi) / 2.0)
@@ -131,13 +131,13 @@ def symmetric_box_iou(pred: OrientedBox, gt: OrientedBox, pred_points: np.ndarra
     then scores 1 when its points are given. With corners only, a spun box grows when refit, so
     a genuinely wrong orientation of a box-shaped object is still penalised.
 
-    pred_points, gt_points: (N, 3) world-frame surface points of the object, metres, or None.
+    pred_points, gt_points: (N, 3) table-frame surface points of the object, metres, or None.
     Apply this rule only to objects whose ground truth is symmetric (scene.json "symmetry"): with
     points given, refitting in the gt axes also hides orientation errors of asymmetric objects.
     """
     plain = box_iou_3d(pred, gt)
-    pred_src = box_corners_world(pred) if pred_points is None else pred_points
-    gt_src = box_corners_world(gt) if gt_points is None else gt_points
+    pred_src = box_corners_table(pred) if pred_points is None else pred_points
+    gt_src = box_corners_table(gt) if gt_points is None else gt_points
     pred_in_gt_axes = refit_box_in_axes(pred_src, gt.rotation)
     gt_in_pred_axes = refit_box_in_axes(gt_src, pred.rotation)
     return max(plain, box_iou_3d(pred_in_gt_axes, gt), box_iou_3d(pred, gt_in_pred_axes))

@@ -1,12 +1,11 @@
 """Reconstruction, pose, detection and segmentation metrics against ground truth.
 
-All points are (N, 3) float arrays in one common frame (the gt world frame in the runner),
+All points are (N, 3) float arrays in one common frame (the gt table frame in the runner),
 metres. Meshes are trimesh.Trimesh. Oriented-box IoU lives in boxes3d.py.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import trimesh
@@ -169,19 +168,6 @@ def volumetric_iou(mesh_a_or_parts, mesh_b, n_samples: int = 20000, seed: int = 
         raise MetricError("volumetric_iou: no sample fell inside either solid; the meshes have "
                           "no volume or are not closed, or n_samples is far too small")
     return float(np.count_nonzero(in_a & in_b) / union)
-
-
-def miou_at_thresholds(ious: Sequence[float], thresholds: Sequence[float] = (0.3, 0.5, 0.7)
-                       ) -> dict[float, float]:
-    """Share of objects whose IoU is >= each threshold (the paper's "mIoU (t)" accuracy).
-
-    ious: one value per ground-truth object; unmatched gt objects should be passed as 0.
-    Returns {threshold: share in [0, 1]}; an empty list gives nan (no objects, no score).
-    """
-    ious = np.asarray(list(ious), float)
-    if len(ious) == 0:
-        return {float(t): float("nan") for t in thresholds}
-    return {float(t): float(np.mean(ious >= t)) for t in thresholds}
 
 
 @dataclass

@@ -1,8 +1,9 @@
 """Evaluate backends on a synthetic data set: build every scene from one view, score it.
 
 Each build runs in its own table frame (the gt extrinsics are NOT handed to the build, the
-product never has them); its results are mapped into the gt world with
-gt_world_from_pred = gt_world_from_cam @ inv(pred.table.world_from_cam).
+product never has them); its results are mapped into the gt table frame with
+gt_from_pred = gt_from_cam @ inv(pred.table.table_from_cam), where gt_from_cam is the view's
+world_from_cam (the synth world is the gt table frame: table top z = 0).
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ EVAL_FORMAT = "real2sim-eval"
 EVAL_VERSION = 1
 
 # build_fn(frame, cfg) -> an object with the fields of real2sim.pipeline.BuildResult used here:
-# .perception (table.world_from_cam, labels), .objects (name, world_from_body, geometry with
+# .perception (table.table_from_cam, labels), .objects (name, table_from_body, geometry with
 # .visual and .collision_parts in the body frame, flags), .stability, .timings_s.
 BuildFn = Callable[[RGBDFrame, BuildConfig], object]
 Progress = Callable[[int, int], None]  # (builds done, builds in total)
@@ -48,22 +49,22 @@ def transform_box(box: OrientedBox, b_from_a: np.ndarray) -> OrientedBox:
                        rot @ np.asarray(box.rotation, float), np.asarray(box.extents, float))
 
 
-def map_build_to_gt(build, gt_world_from_cam: np.ndarray, total_s: float) -> PredScene:
-    """PredScene of a build result in the gt world frame.
+def map_build_to_gt(build, gt_from_cam: np.ndarray, total_s: float) -> PredScene:
+    """PredScene of a build result in the gt table frame.
 
     Each object's pose box is its final body pose (after overlap resolution or settling, which
     is what the written scene holds) with the perception box's extents.
     """
     perception = build.perception
-    gt_from_pred = np.asarray(gt_world_from_cam, float) @ np.linalg.inv(
-        np.asarray(perception.table.world_from_cam, float))
+    gt_from_pred = np.asarray(gt_from_cam, float) @ np.linalg.inv(
+        np.asarray(perception.table.table_from_cam, float))
     objects = []
     for k, obj in enumerate(build.objects):
-        world_from_body = np.asarray(obj.world_from_body, float)
+        table_from_body = np.asarray(obj.table_from_body, float)
         extents = np.asarray(perception.objects[k].box.extents, float)
-        box_pred = OrientedBox(world_from_body[:3, 3].copy(), world_from_body[:3, :3].copy(),
+        box_pred = OrientedBox(table_from_body[:3, 3].copy(), table_from_body[:3, :3].copy(),
                                extents)
-        gt_from_body = gt_from_pred @ world_from_body
+        gt_from_body = gt_from_pred @ table_from_body
         visual = obj.geometry.visual.copy().apply_transform(gt_from_body)
         parts = [p.copy().apply_transform(gt_from_body) for p in obj.geometry.collision_parts]
         objects.append(PredObject(obj.name, transform_box(box_pred, gt_from_pred), visual, parts,
@@ -75,7 +76,7 @@ def map_build_to_gt(build, gt_world_from_cam: np.ndarray, total_s: float) -> Pre
 def frame_from_view(view) -> RGBDFrame:
     """The build's input: a SynthView's images and intrinsics, without its extrinsics."""
     return RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics,
-                     world_from_cam=None)
+                     scene_from_cam=None)
 
 
 def _pick_view(scene, view: int | str):

@@ -1,4 +1,4 @@
-"""Score one built scene against its ground truth (both already in the gt world frame).
+"""Score one built scene against its ground truth (both already in the gt table frame).
 
 Per scene this gives: reconstruction distances of the union of visual meshes (DHD, chamfer),
 Hungarian matching of predicted to gt objects, per matched object the pose box IoU (symmetric
@@ -19,7 +19,7 @@ from real2sim.eval.metrics import (MetricError, adjusted_rand_index, directed_ha
                                    volumetric_iou)
 from real2sim.types import OrientedBox, StabilityReport
 
-BoxFitter = Callable[..., OrientedBox]  # fit_min_volume_box(points_world, upright=True)
+BoxFitter = Callable[..., OrientedBox]  # fit_min_volume_box(points_table, upright=True)
 
 
 @dataclass(frozen=True)
@@ -34,30 +34,30 @@ class EvalConfig:
 
 @dataclass
 class GtObject:
-    """One ground-truth object in the gt world: mesh (watertight trimesh), its min-volume box
-    (same fitter as perception), symmetry ("none" | "axial_z" | "spherical")."""
+    """One ground-truth object in the gt table frame: mesh (watertight trimesh), its min-volume
+    box (same fitter as perception), symmetry ("none" | "axial_z" | "spherical")."""
 
     name: str
-    mesh_world: trimesh.Trimesh
+    mesh_gt: trimesh.Trimesh
     box: OrientedBox
     symmetry: str
 
 
 @dataclass
 class PredObject:
-    """One predicted object mapped into the gt world: its pose box (body frame = box frame),
-    visual mesh and convex collision parts (trimesh) in the gt world."""
+    """One predicted object mapped into the gt table frame: its pose box (body frame = box
+    frame), visual mesh and convex collision parts (trimesh) in the gt table frame."""
 
     name: str
     box: OrientedBox
-    visual_world: trimesh.Trimesh
-    collision_world: list
+    visual_gt: trimesh.Trimesh
+    collision_gt: list
     flags: list[str] = field(default_factory=list)
 
 
 @dataclass
 class PredScene:
-    """A build mapped into the gt world. labels: (H, W) int32 as PerceptionResult.labels."""
+    """A build mapped into the gt table frame. labels: (H, W) int32 as PerceptionResult.labels."""
 
     objects: list[PredObject]
     labels: np.ndarray
@@ -67,12 +67,12 @@ class PredScene:
 
 
 def make_gt_objects(synth_scene, fit_box: BoxFitter) -> list[GtObject]:
-    """GtObjects of a loaded SynthScene; boxes from the mesh vertices in the world frame."""
+    """GtObjects of a loaded SynthScene; boxes from the mesh vertices in the gt table frame."""
     out = []
     for obj in synth_scene.objects:
-        mesh_world = obj.mesh_world()
-        box = fit_box(np.asarray(mesh_world.vertices, float), upright=True)
-        out.append(GtObject(obj.name, mesh_world, box, obj.symmetry))
+        mesh_gt = obj.mesh_world()  # the synth world is the gt table frame
+        box = fit_box(np.asarray(mesh_gt.vertices, float), upright=True)
+        out.append(GtObject(obj.name, mesh_gt, box, obj.symmetry))
     return out
 
 
@@ -94,8 +94,8 @@ def match_cost(pred: list[PredObject], gt: list[GtObject], center_fraction: floa
 def _pose_iou(pred: PredObject, gt: GtObject) -> float:
     if gt.symmetry == "none":
         return box_iou_3d(pred.box, gt.box)
-    return symmetric_box_iou(pred.box, gt.box, pred_points=np.asarray(pred.visual_world.vertices),
-                             gt_points=np.asarray(gt.mesh_world.vertices))
+    return symmetric_box_iou(pred.box, gt.box, pred_points=np.asarray(pred.visual_gt.vertices),
+                             gt_points=np.asarray(gt.mesh_gt.vertices))
 
 
 def _resample_nearest(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -149,12 +149,12 @@ def _score_reconstruction(pred: PredScene, gt: list[GtObject], gt_points: np.nda
     """DHD (gt samples -> predicted surface) and a point-to-surface chamfer: DHD plus the mean
     distance of predicted surface samples to the gt surface. Exact distances to the other
     surface (not to its samples), so a perfect reconstruction scores 0 in both."""
-    visuals = [p.visual_world for p in pred.objects if len(p.visual_world.faces)]
+    visuals = [p.visual_gt for p in pred.objects if len(p.visual_gt.faces)]
     if not visuals:
         return {"dhd_m": None, "chamfer_m": None}
     dhd = directed_hausdorff_mean(gt_points, visuals)
     pred_points = sample_surface_points(visuals, cfg.surface_samples, seed + 1)
-    back = directed_hausdorff_mean(pred_points, [g.mesh_world for g in gt])
+    back = directed_hausdorff_mean(pred_points, [g.mesh_gt for g in gt])
     return {"dhd_m": dhd, "chamfer_m": dhd + back}
 
 
@@ -163,7 +163,7 @@ def score_scene(pred: PredScene, gt: list[GtObject], masks: np.ndarray, cfg: Eva
     """All metrics of one scene as a JSON-ready dict (None where a metric is undefined)."""
     warnings: list[str] = []
     if gt:
-        gt_points = sample_surface_points([g.mesh_world for g in gt], cfg.surface_samples, seed)
+        gt_points = sample_surface_points([g.mesh_gt for g in gt], cfg.surface_samples, seed)
         record = _score_reconstruction(pred, gt, gt_points, cfg, seed)
     else:
         record = {"dhd_m": None, "chamfer_m": None}  # nothing to reconstruct
@@ -183,7 +183,7 @@ def score_scene(pred: PredScene, gt: list[GtObject], masks: np.ndarray, cfg: Eva
             try:
                 # MuJoCo collides with the convex hull of each collision mesh: test halfspaces.
                 entry["volumetric_iou"] = volumetric_iou(
-                    pred_obj.collision_world, gt_obj.mesh_world, cfg.volume_samples,
+                    pred_obj.collision_gt, gt_obj.mesh_gt, cfg.volume_samples,
                     seed + 7 * g, convex_parts_a=True)
             except MetricError as exc:
                 entry["volumetric_iou"] = None

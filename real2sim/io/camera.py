@@ -257,8 +257,9 @@ def read_depth_scale(camera_file: str | Path | None) -> float | None:
 
 
 def load_extrinsics(path: str | Path) -> np.ndarray:
-    """(4, 4) float64 world_from_cam from JSON/YAML (a 4x4 list or {"world_from_camera": ...})
-    or .npy. The rotation must be orthonormal with det +1 and the last row [0, 0, 0, 1]."""
+    """(4, 4) float64 scene_from_cam (the camera pose in the user's frame, which becomes the
+    scene frame) from JSON/YAML (a 4x4 list or {"world_from_camera": ...}) or .npy.
+    The rotation must be orthonormal with det +1 and the last row [0, 0, 0, 1]."""
     path = Path(path)
     where = f"{path}: extrinsics"
     if path.suffix.lower() == ".npy":

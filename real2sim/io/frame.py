@@ -76,7 +76,8 @@ def load_frame(color_path: str | Path, depth_path: str | Path, camera: str | Non
     """Read and check one registered RGB-D frame.
 
     camera: intrinsics file, preset name or None (camera.json / intrinsics.json beside the
-    colour image); extrinsics: world_from_cam file or None.
+    colour image); extrinsics: file of the camera pose in the user's frame (scene_from_cam;
+    the file format keeps the name world_from_camera) or None.
     depth_scale precedence: the `depth_scale` argument, then the camera file's `depth_scale`,
     then `cfg.depth_scale`.
     Depth outside [cfg.min_depth_m, cfg.max_depth_m] becomes 0 (invalid); fewer than 1 % valid
@@ -108,9 +109,9 @@ def load_frame(color_path: str | Path, depth_path: str | Path, camera: str | Non
             f"[{cfg.min_depth_m:g}, {cfg.max_depth_m:g}] m (need {100 * MIN_VALID_FRACTION:g}%)"
             f" with depth scale {scale:g}; check --depth-scale or input.min_depth_m / "
             "input.max_depth_m in the config")
-    world_from_cam = load_extrinsics(extrinsics) if extrinsics is not None else None
+    scene_from_cam = load_extrinsics(extrinsics) if extrinsics is not None else None
     factor = choose_downsample_factor(height, width, cfg.max_image_side_px)
     if factor > 1:
         color, depth_m, intr = _reduce_frame(color, depth_m, intr, factor, color_path)
-    return RGBDFrame(color=color, depth_m=depth_m, intrinsics=intr, world_from_cam=world_from_cam,
+    return RGBDFrame(color=color, depth_m=depth_m, intrinsics=intr, scene_from_cam=scene_from_cam,
                      downsample_factor=factor)

@@ -39,7 +39,7 @@ class KPUNet(nn.Module):
         self.out_channels = chans[0]
 
     def forward(self, points: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-        """points (B, N, 3) world metres, features (B, N, C_in) -> (B, N, chans[0])."""
+        """points (B, N, 3) table-frame metres, features (B, N, C_in) -> (B, N, chans[0])."""
         pts, feat = self.stem(points, features)
         skips = [(pts, feat)]
         for block in self.down:
@@ -66,10 +66,10 @@ class Backbone(nn.Module):
         self.seg_head = make_mlp([c, c, d])
         self.feat_head = make_mlp([c, c, d])
 
-    def forward(self, points_world: torch.Tensor, colors: torch.Tensor
+    def forward(self, points_table: torch.Tensor, colors: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
-        """points_world (B, N, 3) metres (table z = 0), colors (B, N, 3) in [0, 1]."""
-        ones = torch.ones_like(points_world[..., :1])
-        feats = torch.cat([colors, points_world[..., 2:3], ones], dim=-1)
-        zeta = self.unet(points_world, feats)
+        """points_table (B, N, 3) metres (table z = 0), colors (B, N, 3) in [0, 1]."""
+        ones = torch.ones_like(points_table[..., :1])
+        feats = torch.cat([colors, points_table[..., 2:3], ones], dim=-1)
+        zeta = self.unet(points_table, feats)
         return self.seg_head(zeta), self.feat_head(zeta)

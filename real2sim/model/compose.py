@@ -13,8 +13,8 @@ import torch.nn.functional as F
 
 @dataclass
 class SlotBoxes:
-    """Per-slot canonical frames. center (B, S, 3) world metres = T_k; rotation (B, S, 3, 3)
-    world_from_box = R_k; size (B, S) the cube edge b (metres) mapped to [-1, 1];
+    """Per-slot canonical frames. center (B, S, 3) table-frame metres = T_k; rotation (B, S, 3, 3)
+    table_from_box = R_k; size (B, S) the cube edge b (metres) mapped to [-1, 1];
     extents (B, S, 3) the fitted box's full edge lengths (metres)."""
 
     center: torch.Tensor
@@ -23,15 +23,15 @@ class SlotBoxes:
     extents: torch.Tensor
 
 
-def canonicalise_points(points_world: torch.Tensor, boxes: SlotBoxes) -> torch.Tensor:
-    """P_can = 2/b R^-1 (P - T): points_world (B, S, P, 3) -> (B, S, P, 3)."""
-    rel = points_world - boxes.center.unsqueeze(2)
+def canonicalise_points(points_table: torch.Tensor, boxes: SlotBoxes) -> torch.Tensor:
+    """P_can = 2/b R^-1 (P - T): points_table (B, S, P, 3) -> (B, S, P, 3)."""
+    rel = points_table - boxes.center.unsqueeze(2)
     local = torch.einsum("bsji,bspj->bspi", boxes.rotation, rel)  # R^T (P - T)
     return local * (2.0 / boxes.size)[..., None, None]
 
 
 def decanonicalise_points(points_can: torch.Tensor, boxes: SlotBoxes) -> torch.Tensor:
-    """Inverse of canonicalise_points: (B, S, P, 3) canonical -> world metres."""
+    """Inverse of canonicalise_points: (B, S, P, 3) canonical -> table-frame metres."""
     local = points_can * (boxes.size / 2.0)[..., None, None]
     return torch.einsum("bsij,bspj->bspi", boxes.rotation, local) + boxes.center.unsqueeze(2)
 

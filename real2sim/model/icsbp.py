@@ -17,7 +17,7 @@ from torch import nn
 @dataclass
 class SlotMasks:
     """masks (B, S+2, N) in [0, 1], sum over dim 1 is 1; seed_index (B, S) point index of
-    each object seed; seed_points (B, S, 3) world metres of those seeds (T_k of eq. 1)."""
+    each object seed; seed_points (B, S, 3) table-frame metres of those seeds (T_k of eq. 1)."""
 
     masks: torch.Tensor
     seed_index: torch.Tensor

@@ -44,7 +44,7 @@ def sample_fixed(count: int, total: int, rng: np.random.Generator) -> np.ndarray
     return rng.permutation(total)[:count] if total >= count else rng.choice(total, count)
 
 
-def crop_workspace(points_world: np.ndarray, half_m: float, top_m: float) -> np.ndarray:
-    """(P,) bool: inside |x|, |y| <= half_m and -0.05 <= z <= top_m (world, table z = 0)."""
-    return ((np.abs(points_world[:, 0]) <= half_m) & (np.abs(points_world[:, 1]) <= half_m)
-            & (points_world[:, 2] >= -0.05) & (points_world[:, 2] <= top_m))
+def crop_workspace(points_table: np.ndarray, half_m: float, top_m: float) -> np.ndarray:
+    """(P,) bool: inside |x|, |y| <= half_m and -0.05 <= z <= top_m (table frame, z = 0 on the table)."""
+    return ((np.abs(points_table[:, 0]) <= half_m) & (np.abs(points_table[:, 1]) <= half_m)
+            & (points_table[:, 2] >= -0.05) & (points_table[:, 2] <= top_m))

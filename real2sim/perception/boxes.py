@@ -1,9 +1,9 @@
 """Minimum-volume oriented bounding boxes (ObPose's pose from shape).
 
-Canonical rotation (columns of world_from_box, right-handed):
-  upright boxes: z = world z (the table normal), x = the longer horizontal edge, with its
-  sign chosen so that x points along +world x (ties: +world y); y = z cross x.
-  3D boxes: z = the box axis closest to world z, pointing up; x = the longer of the other two,
+Canonical rotation (columns of table_from_box, right-handed):
+  upright boxes: z = table z (the table normal), x = the longer horizontal edge, with its
+  sign chosen so that x points along +table x (ties: +table y); y = z cross x.
+  3D boxes: z = the box axis closest to table z, pointing up; x = the longer of the other two,
   signed as above; y = z cross x.
 Extents are full edge lengths along (x, y, z) of the box.
 """
@@ -67,21 +67,21 @@ def canonicalize_axes(axes: np.ndarray, extents: np.ndarray) -> tuple[np.ndarray
     return rotation, np.array([extents[x_id], extents[y_id], extents[z_id]])
 
 
-def check_points(points_world: np.ndarray) -> np.ndarray:
-    points = np.asarray(points_world, dtype=np.float64)
+def check_points(points_table: np.ndarray) -> np.ndarray:
+    points = np.asarray(points_table, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
         raise PerceptionError(f"cannot fit a box to points of shape {points.shape}; expected a "
                               "non-empty (N, 3) array (an object with no observed points).")
     return points
 
 
-def fit_min_volume_box(points_world: np.ndarray, upright: bool = True) -> OrientedBox:
-    """Minimum-volume oriented box around (N, 3) world points (metres, table z = 0).
+def fit_min_volume_box(points_table: np.ndarray, upright: bool = True) -> OrientedBox:
+    """Minimum-volume oriented box around (N, 3) table-frame points (metres, table z = 0).
 
-    upright: one axis along world z, yaw from the minimum-area rectangle of the xy projection,
+    upright: one axis along table z, yaw from the minimum-area rectangle of the xy projection,
     bottom extended down to the table (objects rest on it). Else the general 3D search.
     """
-    points = check_points(points_world)
+    points = check_points(points_table)
     if not upright:
         return fit_min_volume_box_3d(points)
     angle, centre_xy, sizes = fit_min_area_rectangle(points[:, :2])
@@ -96,7 +96,7 @@ def fit_min_volume_box(points_world: np.ndarray, upright: bool = True) -> Orient
 
 
 def candidate_directions(points: np.ndarray) -> np.ndarray:
-    """(D, 3) unit directions to try as a box axis: PCA axes, world axes, hull face normals."""
+    """(D, 3) unit directions to try as a box axis: PCA axes, table axes, hull face normals."""
     centred = points - points.mean(axis=0)
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
     directions = [vt, np.eye(3)]
@@ -117,7 +117,7 @@ def candidate_directions(points: np.ndarray) -> np.ndarray:
 def fit_min_volume_box_3d(points: np.ndarray) -> OrientedBox:
     """Approximate minimum-volume box of (N, 3) points in any orientation.
 
-    For each candidate axis (PCA, world axes, hull face normals) the points are projected onto
+    For each candidate axis (PCA, table axes, hull face normals) the points are projected onto
     the orthogonal plane and the minimum-area rectangle there closes the box; the smallest
     volume wins (exact when a box face is flush with a hull face, the usual case).
     """

@@ -47,9 +47,9 @@ def voxelize_observed(points_box: np.ndarray, shape: tuple[int, int, int],
     return occupied
 
 
-def to_box_frame(points_world: np.ndarray, box: OrientedBox) -> np.ndarray:
-    """(N, 3) world points -> box frame."""
-    return (points_world - box.center) @ box.rotation
+def to_box_frame(points_table: np.ndarray, box: OrientedBox) -> np.ndarray:
+    """(N, 3) table-frame points -> box frame."""
+    return (points_table - box.center) @ box.rotation
 
 
 def mirror_union(mask: np.ndarray) -> np.ndarray:
@@ -57,12 +57,12 @@ def mirror_union(mask: np.ndarray) -> np.ndarray:
     return mask | mask[::-1] | mask[:, ::-1] | mask[::-1, ::-1]
 
 
-def complete_geometric(points_world: np.ndarray, box: OrientedBox, table: TablePlane,
+def complete_geometric(points_table: np.ndarray, box: OrientedBox, table: TablePlane,
                        frame: RGBDFrame, cfg: PerceptionConfig) -> OccupancyGrid:
     """Occupancy of one object from its observed points and the camera's free space.
 
-    points_world: (N, 3) the object's observed points, world frame, metres.
-    box: its box (world frame).  table.world_from_cam gives the camera pose.
+    points_table: (N, 3) the object's observed points, table frame, metres.
+    box: its box (table frame).  table.table_from_cam gives the camera pose.
     With cfg.mirror_symmetry, mirror images of observed voxels are filled too and a hidden
     voxel whose mirror image was seen free is emptied (unless observed), which carves the
     unseen back corners of round objects.
@@ -71,9 +71,9 @@ def complete_geometric(points_world: np.ndarray, box: OrientedBox, table: TableP
     shape, origin_box, voxel_size = build_box_grid(box, cfg.completion_voxel_m)
     grid = OccupancyGrid(np.zeros(shape, np.float32), origin_box, voxel_size)
     centers_box = grid.centers_box()
-    centers_world = centers_box @ box.rotation.T + box.center
-    cam_from_world = np.linalg.inv(table.world_from_cam)
-    centers_cam = centers_world @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
+    centers_table = centers_box @ box.rotation.T + box.center
+    cam_from_table = np.linalg.inv(table.table_from_cam)
+    centers_cam = centers_table @ cam_from_table[:3, :3].T + cam_from_table[:3, 3]
     u, v = project_points(centers_cam, frame)
     h, w = frame.depth_m.shape
     in_image = np.isfinite(u) & (u > -0.5) & (u < w - 0.5) & (v > -0.5) & (v < h - 0.5)
@@ -84,10 +84,10 @@ def complete_geometric(points_world: np.ndarray, box: OrientedBox, table: TableP
     free = in_image & (depth_at > 0) & (
         depth_at > centers_cam[:, 2] + FREE_MARGIN_VOXELS * voxel_size)
     free = free.reshape(shape)
-    observed = voxelize_observed(to_box_frame(points_world, box), shape, origin_box, voxel_size)
+    observed = voxelize_observed(to_box_frame(points_table, box), shape, origin_box, voxel_size)
     half = np.asarray(box.extents) / 2 + 1e-9
     in_box = np.all(np.abs(centers_box) <= half, axis=1).reshape(shape)
-    above_table = (centers_world[:, 2] >= 0).reshape(shape)
+    above_table = (centers_table[:, 2] >= 0).reshape(shape)
     hidden = in_box & above_table & ~free & ~observed
     if cfg.mirror_symmetry:
         mirrored_observed = mirror_union(observed) & in_box & above_table
@@ -98,18 +98,18 @@ def complete_geometric(points_world: np.ndarray, box: OrientedBox, table: TableP
     return grid
 
 
-def complete_observed_only(points_world: np.ndarray, box: OrientedBox,
+def complete_observed_only(points_table: np.ndarray, box: OrientedBox,
                            cfg: PerceptionConfig) -> OccupancyGrid:
     """ObPose-style occupancy: the convex hull of the observed points extruded down to the table.
 
-    points_world: (N, 3) observed points, world frame.  Returns occupancy in {0, 1} (float32).
+    points_table: (N, 3) observed points, table frame.  Returns occupancy in {0, 1} (float32).
     Degenerate hulls (flat or collinear points) fall back to the observed voxels.
     """
     shape, origin_box, voxel_size = build_box_grid(box, cfg.completion_voxel_m)
     grid = OccupancyGrid(np.zeros(shape, np.float32), origin_box, voxel_size)
-    on_table = np.c_[points_world[:, :2], np.zeros(len(points_world))]
-    extruded_box = to_box_frame(np.vstack([points_world, on_table]), box)
-    filled = voxelize_observed(to_box_frame(points_world, box), shape, origin_box, voxel_size)
+    on_table = np.c_[points_table[:, :2], np.zeros(len(points_table))]
+    extruded_box = to_box_frame(np.vstack([points_table, on_table]), box)
+    filled = voxelize_observed(to_box_frame(points_table, box), shape, origin_box, voxel_size)
     try:
         # voxel centroids change the hull by < half a voxel but cut its facets (and time) a lot
         hull = ConvexHull(voxelize_points(extruded_box, voxel_size)[0])
@@ -124,8 +124,8 @@ def complete_observed_only(points_world: np.ndarray, box: OrientedBox,
     return grid
 
 
-def occupied_points_world(grid: OccupancyGrid, box: OrientedBox, iso_level: float = 0.5
+def occupied_points_table(grid: OccupancyGrid, box: OrientedBox, iso_level: float = 0.5
                           ) -> np.ndarray:
-    """(M, 3) world-frame centres of the voxels with occupancy > iso_level."""
+    """(M, 3) table-frame centres of the voxels with occupancy > iso_level."""
     centers_box = grid.centers_box()[grid.occupancy.reshape(-1) > iso_level]
     return centers_box @ box.rotation.T + box.center

@@ -1,6 +1,6 @@
 """The training-free perception backend (ObPose-style geometric baseline).
 
-backproject -> denoise -> table plane -> world points -> segment -> per object: box,
+backproject -> denoise -> table plane -> table-frame points -> segment -> per object: box,
 completion, box refit over completed + observed points (the paper's refinement), grid in the
 refined box -> flags. Flags: "cut_by_border" (object pixels within border_margin_px of the image
 border), "small" (largest box extent < SMALL_OBJECT_M).
@@ -15,7 +15,7 @@ from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.perception.completion import (complete_geometric, complete_observed_only,
-                                            occupied_points_world)
+                                            occupied_points_table)
 from real2sim.perception.denoise import remove_outliers
 from real2sim.perception.plane import fit_support_plane, transform_points
 from real2sim.perception.segment import segment_objects
@@ -39,7 +39,7 @@ def flag_object(pixel_indices: np.ndarray, extents: np.ndarray, frame: RGBDFrame
 
 
 def sort_key(obj: ObjectEstimate) -> tuple[float, float]:
-    """Box centre x then y in world, rounded to millimetres (stable under float noise)."""
+    """Box centre x then y in the table frame, rounded to millimetres (stable under float noise)."""
     return (round(float(obj.box.center[0]), 3), round(float(obj.box.center[1]), 3))
 
 
@@ -49,7 +49,7 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
 
     complete=True: geometric completion (free-space carving + fill to the table) and a box
     refit; False: ObPose's observed-only boxes with the extruded convex hull as occupancy.
-    Objects are sorted by box centre x, then y (world, mm). Returns no objects (an empty list)
+    Objects are sorted by box centre x, then y (table frame, mm). Returns no objects (an empty list)
     rather than failing when the table is bare; raises PerceptionError when no table is found.
     """
     timings: dict[str, float] = {}
@@ -66,18 +66,18 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     points_cam, colors, pixel_indices, _ = remove_outliers(points_cam, colors, pixel_indices, cfg)
     lap("denoise")
     table = fit_support_plane(points_cam, colors, frame, cfg)
-    points_world = transform_points(table.world_from_cam, points_cam)
+    points_table = transform_points(table.table_from_cam, points_cam)
     lap("plane")
-    members = segment_objects(points_world, colors, pixel_indices, table, frame, cfg)
+    members = segment_objects(points_table, colors, pixel_indices, table, frame, cfg)
     lap("segment")
     objects = []
     for idx in members:
-        obj_points = points_world[idx]
+        obj_points = points_table[idx]
         box = fit_min_volume_box(obj_points, upright=True)
         lap("boxes")
         if complete:
             grid = complete_geometric(obj_points, box, table, frame, cfg)
-            completed = occupied_points_world(grid, box)
+            completed = occupied_points_table(grid, box)
             lap("completion")
             box = fit_min_volume_box(np.vstack([obj_points, completed]), upright=True)
             lap("boxes")
@@ -85,7 +85,7 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
         else:
             grid = complete_observed_only(obj_points, box, cfg)
         lap("completion")
-        objects.append(ObjectEstimate(points_world=obj_points, colors=colors[idx],
+        objects.append(ObjectEstimate(points_table=obj_points, colors=colors[idx],
                                       pixel_indices=pixel_indices[idx], box=box, grid=grid,
                                       flags=flag_object(pixel_indices[idx], box.extents,
                                                         frame, cfg)))

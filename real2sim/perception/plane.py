@@ -1,6 +1,6 @@
-"""Find the table among the planes of a scene and build the world frame it defines.
+"""Find the table among the planes of a scene and build the table frame it defines.
 
-World frame (docs/architecture.md): z along the table normal towards the camera, origin where
+Table frame (docs/architecture.md): z along the table normal towards the camera, origin where
 the optical axis meets the table, x along the camera's x projected on the table.
 """
 from __future__ import annotations
@@ -97,8 +97,8 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
     return float(centrality.sum() * (0.5 + 0.5 * max(up, 0.0)))
 
 
-def build_world_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray) -> np.ndarray:
-    """(4, 4) world_from_cam for a table plane (unit normal towards the camera)."""
+def build_table_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray) -> np.ndarray:
+    """(4, 4) table_from_cam for a table plane (unit normal towards the camera)."""
     normal, d = plane_cam[:3], plane_cam[3]
     t_axis = -d / normal[2] if abs(normal[2]) > PARALLEL_AXIS_NZ else np.inf
     if 0 < t_axis < MAX_AXIS_HIT_M:
@@ -110,15 +110,15 @@ def build_world_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray)
         x_axis = np.array([0.0, 1.0, 0.0]) - normal[1] * normal
     x_axis /= np.linalg.norm(x_axis)
     y_axis = np.cross(normal, x_axis)
-    world_from_cam = np.eye(4)
-    world_from_cam[:3, :3] = np.stack([x_axis, y_axis, normal])  # rows: world axes in camera
-    world_from_cam[:3, 3] = -world_from_cam[:3, :3] @ origin_cam
-    return world_from_cam
+    table_from_cam = np.eye(4)
+    table_from_cam[:3, :3] = np.stack([x_axis, y_axis, normal])  # rows: table axes in camera
+    table_from_cam[:3, 3] = -table_from_cam[:3, :3] @ origin_cam
+    return table_from_cam
 
 
 def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: RGBDFrame,
                       cfg: PerceptionConfig) -> TablePlane:
-    """RANSAC the support plane and return it with the world frame it defines.
+    """RANSAC the support plane and return it with the table frame it defines.
 
     points_cam: (N, 3) float, camera frame, metres (denoised).  colors: (N, 3) or None
     (unused by the geometric test, accepted for a uniform stage signature).
@@ -164,12 +164,12 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     on_plane = np.abs(points_cam @ plane_cam[:3] + plane_cam[3]) < cfg.plane_distance_m
     on_plane = keep_largest_region(on_plane, points_cam, frame)
     inliers_cam = points_cam[on_plane]
-    world_from_cam = build_world_from_cam(plane_cam, inliers_cam.mean(axis=0))
-    inliers_world = inliers_cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
-    lo = np.percentile(inliers_world[:, :2], 1, axis=0)
-    hi = np.percentile(inliers_world[:, :2], 99, axis=0)
-    return TablePlane(world_from_cam=world_from_cam,
-                      extent_world=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+    table_from_cam = build_table_from_cam(plane_cam, inliers_cam.mean(axis=0))
+    inliers_table = inliers_cam @ table_from_cam[:3, :3].T + table_from_cam[:3, 3]
+    lo = np.percentile(inliers_table[:, :2], 1, axis=0)
+    hi = np.percentile(inliers_table[:, :2], 99, axis=0)
+    return TablePlane(table_from_cam=table_from_cam,
+                      extent_table=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
                       plane_cam=plane_cam, inlier_count=int(on_plane.sum()))
 
 

@@ -40,25 +40,25 @@ SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are 
 MERGE_PASSES = 3
 
 
-def estimate_table_noise(points_world: np.ndarray, cfg: PerceptionConfig) -> float:
+def estimate_table_noise(points_table: np.ndarray, cfg: PerceptionConfig) -> float:
     """Robust std (MAD) of the heights of the table inliers, metres."""
-    z = points_world[np.abs(points_world[:, 2]) < cfg.plane_distance_m, 2]
+    z = points_table[np.abs(points_table[:, 2]) < cfg.plane_distance_m, 2]
     if len(z) < 10:
         return 0.0
     return float(1.4826 * np.median(np.abs(z - np.median(z))))
 
 
-def select_above_table(points_world: np.ndarray, table: TablePlane, cfg: PerceptionConfig
+def select_above_table(points_table: np.ndarray, table: TablePlane, cfg: PerceptionConfig
                        ) -> np.ndarray:
     """Indices (ascending) of points between the height limits and over the table's extent.
 
     The lower limit is above_table_min_m, raised to TABLE_NOISE_SIGMAS table-noise sigmas on
     noisy sensors (dark tables on RealSense ripple by several millimetres).
     """
-    xmin, xmax, ymin, ymax = table.extent_world
-    z = points_world[:, 2]
-    x, y = points_world[:, 0], points_world[:, 1]
-    noise_m = estimate_table_noise(points_world, cfg)
+    xmin, xmax, ymin, ymax = table.extent_table
+    z = points_table[:, 2]
+    x, y = points_table[:, 0], points_table[:, 1]
+    noise_m = estimate_table_noise(points_table, cfg)
     z_min = max(cfg.above_table_min_m, TABLE_NOISE_SIGMAS * noise_m)
     keep = (z >= z_min) & (z <= cfg.above_table_max_m)
     keep &= (x >= xmin - EXTENT_MARGIN_M) & (x <= xmax + EXTENT_MARGIN_M)
@@ -82,12 +82,12 @@ def build_grid_edges(pixel_indices: np.ndarray, shape: tuple[int, int]) -> np.nd
     return np.concatenate(edges, axis=0) if edges else np.zeros((0, 2), np.int64)
 
 
-def estimate_normals_world(points_world: np.ndarray, camera_world: np.ndarray) -> np.ndarray:
-    """(N, 3) unit normals oriented towards the camera centre camera_world (3,)."""
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points_world))
+def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.ndarray:
+    """(N, 3) unit normals oriented towards the camera centre camera_table (3,)."""
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points_table))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(NORMAL_NEIGHBOURS))
     normals = np.asarray(pcd.normals).copy()
-    flip = np.einsum("ij,ij->i", normals, camera_world - points_world) < 0
+    flip = np.einsum("ij,ij->i", normals, camera_table - points_table) < 0
     normals[flip] *= -1
     return normals
 
@@ -156,7 +156,7 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
     return labels
 
 
-def trim_skirt(points_world: np.ndarray) -> np.ndarray:
+def trim_skirt(points_table: np.ndarray) -> np.ndarray:
     """(N,) bool keep-mask that drops an object's "skirt": points in the bottom SKIRT_BAND_M
     whose xy lies outside the footprint (convex hull + SKIRT_MARGIN_M) of the points above it.
 
@@ -164,25 +164,25 @@ def trim_skirt(points_world: np.ndarray) -> np.ndarray:
     neighbouring table pixels; both join the object at its base and inflate its box. Objects
     lower than 2 x SKIRT_BAND_M are left untouched (their base band is the object).
     """
-    keep = np.ones(len(points_world), bool)
-    z = points_world[:, 2]
+    keep = np.ones(len(points_table), bool)
+    z = points_table[:, 2]
     body = z >= SKIRT_BAND_M
     if z.max() < 2 * SKIRT_BAND_M or body.sum() < 3:
         return keep
     try:
-        hull = ConvexHull(points_world[body, :2])
+        hull = ConvexHull(points_table[body, :2])
     except QhullError:
         return keep
-    base_xy = points_world[~body, :2]
+    base_xy = points_table[~body, :2]
     outside = np.any(base_xy @ hull.equations[:, :2].T + hull.equations[:, 2] > SKIRT_MARGIN_M,
                      axis=1)
     keep[np.flatnonzero(~body)[outside]] = False
     return keep
 
 
-def table_footprint_hull(points_world: np.ndarray, cfg: PerceptionConfig) -> ConvexHull | None:
+def table_footprint_hull(points_table: np.ndarray, cfg: PerceptionConfig) -> ConvexHull | None:
     """Convex hull of the xy of the table inliers (points within plane_distance_m of z = 0)."""
-    on_table = points_world[np.abs(points_world[:, 2]) < cfg.plane_distance_m, :2]
+    on_table = points_table[np.abs(points_table[:, 2]) < cfg.plane_distance_m, :2]
     if len(on_table) < 3:
         return None
     on_table, _ = voxelize_points(np.c_[on_table, np.zeros(len(on_table))], 0.01)
@@ -192,37 +192,37 @@ def table_footprint_hull(points_world: np.ndarray, cfg: PerceptionConfig) -> Con
         return None
 
 
-def is_over_table(points_world: np.ndarray, hull: ConvexHull | None) -> bool:
+def is_over_table(points_table: np.ndarray, hull: ConvexHull | None) -> bool:
     """True when the median xy of the points lies inside the table hull (+ margin)."""
     if hull is None:
         return True
-    centre = np.median(points_world[:, :2], axis=0)
+    centre = np.median(points_table[:, :2], axis=0)
     return bool(np.all(hull.equations[:, :2] @ centre + hull.equations[:, 2] <= EXTENT_MARGIN_M))
 
 
-def segment_objects(points_world: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
+def segment_objects(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                     table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig
                     ) -> list[np.ndarray]:
     """Instance segmentation of the points above the table.
 
-    points_world: (N, 3) float, world frame (table z = 0), metres; colors (N, 3) in [0, 1];
+    points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
     pixel_indices (N,) flat indices into the (H, W) image.
     Returns one int64 index array (ascending) into the inputs per object, ordered by their
     first index (deterministic).
     """
-    selected = select_above_table(points_world, table, cfg)
+    selected = select_above_table(points_table, table, cfg)
     if len(selected) == 0:
         return []
-    pts, cols = points_world[selected], colors[selected]
+    pts, cols = points_table[selected], colors[selected]
     edges = build_grid_edges(pixel_indices[selected], frame.depth_m.shape)
-    normals = estimate_normals_world(pts, table.world_from_cam[:3, 3])
+    normals = estimate_normals(pts, table.table_from_cam[:3, 3])
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
     kept = edges[keep]
     graph = coo_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])),
                        shape=(len(pts), len(pts)))
     _, labels = connected_components(graph, directed=False)
     labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
-    hull = table_footprint_hull(points_world, cfg)
+    hull = table_footprint_hull(points_table, cfg)
     objects = []
     for comp in np.unique(labels):
         members = np.flatnonzero(labels == comp)

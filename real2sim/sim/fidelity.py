@@ -20,9 +20,9 @@ FAR_FRACTION = 0.999  # rendered depth beyond this share of the far clip saw not
 MAX_POINTS_PER_OBJECT = 4000  # larger clouds are strided down: proximity queries cost O(N F)
 
 
-def collision_mesh_world(model: mujoco.MjModel, data: mujoco.MjData,
+def collision_mesh_scene(model: mujoco.MjModel, data: mujoco.MjData,
                          body_name: str) -> list[trimesh.Trimesh]:
-    """The body's collision mesh geoms (group 3) as trimeshes in the MJCF world frame.
+    """The body's collision mesh geoms (group 3) as trimeshes in the scene frame (MJCF world).
 
     Uses the compiled meshes and geom poses (MuJoCo re-centres mesh vertices and compensates
     in the geom pose, so both are needed).
@@ -42,24 +42,24 @@ def collision_mesh_world(model: mujoco.MjModel, data: mujoco.MjData,
         verts_geom = model.mesh_vert[v0:v0 + nv].astype(float)  # (V, 3)
         faces = model.mesh_face[f0:f0 + nf].astype(np.int64)  # (F, 3)
         rotation = data.geom_xmat[g].reshape(3, 3)
-        verts_world = verts_geom @ rotation.T + data.geom_xpos[g]
-        parts.append(trimesh.Trimesh(verts_world, faces, process=False))
+        verts_scene = verts_geom @ rotation.T + data.geom_xpos[g]
+        parts.append(trimesh.Trimesh(verts_scene, faces, process=False))
     return parts
 
 
-def distance_to_parts(points_world: np.ndarray, parts: list[trimesh.Trimesh]) -> np.ndarray:
+def distance_to_parts(points_scene: np.ndarray, parts: list[trimesh.Trimesh]) -> np.ndarray:
     """(N,) distance of each point to the surface of the union of convex `parts`, metres.
 
     Outside every part: the nearest part's surface distance. Inside some part: the largest
     depth inside any part (a lower bound on the distance to the union's surface; exact when
     parts do not overlap), since an observed surface point inside the shape is an error too.
     """
-    points_world = np.asarray(points_world, dtype=float).reshape(-1, 3)
-    if not len(points_world) or not parts:
-        return np.zeros(0) if not len(points_world) else np.full(len(points_world), np.inf)
+    points_scene = np.asarray(points_scene, dtype=float).reshape(-1, 3)
+    if not len(points_scene) or not parts:
+        return np.zeros(0) if not len(points_scene) else np.full(len(points_scene), np.inf)
     import open3d as o3d  # ray-casting distances: ~100x faster than trimesh's proximity
 
-    query = o3d.core.Tensor(points_world.astype(np.float32))
+    query = o3d.core.Tensor(points_scene.astype(np.float32))
     signed = []
     for part in parts:
         scene = o3d.t.geometry.RaycastingScene()
@@ -77,12 +77,12 @@ HIDDEN_GROUP = 5  # a geom group render_camera never shows
 
 def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
                      intrinsics: CameraIntrinsics,
-                     points_world_per_object: list[np.ndarray] | dict[str, np.ndarray],
+                     points_scene_per_object: list[np.ndarray] | dict[str, np.ndarray],
                      camera: str = "input_camera") -> dict:
     """Fidelity numbers of the scene in `xml_path` against the input photo.
 
     input_depth_m: (H, W) float metres, 0 = invalid; rendered at the intrinsics' size.
-    points_world_per_object: observed points (N_k, 3) per object in the MJCF world frame,
+    points_scene_per_object: observed points (N_k, 3) per object in the scene frame (MJCF world),
         either a list (entry k is body object_{k:02d}) or a dict body name -> points.
     Clouds above MAX_POINTS_PER_OBJECT points are strided down (every k-th point).
     depth_mae_m compares pixels valid in the input that see the table or an object in the
@@ -108,15 +108,15 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
     valid = (depth_in > 0) & np.isfinite(depth_in) & (depth_render < FAR_FRACTION * far_m)
     mae = float(np.abs(depth_render[valid] - depth_in[valid]).mean()) if valid.any() else None
 
-    if isinstance(points_world_per_object, dict):
-        named = dict(sorted(points_world_per_object.items()))
+    if isinstance(points_scene_per_object, dict):
+        named = dict(sorted(points_scene_per_object.items()))
     else:
-        named = {f"object_{k:02d}": pts for k, pts in enumerate(points_world_per_object)}
+        named = {f"object_{k:02d}": pts for k, pts in enumerate(points_scene_per_object)}
     per_object, all_dist = {}, []
     for name, points in named.items():
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         stride = max(1, -(-len(points) // MAX_POINTS_PER_OBJECT))  # ceil: deterministic subset
-        dist = distance_to_parts(points[::stride], collision_mesh_world(model, data, name))
+        dist = distance_to_parts(points[::stride], collision_mesh_scene(model, data, name))
         all_dist.append(dist)
         per_object[name] = {"mean_m": float(dist.mean()) if len(dist) else None,
                             "p95_m": float(np.percentile(dist, 95)) if len(dist) else None,

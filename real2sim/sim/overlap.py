@@ -79,7 +79,7 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
     """Copies of `objects` moved so no collision geoms interpenetrate by more than
     cfg.overlap_tolerance_m (with each other or the table top at z = 0).
 
-    Each returned object carries overlap_shift_world (3,) (its total move, metres) and the
+    Each returned object carries overlap_shift_table (3,) (its total move, metres) and the
     flags lifted_out_of_table / pushed_apart, or overlap_unresolved if MAX_ITERATIONS did not
     suffice. Poses are in the table frame.
     """
@@ -89,7 +89,7 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
     data = mujoco.MjData(model)
     body_ids = [model.body(obj.name).id for obj in objects]
     index_of = {b: i for i, b in enumerate(body_ids)}
-    start = np.array([obj.world_from_body[:3, 3] for obj in objects], dtype=float)  # (N, 3)
+    start = np.array([obj.table_from_body[:3, 3] for obj in objects], dtype=float)  # (N, 3)
     shift = np.zeros_like(start)
     lifted = np.zeros(len(objects), dtype=bool)
     pushed = np.zeros(len(objects), dtype=bool)
@@ -99,13 +99,13 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
 
     # Exact first guess for the table: the lowest collision vertex must not be below z = 0.
     for i, obj in enumerate(objects):
-        verts = obj.collision_vertices_world()
+        verts = obj.collision_vertices_table()
         if len(verts) and verts[:, 2].min() < -tolerance:
             shift[i, 2] = -verts[:, 2].min() + slack
             lifted[i] = True
 
-    lowest = np.array([obj.collision_vertices_world()[:, 2].min()
-                       if len(obj.collision_vertices_world()) else 0.0
+    lowest = np.array([obj.collision_vertices_table()[:, 2].min()
+                       if len(obj.collision_vertices_table()) else 0.0
                        for obj in objects]) + shift[:, 2]  # (N,) after the table lift
     unresolved = set()
     for _ in range(MAX_ITERATIONS + 1):
@@ -176,13 +176,13 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
 
     placed = []
     for i, obj in enumerate(objects):
-        pose = obj.world_from_body.copy()
+        pose = obj.table_from_body.copy()
         pose[:3, 3] = start[i] + shift[i]
         flags = list(obj.flags)
         for flag, on in ((FLAG_LIFTED, lifted[i]), (FLAG_PUSHED, pushed[i]),
                          (FLAG_UNRESOLVED, i in unresolved)):
             if on and flag not in flags:
                 flags.append(flag)
-        placed.append(dataclasses.replace(obj, world_from_body=pose, flags=flags,
-                                          overlap_shift_world=obj.overlap_shift_world + shift[i]))
+        placed.append(dataclasses.replace(obj, table_from_body=pose, flags=flags,
+                                          overlap_shift_table=obj.overlap_shift_table + shift[i]))
     return placed

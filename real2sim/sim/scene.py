@@ -19,30 +19,30 @@ class SceneObject:
     """One object to place in the scene.
 
     name: MJCF body name, `object_00` style.
-    world_from_body: (4, 4) pose of the body (box) frame in the table/world frame, metres.
+    table_from_body: (4, 4) pose of the body (box) frame in the table frame, metres.
     geometry: meshes and mass properties in the body frame.
     rgba: visual colour, each channel in [0, 1].
     flags: documented strings carried from earlier stages plus the FLAG_* above.
-    overlap_shift_world: (3,) how far overlap resolution moved the body, world frame, metres.
+    overlap_shift_table: (3,) how far overlap resolution moved the body, table frame, metres.
     """
 
     name: str
-    world_from_body: np.ndarray
+    table_from_body: np.ndarray
     geometry: ObjectGeometry
     rgba: tuple[float, float, float, float]
     flags: list[str] = field(default_factory=list)
-    overlap_shift_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    overlap_shift_table: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
-    def collision_vertices_world(self) -> np.ndarray:
-        """(V, 3) vertices of all collision parts in the world frame, metres."""
+    def collision_vertices_table(self) -> np.ndarray:
+        """(V, 3) vertices of all collision parts in the table frame, metres."""
         parts = [np.asarray(p.vertices, dtype=float) for p in self.geometry.collision_parts]
         if not parts:
             return np.zeros((0, 3))
         verts_body = np.concatenate(parts, axis=0)
-        return verts_body @ self.world_from_body[:3, :3].T + self.world_from_body[:3, 3]
+        return verts_body @ self.table_from_body[:3, :3].T + self.table_from_body[:3, 3]
 
 
-def object_from_mesh(name: str, mesh, world_from_body: np.ndarray, density_kg_m3: float,
+def object_from_mesh(name: str, mesh, table_from_body: np.ndarray, density_kg_m3: float,
                      rgba: tuple[float, float, float, float],
                      collision_parts: list | None = None) -> SceneObject:
     """A SceneObject from one watertight trimesh in its body frame (primitives, golden scenes).
@@ -62,7 +62,7 @@ def object_from_mesh(name: str, mesh, world_from_body: np.ndarray, density_kg_m3
                           inertia=np.asarray(mesh.moment_inertia, dtype=float))
     parts = [mesh.convex_hull] if collision_parts is None else list(collision_parts)
     geometry = ObjectGeometry(visual=mesh, collision_parts=parts, mass=mass)
-    return SceneObject(name=name, world_from_body=np.asarray(world_from_body, dtype=float),
+    return SceneObject(name=name, table_from_body=np.asarray(table_from_body, dtype=float),
                        geometry=geometry, rgba=tuple(float(c) for c in rgba))
 
 
@@ -76,8 +76,8 @@ def example_scene(camera_height_m: float = 0.6):
     """A fixed tabletop of primitives for tests, golden files and demos.
 
     Two boxes and a cylinder resting on a 0.6 x 0.6 m table (top at z = 0), seen by a 320 x 240
-    camera `camera_height_m` above the origin looking straight down (OpenCV axes: x = world x,
-    y = world -y). Returns (TablePlane, [SceneObject], CameraIntrinsics, world_from_cam (4, 4)).
+    camera `camera_height_m` above the origin looking straight down (OpenCV axes: x = table x,
+    y = table -y). Returns (TablePlane, [SceneObject], CameraIntrinsics, table_from_cam (4, 4)).
     """
     import trimesh
 
@@ -91,9 +91,9 @@ def example_scene(camera_height_m: float = 0.6):
         object_from_mesh("object_02", trimesh.creation.cylinder(0.03, 0.1, sections=24),
                          _translation(0.0, 0.1, 0.05), 300.0, (0.2, 0.2, 0.8, 1.0)),
     ]
-    world_from_cam = _translation(0.0, 0.0, camera_height_m)
-    world_from_cam[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    table = TablePlane(world_from_cam=world_from_cam, extent_world=(-0.3, 0.3, -0.3, 0.3),
+    table_from_cam = _translation(0.0, 0.0, camera_height_m)
+    table_from_cam[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    table = TablePlane(table_from_cam=table_from_cam, extent_table=(-0.3, 0.3, -0.3, 0.3),
                        plane_cam=np.array([0.0, 0.0, -1.0, camera_height_m]), inlier_count=1000)
     intrinsics = CameraIntrinsics(fx=300.0, fy=300.0, cx=159.5, cy=119.5, width=320, height=240)
-    return table, objects, intrinsics, world_from_cam
+    return table, objects, intrinsics, table_from_cam

@@ -91,12 +91,12 @@ def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
 def _table_box(table: TablePlane, objects: list[SceneObject],
                thickness_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Centre (3,) and half sizes (3,) of the table box in the table frame (top at z = 0)."""
-    xmin, xmax, ymin, ymax = (float(v) for v in table.extent_world)
+    xmin, xmax, ymin, ymax = (float(v) for v in table.extent_table)
     if not all(np.isfinite([xmin, xmax, ymin, ymax])) or xmin > xmax or ymin > ymax:
         xmin, xmax, ymin, ymax = -DEFAULT_TABLE_HALF_M, DEFAULT_TABLE_HALF_M, \
             -DEFAULT_TABLE_HALF_M, DEFAULT_TABLE_HALF_M  # no usable extent: a 1 m table
     for obj in objects:
-        verts = obj.collision_vertices_world()
+        verts = obj.collision_vertices_table()
         if len(verts):  # an object hanging over the observed edge still stands on the table
             xmin, xmax = min(xmin, verts[:, 0].min()), max(xmax, verts[:, 0].max())
             ymin, ymax = min(ymin, verts[:, 1].min()), max(ymax, verts[:, 1].max())
@@ -108,13 +108,13 @@ def _table_box(table: TablePlane, objects: list[SceneObject],
 
 
 def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject],
-              cfg: SceneConfig, world_from_table: np.ndarray) -> None:
+              cfg: SceneConfig, scene_from_table: np.ndarray) -> None:
     """Static table box (visual + collision geoms) whose top face is the table frame's z = 0."""
     if cfg.table_thickness_m <= 0:
         raise ConfigError(f"scene.table_thickness_m = {cfg.table_thickness_m}: must be > 0")
     centre, half = _table_box(table, objects, cfg.table_thickness_m)
-    pos = world_from_table[:3, :3] @ centre + world_from_table[:3, 3]
-    quat = quat_from_matrix(world_from_table[:3, :3])
+    pos = scene_from_table[:3, :3] @ centre + scene_from_table[:3, 3]
+    quat = quat_from_matrix(scene_from_table[:3, :3])
     box = mujoco.mjtGeom.mjGEOM_BOX
     spec.worldbody.add_geom(spec.find_default("visual"), name="table_visual", type=box,
                             size=half, pos=pos, quat=quat, rgba=TABLE_RGBA)
@@ -122,12 +122,12 @@ def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject]
                             size=half, pos=pos, quat=quat)
 
 
-def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, world_from_table: np.ndarray,
+def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.ndarray,
                     with_visual: bool = True) -> mujoco.MjsBody:
     """A free body `obj.name` with visual/collision mesh geoms and its explicit inertial."""
-    world_from_body = world_from_table @ obj.world_from_body
-    body = spec.worldbody.add_body(name=obj.name, pos=world_from_body[:3, 3],
-                                   quat=quat_from_matrix(world_from_body[:3, :3]))
+    scene_from_body = scene_from_table @ obj.table_from_body
+    body = spec.worldbody.add_body(name=obj.name, pos=scene_from_body[:3, 3],
+                                   quat=quat_from_matrix(scene_from_body[:3, :3]))
     body.add_freejoint(name=f"{obj.name}_free")
     mass = obj.geometry.mass
     if not (mass.mass > 0 and np.all(np.isfinite(mass.inertia))):
@@ -156,13 +156,14 @@ def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, world_from_table: np.
 
 
 def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,
-                     world_from_cam: np.ndarray) -> None:
-    """Camera `input_camera` at the photo's pose with its pinhole intrinsics.
+                     scene_from_cam: np.ndarray) -> None:
+    """Camera `input_camera` at the photo's pose (scene_from_cam (4, 4)) with its pinhole
+    intrinsics.
 
     MuJoCo's principal point is an offset from the image centre whose sign is opposite to
     OpenCV's (measured: a positive offset moves the image content left/up), hence the minus.
     """
-    pose = np.asarray(world_from_cam, dtype=float)
+    pose = np.asarray(scene_from_cam, dtype=float)
     width, height = intrinsics.width, intrinsics.height
     cam = spec.worldbody.add_camera(name="input_camera", pos=pose[:3, 3],
                                     quat=quat_from_matrix(pose[:3, :3] @ MJCAM_FROM_CVCAM))
@@ -178,46 +179,46 @@ def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,
     glob.offheight = max(MIN_OFFSCREEN_PX, height)
 
 
-def add_floor_and_lights(spec: mujoco.MjSpec, world_from_table: np.ndarray) -> None:
+def add_floor_and_lights(spec: mujoco.MjSpec, scene_from_table: np.ndarray) -> None:
     """A floor plane under the table and two fixed lights above it."""
-    rot = world_from_table[:3, :3]
-    origin = world_from_table[:3, 3]
+    rot = scene_from_table[:3, :3]
+    origin = scene_from_table[:3, 3]
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
                             pos=rot @ np.array([0, 0, FLOOR_Z_M]) + origin,
                             quat=quat_from_matrix(rot), rgba=FLOOR_RGBA)
     for name, offset in (("key_light", [0.0, 0.0, 1.5]), ("fill_light", [-1.0, -1.0, 1.0])):
-        offset_world = rot @ np.asarray(offset)
+        offset_scene = rot @ np.asarray(offset)
         # Both lights aim at the table-frame origin; only the key light casts shadows.
-        spec.worldbody.add_light(name=name, pos=offset_world + origin,
-                                 dir=-offset_world / np.linalg.norm(offset_world),
+        spec.worldbody.add_light(name=name, pos=offset_scene + origin,
+                                 dir=-offset_scene / np.linalg.norm(offset_scene),
                                  diffuse=[0.5, 0.5, 0.5] if name == "key_light" else [0.25] * 3,
                                  specular=[0.1, 0.1, 0.1],
                                  castshadow=name == "key_light")
 
 
 def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
-               world_from_cam: np.ndarray, cfg: SceneConfig,
-               world_from_table: np.ndarray | None = None,
+               table_from_cam: np.ndarray, cfg: SceneConfig,
+               scene_from_table: np.ndarray | None = None,
                meshdir: str = "meshes") -> mujoco.MjSpec:
     """The full scene as an MjSpec (compiles in memory; write it with write_scene).
 
-    world_from_cam: (4, 4) camera pose in the table frame (TablePlane.world_from_cam).
-    world_from_table: (4, 4) pose of the table frame in the MJCF world (e.g. a robot base frame
-        from --extrinsics); None means the table frame is the MJCF world.
+    table_from_cam: (4, 4) camera pose in the table frame (TablePlane.table_from_cam).
+    scene_from_table: (4, 4) pose of the table frame in the scene frame, the MJCF world (e.g. a
+        robot base frame from --extrinsics); None means the table frame is the scene frame.
     Object poses are in the table frame; every pose is transformed, no <frame> wrapper, so
-    free-body qpos equal world poses.
+    free-body qpos equal scene-frame poses.
     """
-    world_from_table = np.eye(4) if world_from_table is None else np.asarray(world_from_table,
+    scene_from_table = np.eye(4) if scene_from_table is None else np.asarray(scene_from_table,
                                                                              dtype=float)
     names = [obj.name for obj in objects]
     if len(set(names)) != len(names):
         raise SimulationError(f"object names are not unique: {names}; name them object_00, ...")
     spec = new_scene_spec(cfg, meshdir)
-    add_floor_and_lights(spec, world_from_table)
-    add_table(spec, table, objects, cfg, world_from_table)
-    add_input_camera(spec, intrinsics, world_from_table @ np.asarray(world_from_cam, dtype=float))
+    add_floor_and_lights(spec, scene_from_table)
+    add_table(spec, table, objects, cfg, scene_from_table)
+    add_input_camera(spec, intrinsics, scene_from_table @ np.asarray(table_from_cam, dtype=float))
     for obj in objects:
-        add_object_body(spec, obj, world_from_table)
+        add_object_body(spec, obj, scene_from_table)
     return spec
 
 

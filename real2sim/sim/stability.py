@@ -98,16 +98,16 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
 
 
 def apply_settled_poses(objects: list[SceneObject], report: StabilityReport,
-                        world_from_table: np.ndarray | None = None) -> list[SceneObject]:
-    """Copies of `objects` whose world_from_body is the settled pose from `report` (for
+                        scene_from_table: np.ndarray | None = None) -> list[SceneObject]:
+    """Copies of `objects` whose table_from_body is the settled pose from `report` (for
     --settle); rebuild and re-write the scene from them (assemble_scene).
 
-    report.settled_poses are in the MJCF world; world_from_table (4, 4) maps the table frame
-    to it (None: identity). Objects absent from the report keep their pose. Raises
+    report.settled_poses are in the scene frame (the MJCF world); scene_from_table (4, 4) maps
+    the table frame to it (None: identity). Objects absent from the report keep their pose. Raises
     SimulationError when a settled pose is NaN (the scene blew up; nothing safe to write).
     """
-    table_from_world = np.linalg.inv(np.eye(4) if world_from_table is None
-                                     else np.asarray(world_from_table, dtype=float))
+    table_from_scene = np.linalg.inv(np.eye(4) if scene_from_table is None
+                                     else np.asarray(scene_from_table, dtype=float))
     settled = []
     for obj in objects:
         if obj.name not in report.settled_poses:
@@ -117,10 +117,11 @@ def apply_settled_poses(objects: list[SceneObject], report: StabilityReport,
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
             raise SimulationError(f"{obj.name}: settled pose is NaN (the simulation diverged); "
                                   "run without --settle and inspect the scene")
-        world_from_body = np.eye(4)
+        scene_from_body = np.eye(4)
         rotation = np.zeros(9)
         mujoco.mju_quat2Mat(rotation, quat / np.linalg.norm(quat))
-        world_from_body[:3, :3] = rotation.reshape(3, 3)
-        world_from_body[:3, 3] = pos
-        settled.append(dataclasses.replace(obj, world_from_body=table_from_world @ world_from_body))
+        scene_from_body[:3, :3] = rotation.reshape(3, 3)
+        scene_from_body[:3, 3] = pos
+        table_from_body = table_from_scene @ scene_from_body
+        settled.append(dataclasses.replace(obj, table_from_body=table_from_body))
     return settled

@@ -73,20 +73,20 @@ def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
 
 
 def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
-                          intrinsics: CameraIntrinsics, world_from_cam: np.ndarray,
+                          intrinsics: CameraIntrinsics, table_from_cam: np.ndarray,
                           cfg: SceneConfig, out_dir: str | Path,
-                          world_from_table: np.ndarray | None = None,
+                          scene_from_table: np.ndarray | None = None,
                           ) -> tuple[Path, list[SceneObject]]:
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
-    carrying their overlap_shift_world and flags)."""
+    carrying their overlap_shift_table and flags)."""
     placed = resolve_overlaps(objects, table, cfg)
-    spec = build_spec(table, placed, intrinsics, world_from_cam, cfg, world_from_table)
+    spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table)
     return write_scene(spec, out_dir), placed
 
 
 def assemble_scene(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
-                   world_from_cam: np.ndarray, cfg: SceneConfig, out_dir: str | Path,
-                   world_from_table: np.ndarray | None = None) -> Path:
+                   table_from_cam: np.ndarray, cfg: SceneConfig, out_dir: str | Path,
+                   scene_from_table: np.ndarray | None = None) -> Path:
     """place_and_write_scene, returning only the scene.xml path."""
-    return place_and_write_scene(table, objects, intrinsics, world_from_cam, cfg, out_dir,
-                                 world_from_table)[0]
+    return place_and_write_scene(table, objects, intrinsics, table_from_cam, cfg, out_dir,
+                                 scene_from_table)[0]

@@ -3,8 +3,9 @@ real2sim.synth.dataset.load_dataset).
 
 One sample = one input view of a scene: its back-projected, DBSCAN-filtered points
 down-sampled to N with RGB (and synth instance labels for the optional mask loss), plus
-supervision from ALL V views of the scene: a pool of surface pixels (world points, colours,
-camera centres) and reduced depth maps for the empty-voxel test. Pre-processing is cached in
+supervision from ALL V views of the scene: a pool of surface pixels (table-frame points,
+colours, camera centres) and reduced depth maps for the empty-voxel test. The data set's world
+frame (view.world_from_cam) is the table frame: table top z = 0. Pre-processing is cached in
 one torch file so CPU training spends its time in the network.
 Letters: N points, V views, Q pool size (V x pool_per_view), P samples, h w depth maps.
 """
@@ -27,9 +28,9 @@ from real2sim.synth.dataset import SynthScene, load_dataset
 from real2sim.train.config import TrainConfig
 from real2sim.train.losses import LossBatch
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4  # 4: the key cam_from_world became cam_from_table
 # arrays stored once per scene (shared by its V input samples), indexed by "scene_index"
-SCENE_KEYS = ("pool_points", "pool_colors", "pool_view", "origins", "depth", "cam_from_world",
+SCENE_KEYS = ("pool_points", "pool_colors", "pool_view", "origins", "depth", "cam_from_table",
               "intrinsics")
 
 
@@ -42,36 +43,37 @@ def prepare_scene_views(scene: SynthScene, cfg: TrainConfig, rng: np.random.Gene
     inputs = []
     for v, view in enumerate(scene.views):
         depth, color, masks = view.depth_m, view.color, view.masks
+        table_from_cam = view.world_from_cam  # the synth world is the table frame
         pts_cam, flat = backproject_pixels(depth, view.intrinsics)
-        pts_world = transform_points(view.world_from_cam, pts_cam)
-        keep = crop_workspace(pts_world, cfg.workspace_half_m, cfg.workspace_top_m)
-        pts_world, flat = pts_world[keep], flat[keep]
+        pts_table = transform_points(table_from_cam, pts_cam)
+        keep = crop_workspace(pts_table, cfg.workspace_half_m, cfg.workspace_top_m)
+        pts_table, flat = pts_table[keep], flat[keep]
         cols = color.reshape(-1, 3)[flat].astype(np.float32) / 255.0
         labels = masks.reshape(-1)[flat].astype(np.int64)
         # supervision pool from this view (raw surface, no filtering needed for targets)
-        pick = sample_fixed(cfg.pool_per_view, len(pts_world), rng)
-        pool_pts.append(pts_world[pick]); pool_col.append(cols[pick])
+        pick = sample_fixed(cfg.pool_per_view, len(pts_table), rng)
+        pool_pts.append(pts_table[pick]); pool_col.append(cols[pick])
         pool_view.append(np.full(len(pick), v, dtype=np.int64))
-        origins.append(view.world_from_cam[:3, 3])
+        origins.append(table_from_cam[:3, 3])
         st = cfg.depth_stride
         depths.append(depth[::st, ::st].astype(np.float32))
-        cams.append(np.linalg.inv(view.world_from_cam))
+        cams.append(np.linalg.inv(table_from_cam))
         k = view.intrinsics
         intr.append([k.fx / st, k.fy / st, (k.cx + 0.5) / st - 0.5, (k.cy + 0.5) / st - 0.5])
         # input cloud of this view
         try:
-            idx = sample_clean_points(pts_world, n, cfg.dbscan_eps_m, cfg.dbscan_min_points, rng)
+            idx = sample_clean_points(pts_table, n, cfg.dbscan_eps_m, cfg.dbscan_min_points, rng)
         except PerceptionError as exc:
             raise DataError(f"{scene.path}/view_{v:02d}: {exc}; check the camera pose") from None
-        sub = rng.choice(len(pts_world), min(len(pts_world), 3000), replace=False)
-        plane, _ = fit_plane_ransac(pts_world[sub], 0.008, 100, seed=int(rng.integers(2**31)))
+        sub = rng.choice(len(pts_table), min(len(pts_table), 3000), replace=False)
+        plane, _ = fit_plane_ransac(pts_table[sub], 0.008, 100, seed=int(rng.integers(2**31)))
         plane = plane if plane[2] >= 0 else -plane  # normal up, so -d / c is the table height
         plane_z = float(np.clip(-plane[3] / max(plane[2], 1e-3), -0.03, 0.03))
-        inputs.append({"points": pts_world[idx], "colors": cols[idx], "labels": labels[idx],
+        inputs.append({"points": pts_table[idx], "colors": cols[idx], "labels": labels[idx],
                        "plane_z": np.float32(plane_z)})
     shared = {"pool_points": np.concatenate(pool_pts), "pool_colors": np.concatenate(pool_col),
               "pool_view": np.concatenate(pool_view), "origins": np.stack(origins),
-              "depth": np.stack(depths), "cam_from_world": np.stack(cams),
+              "depth": np.stack(depths), "cam_from_table": np.stack(cams),
               "intrinsics": np.asarray(intr)}
     return inputs, shared
 
@@ -152,7 +154,7 @@ class SceneSamples(Dataset):
         return {"points": d["points"], "colors": d["colors"], "labels": d["labels"],
                 "surf_points": surf, "surf_colors": d["pool_colors"][pick],
                 "empty_points": empty, "empty_weight": length / length.mean(),
-                "depth": d["depth"], "cam_from_world": d["cam_from_world"],
+                "depth": d["depth"], "cam_from_table": d["cam_from_table"],
                 "intrinsics": d["intrinsics"], "sparsity_points": sparse,
                 "plane_z": d["plane_z"]}
 

@@ -24,7 +24,7 @@ class LossBatch:
     instance ids (0 table, k+1 objects, -1 unknown); surf_points/surf_colors (B, P, 3) surface
     samples from all views; empty_points (B, P, 3) uniform on the camera->surface segments and
     empty_weight (B, P) = 1/rho_empty normalised to mean 1; depth (B, V, h, w) metres (0 = no
-    data); cam_from_world (B, V, 4, 4); intrinsics (B, V, 4) fx fy cx cy at depth resolution;
+    data); cam_from_table (B, V, 4, 4); intrinsics (B, V, 4) fx fy cx cy at depth resolution;
     sparsity_points (B, Ps, 3); plane_z (B,) RANSAC table height."""
 
     points: torch.Tensor
@@ -35,7 +35,7 @@ class LossBatch:
     empty_points: torch.Tensor
     empty_weight: torch.Tensor
     depth: torch.Tensor
-    cam_from_world: torch.Tensor
+    cam_from_table: torch.Tensor
     intrinsics: torch.Tensor
     sparsity_points: torch.Tensor
     plane_z: torch.Tensor
@@ -44,18 +44,18 @@ class LossBatch:
         return LossBatch(**{k: v.to(device) for k, v in self.__dict__.items()})
 
 
-def find_empty_voxels(voxels_world: torch.Tensor, depth: torch.Tensor,
-                      cam_from_world: torch.Tensor, intrinsics: torch.Tensor,
+def find_empty_voxels(voxels_table: torch.Tensor, depth: torch.Tensor,
+                      cam_from_table: torch.Tensor, intrinsics: torch.Tensor,
                       margin_m: float) -> torch.Tensor:
     """(B, S, G^3) bool: voxel centre seen in front of the observed surface in any view.
 
-    voxels_world (B, S, G^3, 3); depth (B, V, h, w) metres; cam_from_world (B, V, 4, 4);
+    voxels_table (B, S, G^3, 3); depth (B, V, h, w) metres; cam_from_table (B, V, 4, 4);
     intrinsics (B, V, 4) fx fy cx cy.
     """
-    b, s, g3, _ = voxels_world.shape
+    b, s, g3, _ = voxels_table.shape
     v, h, w = depth.shape[1:]
-    pts = voxels_world.reshape(b, 1, s * g3, 3)
-    rot, trans = cam_from_world[:, :, :3, :3], cam_from_world[:, :, :3, 3]
+    pts = voxels_table.reshape(b, 1, s * g3, 3)
+    rot, trans = cam_from_table[:, :, :3, :3], cam_from_table[:, :, :3, 3]
     cam = torch.einsum("bvij,bupj->bvpi", rot, pts) + trans.unsqueeze(2)  # (B, V, P, 3)
     z = cam[..., 2].clamp(min=1e-6)
     fx, fy, cx, cy = (intrinsics[..., i:i + 1] for i in range(4))
@@ -91,7 +91,7 @@ def compute_empty_loss(model: DreamUp3D, out: ModelOutput, batch: LossBatch,
     sigma, _ = model.query_scene(out, batch.empty_points)
     bg_term = (occupancy_from_sigma(sigma[:, 0]) * batch.empty_weight).mean()
     with torch.no_grad():
-        empty = find_empty_voxels(out.object_voxel_world, batch.depth, batch.cam_from_world,
+        empty = find_empty_voxels(out.object_voxel_table, batch.depth, batch.cam_from_table,
                                   batch.intrinsics, margin_m).to(out.object_voxel_phi.dtype)
     nll = -torch.log(1.0 - out.object_voxel_phi + EPS) * empty  # (B, S, G^3)
     obj_term = nll.mean(dim=2).sum(dim=1).mean()

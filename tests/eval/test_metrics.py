@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from real2sim.eval.boxes3d import (BoxMetricError, box_iou_3d, box_corners_world,
+from real2sim.eval.boxes3d import (BoxMetricError, box_iou_3d, box_corners_table,
                                    refit_box_in_axes, symmetric_box_iou)
 from real2sim.eval.metrics import (MetricError, adjusted_rand_index, chamfer_distance,
                                    directed_hausdorff_mean, inside_mesh, mask_iou, match_objects,
-                                   miou_at_thresholds, sample_surface_points, volumetric_iou)
+                                   sample_surface_points, volumetric_iou)
 from real2sim.types import OrientedBox
 
 
@@ -137,7 +137,7 @@ def test_symmetric_rule_with_corners_still_penalises_wrong_orientation():
 
 
 def test_refit_box_holds_all_points():
-    corners = box_corners_world(_box(center=(0.3, -0.1, 0.05), extents=(0.2, 0.1, 0.05),
+    corners = box_corners_table(_box(center=(0.3, -0.1, 0.05), extents=(0.2, 0.1, 0.05),
                                      deg=20.0))
     refit = refit_box_in_axes(corners, np.eye(3))
     local = (corners - refit.center) @ refit.rotation
@@ -145,12 +145,6 @@ def test_refit_box_holds_all_points():
 
 
 # ---- thresholds, matching, segmentation --------------------------------------------------
-def test_miou_at_thresholds():
-    shares = miou_at_thresholds([0.2, 0.5, 0.65, 0.9])
-    assert shares == {0.3: 0.75, 0.5: 0.75, 0.7: 0.25}
-    assert np.isnan(miou_at_thresholds([])[0.5])
-
-
 def test_hungarian_recovers_a_permutation():
     rng = np.random.default_rng(0)
     perm = rng.permutation(6)
@@ -210,6 +204,6 @@ def test_box_iou_agrees_with_sampling_for_random_boxes():
             q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
             boxes.append(OrientedBox(rng.uniform(-0.03, 0.03, 3), q * np.sign(np.linalg.det(q)),
                                      rng.uniform(0.05, 0.15, 3)))
-        meshes = [trimesh.creation.box(b.extents, transform=b.world_from_box()) for b in boxes]
+        meshes = [trimesh.creation.box(b.extents, transform=b.table_from_box()) for b in boxes]
         sampled = volumetric_iou(meshes[0], meshes[1], n_samples=20000, seed=1)
         assert box_iou_3d(*boxes) == pytest.approx(sampled, abs=0.03)

@@ -32,14 +32,14 @@ def test_ycb_self_scores_and_offset(shared_data_dir):
 
 def test_ycb_can_box_spun_about_its_axis(shared_data_dir):
     can = _load(shared_data_dir, "005_tomato_soup_can")
-    points_world = np.asarray(can.vertices)
-    gt = fit_min_volume_box(points_world, upright=True)
-    spun_points = trimesh.transform_points(points_world, _rot_z(30.0))
+    points_table = np.asarray(can.vertices)
+    gt = fit_min_volume_box(points_table, upright=True)
+    spun_points = trimesh.transform_points(points_table, _rot_z(30.0))
     spun = fit_min_volume_box(spun_points, upright=True)
     # The spun can occupies nearly the same volume (the scan's axis is off the origin by ~2 mm);
     # the plain IoU of the spun box says it is wrong, the symmetric rule with points does not.
     assert box_iou_3d(spun, gt) < 0.8
-    assert symmetric_box_iou(spun, gt, pred_points=spun_points, gt_points=points_world) > 0.9
+    assert symmetric_box_iou(spun, gt, pred_points=spun_points, gt_points=points_table) > 0.9
     assert box_iou_3d(gt, gt) == pytest.approx(1.0)
 
 

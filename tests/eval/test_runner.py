@@ -28,14 +28,14 @@ def _rot_z(deg):
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
-def _world_from_object():
+def _gt_from_object():
     t = np.eye(4)
     t[:3, :3] = _rot_z(20.0)
     t[:3, 3] = [0.01, 0.02, BOX_EXTENTS[2] / 2]
     return t
 
 
-def _world_from_cam():
+def _gt_from_cam():
     eye = np.array([0.0, -0.35, 0.35])
     z = -eye / np.linalg.norm(eye)
     x = np.array([1.0, 0.0, 0.0])
@@ -45,15 +45,15 @@ def _world_from_cam():
     return t
 
 
-def _ray_cast(world_from_cam, world_from_object):
+def _ray_cast(gt_from_cam, gt_from_object):
     """Depth (H, W) metres and masks (H, W) of the box on the plane z = 0 (slab test)."""
     v, u = np.mgrid[0:H, 0:W]
     dirs_cam = np.stack([(u - (W - 1) / 2) / F, (v - (H - 1) / 2) / F, np.ones_like(u, float)],
                         axis=-1).reshape(-1, 3)  # (H*W, 3), z = 1 so t is the depth
-    dirs = dirs_cam @ world_from_cam[:3, :3].T
-    origin = world_from_cam[:3, 3]
+    dirs = dirs_cam @ gt_from_cam[:3, :3].T
+    origin = gt_from_cam[:3, 3]
     t_plane = -origin[2] / dirs[:, 2]
-    rot, trans = world_from_object[:3, :3], world_from_object[:3, 3]
+    rot, trans = gt_from_object[:3, :3], gt_from_object[:3, 3]
     o_obj, d_obj = rot.T @ (origin - trans), dirs @ rot  # ray in the object frame
     with np.errstate(divide="ignore", invalid="ignore"):
         t1 = (-BOX_EXTENTS / 2 - o_obj) / d_obj
@@ -73,38 +73,38 @@ def _write_dataset(root):
     trimesh.creation.box(BOX_EXTENTS).export(root / "scene_00000" / "meshes" / "object_00.obj")
     (root / "scene_00000" / "scene.json").write_text(json.dumps({
         "objects": [{"name": "object_00", "kind": "box", "mesh": "meshes/object_00.obj",
-                     "world_from_object": _world_from_object().tolist(), "symmetry": "none",
+                     "world_from_object": _gt_from_object().tolist(), "symmetry": "none",
                      "color": [200, 40, 40]}],
         "table": {"size": [1.0, 1.0, 0.04], "top_z": 0.0}}))
     view = root / "scene_00000" / "view_00"
     view.mkdir()
-    depth, hit = _ray_cast(_world_from_cam(), _world_from_object())
+    depth, hit = _ray_cast(_gt_from_cam(), _gt_from_object())
     Image.fromarray(np.round(depth * 1000).astype(np.uint16)).save(view / "depth.png")
     color = np.where(hit[..., None], [200, 40, 40], [120, 120, 120]).astype(np.uint8)
     Image.fromarray(color).save(view / "color.png")
     Image.fromarray(hit.astype(np.uint8)).save(view / "masks.png")
     (view / "camera.json").write_text(json.dumps({
         "fx": F, "fy": F, "cx": (W - 1) / 2, "cy": (H - 1) / 2, "width": W, "height": H,
-        "depth_scale": 0.001, "world_from_camera": _world_from_cam().tolist()}))
+        "depth_scale": 0.001, "world_from_camera": _gt_from_cam().tolist()}))
     return root
 
 
-def _fit_upright_box(points_world, upright=True):
+def _fit_upright_box(points_table, upright=True):
     """Test stand-in for perception's fitter: yaw search for the smallest footprint."""
     assert upright
-    boxes = [refit_box_in_axes(points_world, _rot_z(d)) for d in np.arange(0.0, 90.0, 0.5)]
+    boxes = [refit_box_in_axes(points_table, _rot_z(d)) for d in np.arange(0.0, 90.0, 0.5)]
     return min(boxes, key=lambda b: b.volume())
 
 
 def _pred_table_from_cam():
-    """The build's own table frame: differs from the gt world by a turn and a shift."""
+    """The build's own table frame: differs from the gt table frame by a turn and a shift."""
     gt_from_pred = np.eye(4)
     gt_from_pred[:3, :3] = _rot_z(-35.0)
     gt_from_pred[:3, 3] = [0.05, -0.02, 0.0]
-    return np.linalg.inv(gt_from_pred) @ _world_from_cam()
+    return np.linalg.inv(gt_from_pred) @ _gt_from_cam()
 
 
-def _make_build_fn(data_dir, shift_world=(0.0, 0.0, 0.0), label_roll=0, calls=None):
+def _make_build_fn(data_dir, shift_gt=(0.0, 0.0, 0.0), label_roll=0, calls=None):
     scene = load_dataset(data_dir).load_scene(0)
     gt_mesh = scene.objects[0].mesh_world()
     masks = scene.views[0].masks
@@ -112,21 +112,21 @@ def _make_build_fn(data_dir, shift_world=(0.0, 0.0, 0.0), label_roll=0, calls=No
     def build_fn(frame, cfg):
         if calls is not None:
             calls.append(cfg.backend)
-        assert frame.world_from_cam is None  # the build must not see the gt extrinsics
-        pred_from_gt = _pred_table_from_cam() @ np.linalg.inv(_world_from_cam())
+        assert frame.scene_from_cam is None  # the build must not see the gt extrinsics
+        pred_from_gt = _pred_table_from_cam() @ np.linalg.inv(_gt_from_cam())
         box_gt = _fit_upright_box(gt_mesh.vertices)
-        visual = gt_mesh.copy().apply_transform(np.linalg.inv(box_gt.world_from_box()))
-        box_gt.center = box_gt.center + np.asarray(shift_world)  # the mesh moves with its body
+        visual = gt_mesh.copy().apply_transform(np.linalg.inv(box_gt.table_from_box()))
+        box_gt.center = box_gt.center + np.asarray(shift_gt)  # the mesh moves with its body
         box_pred = transform_box(box_gt, pred_from_gt)
         estimate = ObjectEstimate(
-            points_world=np.zeros((1, 3)), colors=np.zeros((1, 3)), pixel_indices=np.zeros(1, int),
+            points_table=np.zeros((1, 3)), colors=np.zeros((1, 3)), pixel_indices=np.zeros(1, int),
             box=box_pred, grid=OccupancyGrid(np.zeros((1, 1, 1), np.float32), np.zeros(3), 0.01))
         labels = np.roll(masks, label_roll, axis=1).astype(np.int32)
         labels[frame.depth_m == 0] = -1
         table = TablePlane(_pred_table_from_cam(), (-0.5, 0.5, -0.5, 0.5), np.zeros(4), 100)
         geometry = ObjectGeometry(visual=visual, collision_parts=[visual.convex_hull],
                                   mass=MassProperties(0.1, 1e-4, np.zeros(3), np.eye(3)))
-        obj = SimpleNamespace(name="object_00", world_from_body=box_pred.world_from_box(),
+        obj = SimpleNamespace(name="object_00", table_from_body=box_pred.table_from_box(),
                               geometry=geometry, flags=[])
         stability = StabilityReport(True, 2.0, {"object_00": 0.001}, {"object_00": 0.2}, 0.0,
                                     [], False, {})
@@ -166,7 +166,7 @@ def test_perfect_build_scores_perfectly(data_dir, tmp_path):
 
 def test_shifted_build_scores_worse(data_dir):
     perfect = _make_build_fn(data_dir)
-    shifted = _make_build_fn(data_dir, shift_world=(0.03, 0.0, 0.0), label_roll=2)
+    shifted = _make_build_fn(data_dir, shift_gt=(0.03, 0.0, 0.0), label_roll=2)
     calls = []
 
     def build_fn(frame, cfg):
@@ -191,7 +191,7 @@ def test_shifted_build_scores_worse(data_dir):
 
 
 def test_far_prediction_is_not_matched_and_failed_build_is_counted(data_dir):
-    far = _make_build_fn(data_dir, shift_world=(0.3, 0.0, 0.0))
+    far = _make_build_fn(data_dir, shift_gt=(0.3, 0.0, 0.0))
 
     def failing(frame, cfg):
         raise PerceptionError("no object found on the table")

@@ -21,7 +21,7 @@ def test_capture_loads(capture, samples):
     assert frame.color.shape == (48, 64, 3) and frame.color.dtype == np.uint8
     assert frame.depth_m.shape == (48, 64) and frame.depth_m.dtype == np.float32
     np.testing.assert_allclose(frame.depth_m, samples.plane_depth_mm() * 0.001, rtol=1e-6)
-    assert frame.intrinsics.fx == 55.0 and frame.world_from_cam is None
+    assert frame.intrinsics.fx == 55.0 and frame.scene_from_cam is None
     assert frame.downsample_factor == 1
 
 
@@ -80,7 +80,7 @@ def test_extrinsics_are_attached(capture):
     (capture / "pose.json").write_text(json.dumps({"world_from_camera": pose.tolist()}))
     frame = load_frame(capture / "color.png", capture / "depth.png", None,
                        str(capture / "pose.json"), CFG)
-    np.testing.assert_allclose(frame.world_from_cam, pose)
+    np.testing.assert_allclose(frame.scene_from_cam, pose)
 
 
 def test_large_image_is_reduced_by_integer_factor(tmp_path, samples):

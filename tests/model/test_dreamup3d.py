@@ -25,7 +25,7 @@ def test_forward_shapes():
     assert out.masks.shape == (2, s + 2, 64)
     assert torch.allclose(out.masks.sum(1), torch.ones(2, 64), atol=1e-5)
     assert out.shape_phi.shape == (2, s, g3) and out.distill_target.shape == (2, s, g3)
-    assert out.object_voxel_world.shape == (2, s, g3, 3)
+    assert out.object_voxel_table.shape == (2, s, g3, 3)
     assert out.z_mu.shape == (2, s, cfg.latent_dim)
     assert out.object_boxes.rotation.shape == (2, s, 3, 3)
     phi_scene, phi_hat, colour, sigma, col_k = model.render_points(out, pts[:, :10])
@@ -59,7 +59,7 @@ def test_canonicalisation_round_trip_and_eq_1():
     rot = torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]).view(1, 1, 3, 3)
     boxes = SlotBoxes(torch.tensor([[[0.1, 0.2, 0.05]]]), rot, torch.tensor([[0.2]]),
                       torch.full((1, 1, 3), 0.1))
-    p = torch.tensor([[[[0.1, 0.3, 0.05]]]])  # 0.1 m along world y = box x
+    p = torch.tensor([[[[0.1, 0.3, 0.05]]]])  # 0.1 m along table y = box x
     can = canonicalise_points(p, boxes)
     assert torch.allclose(can, torch.tensor([[[[1.0, 0.0, 0.0]]]]), atol=1e-6)
     assert torch.allclose(decanonicalise_points(can, boxes), p, atol=1e-6)

@@ -41,7 +41,7 @@ class Cylinder:
 class Scene:
     shapes: list = field(default_factory=list)
     table_half: tuple[float, float] = (0.4, 0.4)
-    wall_y: float | None = None  # a vertical wall facing the camera at this world y
+    wall_y: float | None = None  # a vertical wall facing the camera at this table y
     eye: tuple[float, float, float] = (0.0, -0.45, 0.42)
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)
     size: tuple[int, int] = (200, 150)  # W, H
@@ -84,15 +84,15 @@ def hit_cylinder(o: np.ndarray, d: np.ndarray, cyl: Cylinder) -> np.ndarray:
 def render_scene(scene: Scene, noise_m: float = 0.0, seed: int = 0
                  ) -> tuple[RGBDFrame, np.ndarray, np.ndarray]:
     """Returns (frame without extrinsics, gt labels (H, W) int: 0 table/none, k+1 shape k,
-    world_from_cam (4, 4))."""
+    table_from_cam (4, 4))."""
     w, h = scene.size
     intr = CameraIntrinsics(scene.focal_px, scene.focal_px, (w - 1) / 2, (h - 1) / 2, w, h)
-    world_from_cam = look_at(np.array(scene.eye, float), np.array(scene.target, float))
+    table_from_cam = look_at(np.array(scene.eye, float), np.array(scene.target, float))
     v, u = np.mgrid[0:h, 0:w]
     rays_cam = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u, float)],
                         axis=-1).reshape(-1, 3)
-    d = rays_cam @ world_from_cam[:3, :3].T  # z_cam of o + t d is t
-    o = np.broadcast_to(world_from_cam[:3, 3], d.shape)
+    d = rays_cam @ table_from_cam[:3, :3].T  # z_cam of o + t d is t
+    o = np.broadcast_to(table_from_cam[:3, 3], d.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         t_table = -o[:, 2] / d[:, 2]
     p = o + t_table[:, None] * d
@@ -121,7 +121,7 @@ def render_scene(scene: Scene, noise_m: float = 0.0, seed: int = 0
     labels = np.where(valid & (first >= offset), first - offset + 1, 0)
     frame = RGBDFrame(color=color.reshape(h, w, 3), depth_m=depth.reshape(h, w).astype(np.float32),
                       intrinsics=intr)
-    return frame, labels.reshape(h, w), world_from_cam
+    return frame, labels.reshape(h, w), table_from_cam
 
 
 def load_real(name: str) -> RGBDFrame:

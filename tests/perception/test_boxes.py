@@ -50,7 +50,7 @@ def test_canonical_rotation_convention():
     assert np.linalg.det(r) == pytest.approx(1.0)
     np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-9)
     assert box.extents[0] >= box.extents[1]  # x is the longer horizontal edge
-    assert r[0, 0] >= 0  # x points along +world x
+    assert r[0, 0] >= 0  # x points along +table x
     np.testing.assert_allclose(np.cross(r[:, 0], r[:, 1]), r[:, 2], atol=1e-12)
 
 

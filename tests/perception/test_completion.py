@@ -8,7 +8,7 @@ from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.perception.completion import (complete_geometric, complete_observed_only,
-                                            occupied_points_world)
+                                            occupied_points_table)
 from real2sim.perception.plane import fit_support_plane, transform_points
 from real2sim.perception.segment import segment_objects
 
@@ -20,9 +20,9 @@ def observe(scene: Scene):
     frame, _, _ = render_scene(scene)
     points, colors, idx = backproject_depth(frame)
     table = fit_support_plane(points, colors, frame, CFG)
-    points_world = transform_points(table.world_from_cam, points)
-    (members,) = segment_objects(points_world, colors, idx, table, frame, CFG)
-    obj = points_world[members]
+    points_table = transform_points(table.table_from_cam, points)
+    (members,) = segment_objects(points_table, colors, idx, table, frame, CFG)
+    obj = points_table[members]
     return obj, fit_min_volume_box(obj), table, frame
 
 
@@ -38,10 +38,10 @@ def test_completion_fills_the_hidden_back_of_a_box(one_box):
     assert set(np.unique(grid.occupancy)) <= {0.0, 1.0}
     assert grid_volume(grid) == pytest.approx(true_volume, rel=0.25)
     # the far side from the camera is filled although no point was observed there
-    completed = occupied_points_world(grid, box)
-    cam_world = table.world_from_cam[:3, 3]
-    dist = np.linalg.norm(completed - cam_world, axis=1)
-    observed_far = np.linalg.norm(obj - cam_world, axis=1).max()
+    completed = occupied_points_table(grid, box)
+    cam_table = table.table_from_cam[:3, 3]
+    dist = np.linalg.norm(completed - cam_table, axis=1)
+    observed_far = np.linalg.norm(obj - cam_table, axis=1).max()
     assert (dist > observed_far).sum() > 0
     # margin voxels stay empty, so marching cubes can close the surface
     occ = grid.occupancy

@@ -20,7 +20,7 @@ def test_two_objects_end_to_end(two_touching_boxes):
     assert np.all(result.labels[:3, :5] == -1)
     for k, obj in enumerate(result.objects):
         assert np.all(result.labels.reshape(-1)[obj.pixel_indices] == k + 1)
-        assert obj.points_world.shape == (len(obj.pixel_indices), 3)
+        assert obj.points_table.shape == (len(obj.pixel_indices), 3)
         assert obj.flags == []
     red, blue = result.objects  # red is at x < 0
     assert red.mean_color[0] > 0.6 and blue.mean_color[2] > 0.6

@@ -11,9 +11,9 @@ CFG = PerceptionConfig()
 
 
 def fit(scene: Scene, noise_m: float = 0.0):
-    frame, _, gt_world_from_cam = render_scene(scene, noise_m=noise_m)
+    frame, _, gt_from_cam = render_scene(scene, noise_m=noise_m)
     points, colors, _ = backproject_depth(frame)
-    return fit_support_plane(points, colors, frame, CFG), gt_world_from_cam, points
+    return fit_support_plane(points, colors, frame, CFG), gt_from_cam, points
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -22,32 +22,32 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("noise_m", [0.0, 0.002])
-def test_table_normal_and_world_frame(noise_m):
+def test_table_normal_and_table_frame(noise_m):
     scene = Scene(shapes=[Box((0.0, 0.05), (0.1, 0.1, 0.1), 10.0, (0.9, 0.1, 0.1))])
-    table, gt_world_from_cam, _ = fit(scene, noise_m)
-    gt_up_cam = gt_world_from_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    table, gt_from_cam, _ = fit(scene, noise_m)
+    gt_up_cam = gt_from_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     assert angle_deg(table.plane_cam[:3], gt_up_cam) < 0.5
     assert table.plane_cam[3] > 0  # normal towards the camera
-    rot = table.world_from_cam[:3, :3]
+    rot = table.table_from_cam[:3, :3]
     np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-9)
     assert np.linalg.det(rot) == pytest.approx(1.0)
-    # world z is the table normal, world x the camera x projected on the table
+    # table z is the table normal, table x the camera x projected on the table
     np.testing.assert_allclose(rot[2], table.plane_cam[:3], atol=1e-12)
     assert abs(rot[0] @ table.plane_cam[:3]) < 1e-9 and rot[0, 0] > 0.99
     # origin is where the optical axis meets the table
-    cam_origin_in_world = table.world_from_cam[:3, 3]
-    axis_world = rot[:, 2]
-    t = -cam_origin_in_world[2] / axis_world[2]
-    np.testing.assert_allclose((cam_origin_in_world + t * axis_world)[:2], 0.0, atol=2e-3)
+    cam_origin_table = table.table_from_cam[:3, 3]
+    axis_table = rot[:, 2]
+    t = -cam_origin_table[2] / axis_table[2]
+    np.testing.assert_allclose((cam_origin_table + t * axis_table)[:2], 0.0, atol=2e-3)
     # the camera height above the table matches the scene
-    assert cam_origin_in_world[2] == pytest.approx(scene.eye[2], abs=3e-3)
+    assert cam_origin_table[2] == pytest.approx(scene.eye[2], abs=3e-3)
 
 
 def test_extent_covers_the_visible_table():
-    table, gt_world_from_cam, points = fit(Scene())
-    xmin, xmax, ymin, ymax = table.extent_world
+    table, gt_from_cam, points = fit(Scene())
+    xmin, xmax, ymin, ymax = table.extent_table
     assert xmax - xmin > 0.3 and ymax - ymin > 0.3
-    pw = transform_points(table.world_from_cam, points)
+    pw = transform_points(table.table_from_cam, points)
     assert np.mean(np.abs(pw[:, 2]) < 1e-3) > 0.95
     assert table.inlier_count > 0.9 * len(points)
 
@@ -76,4 +76,4 @@ def test_no_table_raises_perception_error():
 def test_deterministic():
     a, _, _ = fit(Scene(shapes=[Box((0.0, 0.0), (0.1, 0.1, 0.1), 0.0, (1, 0, 0))]), 0.002)
     b, _, _ = fit(Scene(shapes=[Box((0.0, 0.0), (0.1, 0.1, 0.1), 0.0, (1, 0, 0))]), 0.002)
-    np.testing.assert_array_equal(a.world_from_cam, b.world_from_cam)
+    np.testing.assert_array_equal(a.table_from_cam, b.table_from_cam)

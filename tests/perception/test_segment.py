@@ -13,8 +13,8 @@ def segment(scene: Scene, noise_m: float = 0.0):
     frame, gt_labels, _ = render_scene(scene, noise_m=noise_m)
     points, colors, idx = backproject_depth(frame)
     table = fit_support_plane(points, colors, frame, CFG)
-    points_world = transform_points(table.world_from_cam, points)
-    objects = segment_objects(points_world, colors, idx, table, frame, CFG)
+    points_table = transform_points(table.table_from_cam, points)
+    objects = segment_objects(points_table, colors, idx, table, frame, CFG)
     masks = []
     for members in objects:
         mask = np.zeros(gt_labels.size, bool)

@@ -8,18 +8,19 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
-from real2sim.sim.fidelity import collision_mesh_world, distance_to_parts, measure_fidelity
+from real2sim.sim.fidelity import collision_mesh_scene, distance_to_parts, measure_fidelity
 from real2sim.sim.render import render_camera
 from real2sim.sim.scene import example_scene
 from real2sim.sim.write import assemble_scene, load_model
 
 
-def _surface_points_world(obj, count: int, offset_m: float = 0.0) -> np.ndarray:
-    """(count, 3) points on the object's visual surface pushed `offset_m` along the normals."""
+def _surface_points_table(obj, count: int, offset_m: float = 0.0) -> np.ndarray:
+    """(count, 3) points on the object's visual surface pushed `offset_m` along the normals,
+    table frame (the scene frame of these scenes: no extrinsics)."""
     mesh = obj.geometry.visual
     points, faces = trimesh.sample.sample_surface(mesh, count, seed=0)
     points_body = points + offset_m * mesh.face_normals[faces]
-    return points_body @ obj.world_from_body[:3, :3].T + obj.world_from_body[:3, 3]
+    return points_body @ obj.table_from_body[:3, :3].T + obj.table_from_body[:3, 3]
 
 
 @pytest.fixture()
@@ -36,7 +37,7 @@ def scene(tmp_path, offscreen):
 
 def test_perfect_input_has_zero_error(scene):
     xml, objects, intrinsics, depth = scene
-    points = [_surface_points_world(obj, 300) for obj in objects]
+    points = [_surface_points_table(obj, 300) for obj in objects]
     result = measure_fidelity(xml, depth, intrinsics, points)
     assert result["depth_mae_m"] == pytest.approx(0.0, abs=1e-5)
     assert result["depth_valid_pixels"] == intrinsics.width * intrinsics.height
@@ -50,7 +51,7 @@ def test_errors_are_measured_in_metres(scene):
     xml, objects, intrinsics, depth = scene
     shifted = depth + 0.01
     shifted[:10] = 0.0  # invalid input pixels are ignored
-    points = {obj.name: _surface_points_world(obj, 300, offset_m=0.005) for obj in objects[:2]}
+    points = {obj.name: _surface_points_table(obj, 300, offset_m=0.005) for obj in objects[:2]}
     result = measure_fidelity(xml, shifted, intrinsics, points)
     assert result["depth_mae_m"] == pytest.approx(0.01, abs=1e-4)
     assert result["depth_valid_pixels"] == intrinsics.width * (intrinsics.height - 10)
@@ -72,12 +73,12 @@ def test_collision_meshes_follow_the_body(scene):
     model = load_model(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    parts = collision_mesh_world(model, data, "object_01")
+    parts = collision_mesh_scene(model, data, "object_01")
     assert len(parts) == 1
     np.testing.assert_allclose(parts[0].bounds, [[0.075, -0.04, 0.0], [0.125, 0.04, 0.04]],
                                atol=1e-6)
     with pytest.raises(SimulationError, match="object_07"):
-        collision_mesh_world(model, data, "object_07")
+        collision_mesh_scene(model, data, "object_07")
 
 
 def test_depth_size_mismatch_raises(scene):

@@ -44,7 +44,7 @@ def test_interpenetrating_boxes_are_pushed_apart():
     assert _deepest_penetration(placed) < CFG.overlap_tolerance_m
     assert all("pushed_apart" in obj.flags for obj in placed)
     # Moves are horizontal and opposite; nothing lifted off the table.
-    shift_a, shift_b = placed[0].overlap_shift_world, placed[1].overlap_shift_world
+    shift_a, shift_b = placed[0].overlap_shift_table, placed[1].overlap_shift_table
     assert abs(shift_a[2]) < 1e-9 and abs(shift_b[2]) < 1e-9
     assert np.dot(shift_a, shift_b) < 0
     assert shift_b[0] > 0 > shift_a[0]
@@ -56,7 +56,7 @@ def test_box_sunk_into_table_is_lifted():
     table = example_scene()[0]
     objects = [_box("object_00", (0.05, 0.05, 0.05), _pose(0.0, 0.0, 0.025 - 0.012, yaw=0.5))]
     placed = resolve_overlaps(objects, table, CFG)
-    assert placed[0].overlap_shift_world[2] == pytest.approx(0.012, abs=CFG.overlap_tolerance_m)
+    assert placed[0].overlap_shift_table[2] == pytest.approx(0.012, abs=CFG.overlap_tolerance_m)
     assert placed[0].flags == ["lifted_out_of_table"]
     assert _deepest_penetration(placed) < CFG.overlap_tolerance_m
 
@@ -67,9 +67,9 @@ def test_stacked_boxes_lift_the_upper_one():
                _box("object_01", (0.04, 0.04, 0.04), _pose(0.0, 0.0, 0.055))]  # 5 mm into it
     placed = resolve_overlaps(objects, table, CFG)
     assert _deepest_penetration(placed) < CFG.overlap_tolerance_m
-    np.testing.assert_allclose(placed[0].overlap_shift_world, 0.0, atol=1e-9)
-    assert placed[1].overlap_shift_world[2] == pytest.approx(0.005, abs=CFG.overlap_tolerance_m)
-    np.testing.assert_allclose(placed[1].overlap_shift_world[:2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(placed[0].overlap_shift_table, 0.0, atol=1e-9)
+    assert placed[1].overlap_shift_table[2] == pytest.approx(0.005, abs=CFG.overlap_tolerance_m)
+    np.testing.assert_allclose(placed[1].overlap_shift_table[:2], 0.0, atol=1e-9)
 
 
 def test_objects_standing_on_the_table_are_separated_sideways_not_stacked():
@@ -82,7 +82,7 @@ def test_objects_standing_on_the_table_are_separated_sideways_not_stacked():
     placed = resolve_overlaps(objects, table, CFG)
     assert _deepest_penetration(placed) < CFG.overlap_tolerance_m
     for obj in placed:
-        assert abs(obj.overlap_shift_world[2]) < 1e-9
+        assert abs(obj.overlap_shift_table[2]) < 1e-9
         assert "overlap_unresolved" not in obj.flags
 
 
@@ -90,22 +90,22 @@ def test_resting_scene_is_unchanged_and_resolution_is_deterministic():
     table, objects, _, _ = example_scene()
     placed = resolve_overlaps(objects, table, CFG)
     for before, after in zip(objects, placed):
-        np.testing.assert_array_equal(before.world_from_body, after.world_from_body)
+        np.testing.assert_array_equal(before.table_from_body, after.table_from_body)
         assert after.flags == []
     crowded = [_box(f"object_{i:02d}", (0.05, 0.05, 0.05), _pose(0.02 * i, 0.01 * i, 0.02))
                for i in range(3)]
     first = resolve_overlaps(crowded, table, CFG)
     second = resolve_overlaps(crowded, table, CFG)
     for a, b in zip(first, second):
-        np.testing.assert_array_equal(a.world_from_body, b.world_from_body)
+        np.testing.assert_array_equal(a.table_from_body, b.table_from_body)
     assert _deepest_penetration(first) < CFG.overlap_tolerance_m
 
 
 def test_inputs_are_not_modified():
     table = example_scene()[0]
     obj = _box("object_00", (0.05, 0.05, 0.05), _pose(0.0, 0.0, 0.0))
-    before = obj.world_from_body.copy()
+    before = obj.table_from_body.copy()
     resolve_overlaps([obj], table, CFG)
-    np.testing.assert_array_equal(obj.world_from_body, before)
-    assert obj.flags == [] and not obj.overlap_shift_world.any()
+    np.testing.assert_array_equal(obj.table_from_body, before)
+    assert obj.flags == [] and not obj.overlap_shift_table.any()
     assert dataclasses.is_dataclass(obj)

@@ -38,7 +38,7 @@ def test_spec_compiles_with_conventions():
         assert model.mesh(f"{obj.name}_visual").id >= 0
         body = model.body(obj.name)
         assert model.jnt_type[body.jntadr[0]] == mujoco.mjtJoint.mjJNT_FREE
-        np.testing.assert_allclose(model.body_pos[body.id], obj.world_from_body[:3, 3])
+        np.testing.assert_allclose(model.body_pos[body.id], obj.table_from_body[:3, 3])
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
     assert model.opt.impratio == pytest.approx(10.0)
@@ -82,13 +82,13 @@ def test_input_camera_pose_is_opencv_rotated():
     assert model.vis.global_.offheight >= INTRINSICS.height
 
 
-def test_world_from_table_moves_everything():
+def test_scene_from_table_moves_everything():
     table, objects, cam = make_scene()
     robot_from_table = translation(0.5, -0.2, 0.8)
     robot_from_table[:3, :3] = trimesh.transformations.rotation_matrix(0.3, [0, 0, 1])[:3, :3]
     model = compile_spec(build_spec(table, objects, INTRINSICS, cam, SceneConfig(),
-                                    world_from_table=robot_from_table))
-    expected = robot_from_table @ objects[0].world_from_body
+                                    scene_from_table=robot_from_table))
+    expected = robot_from_table @ objects[0].table_from_body
     np.testing.assert_allclose(model.body_pos[model.body("object_00").id], expected[:3, 3],
                                atol=1e-9)
     table_geom = model.geom("table_collision").id
@@ -116,7 +116,7 @@ def test_bad_inputs_raise_clear_errors():
 
 def test_unusable_table_extent_falls_back_to_a_metre():
     table, objects, cam = make_scene()
-    table.extent_world = (float("nan"), 0.0, 0.0, 0.0)
+    table.extent_table = (float("nan"), 0.0, 0.0, 0.0)
     model = compile_spec(build_spec(table, objects[:1], INTRINSICS, cam, SceneConfig()))
     half = model.geom_size[model.geom("table_collision").id]
     assert half[0] == pytest.approx(0.5 + 0.05) and half[1] == pytest.approx(0.5 + 0.05)

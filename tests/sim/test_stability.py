@@ -17,10 +17,10 @@ from real2sim.types import StabilityReport
 CFG = ValidationConfig(seconds=1.0)
 
 
-def _write(tmp_path, objects=None, world_from_table=None):
+def _write(tmp_path, objects=None, scene_from_table=None):
     table, default_objects, intrinsics, cam = example_scene()
     return assemble_scene(table, default_objects if objects is None else objects, intrinsics,
-                          cam, SceneConfig(), tmp_path, world_from_table=world_from_table)
+                          cam, SceneConfig(), tmp_path, scene_from_table=scene_from_table)
 
 
 def test_resting_scene_passes(tmp_path):
@@ -38,9 +38,9 @@ def test_resting_scene_passes(tmp_path):
 
 def test_object_in_mid_air_fails_on_drift(tmp_path):
     table, objects, _, _ = example_scene()
-    lifted = objects[1].world_from_body.copy()
+    lifted = objects[1].table_from_body.copy()
     lifted[2, 3] += 0.2
-    objects[1] = dataclasses.replace(objects[1], world_from_body=lifted)
+    objects[1] = dataclasses.replace(objects[1], table_from_body=lifted)
     report = check_stability(_write(tmp_path, objects), CFG)
     assert not report.passed
     assert report.translation_m["object_01"] > 0.15
@@ -82,16 +82,16 @@ def test_apply_settled_poses_drops_objects_to_rest(tmp_path):
     table, objects, _, _ = example_scene()
     robot_from_table = np.eye(4)
     robot_from_table[:3, 3] = [0.4, 0.1, 0.75]
-    raised = objects[0].world_from_body.copy()
+    raised = objects[0].table_from_body.copy()
     raised[2, 3] += 0.004  # 4 mm above the table: falls, passes, but not at rest
-    objects[0] = dataclasses.replace(objects[0], world_from_body=raised)
+    objects[0] = dataclasses.replace(objects[0], table_from_body=raised)
     first = check_stability(_write(tmp_path / "a", objects, robot_from_table), CFG)
     assert first.translation_m["object_00"] > 0.003
     settled = apply_settled_poses(objects, first, robot_from_table)
-    assert settled[0].world_from_body[2, 3] == pytest.approx(0.03, abs=1e-3)  # table frame
+    assert settled[0].table_from_body[2, 3] == pytest.approx(0.03, abs=1e-3)  # table frame
     second = check_stability(_write(tmp_path / "b", settled, robot_from_table), CFG)
     assert second.passed and second.translation_m["object_00"] < 1e-3
-    assert objects[0].world_from_body[2, 3] == pytest.approx(0.034)  # input untouched
+    assert objects[0].table_from_body[2, 3] == pytest.approx(0.034)  # input untouched
 
 
 def test_apply_settled_poses_rejects_nan():

@@ -45,12 +45,12 @@ def test_written_scene_loads_from_disk_with_relative_paths(tmp_path):
 
 def test_place_and_write_reports_shifts(tmp_path):
     table, objects, intrinsics, cam = example_scene()
-    sunk = objects[0].world_from_body.copy()
+    sunk = objects[0].table_from_body.copy()
     sunk[2, 3] -= 0.01
-    objects[0] = dataclasses.replace(objects[0], world_from_body=sunk)
+    objects[0] = dataclasses.replace(objects[0], table_from_body=sunk)
     xml_path, placed = place_and_write_scene(table, objects, intrinsics, cam, SceneConfig(),
                                              tmp_path)
-    assert placed[0].overlap_shift_world[2] == pytest.approx(0.01, abs=5e-4)
+    assert placed[0].overlap_shift_table[2] == pytest.approx(0.01, abs=5e-4)
     assert "lifted_out_of_table" in placed[0].flags
     model = load_model(xml_path)
     assert model.body_pos[model.body("object_00").id][2] == pytest.approx(0.03, abs=5e-4)

@@ -8,7 +8,7 @@ PAPER_TERMS = ("obs", "empty", "shape", "att", "sparsity")
 
 
 def test_empty_voxels_are_those_in_front_of_the_surface():
-    # camera at the origin looking along +z (cam = world), a wall at z = 1 m
+    # camera at the origin looking along +z (cam = table), a wall at z = 1 m
     depth = torch.ones(1, 1, 4, 4)
     cam = torch.eye(4).view(1, 1, 4, 4)
     intr = torch.tensor([[[4.0, 4.0, 1.5, 1.5]]])

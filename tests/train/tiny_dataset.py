@@ -45,19 +45,19 @@ def write_tiny_dataset(root: Path, n_scenes: int = 1, n_views: int = 2, width: i
         for v in range(n_views):
             ang = 2 * np.pi * v / n_views + 0.3
             eye = np.array([0.5 * np.cos(ang), 0.5 * np.sin(ang), 0.45])
-            world_from_cam = look_at(eye, np.zeros(3))
+            table_from_cam = look_at(eye, np.zeros(3))
             cols, rows = np.meshgrid(np.arange(width), np.arange(height))
             dirs_cam = np.stack([(cols - cx) / fx, (rows - cy) / fy, np.ones_like(cols, float)],
                                 -1).reshape(-1, 3)
-            dirs_world = dirs_cam @ world_from_cam[:3, :3].T
+            dirs_table = dirs_cam @ table_from_cam[:3, :3].T
             depth = np.zeros(width * height)
             label = np.zeros(width * height, dtype=np.uint8)
             color = np.zeros((width * height, 3), dtype=np.uint8)
             best = np.full(width * height, np.inf)
             for pi, part in enumerate(parts):
                 locs, ray_idx, _ = part.ray.intersects_location(
-                    np.repeat(eye[None], len(dirs_world), 0), dirs_world, multiple_hits=False)
-                dist = (locs - eye) @ world_from_cam[:3, 2]  # camera z = depth
+                    np.repeat(eye[None], len(dirs_table), 0), dirs_table, multiple_hits=False)
+                dist = (locs - eye) @ table_from_cam[:3, 2]  # camera z = depth
                 closer = dist < best[ray_idx]
                 ri = ray_idx[closer]
                 best[ri] = dist[closer]
@@ -72,7 +72,7 @@ def write_tiny_dataset(root: Path, n_scenes: int = 1, n_views: int = 2, width: i
             Image.fromarray(label.reshape(height, width)).save(vdir / "masks.png")
             (vdir / "camera.json").write_text(json.dumps(
                 {"fx": fx, "fy": fy, "cx": cx, "cy": cy, "width": width, "height": height,
-                 "depth_scale": 0.001, "world_from_camera": world_from_cam.tolist()}))
+                 "depth_scale": 0.001, "world_from_camera": table_from_cam.tolist()}))
     (root / "dataset.json").write_text(json.dumps(
         {"format": "real2sim-synth", "version": 1, "seed": seed, "scenes": n_scenes,
          "views": n_views, "config": {}}))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import trimesh
 
 from real2sim.config import DecompositionConfig, MeshConfig
-from real2sim.geometry.decompose import decompose_convex, decompose_many
+from real2sim.geometry.decompose import decompose_many
 from real2sim.geometry.marching import extract_mesh
 from real2sim.geometry.mass import compute_mass_properties
 from real2sim.geometry.repair import make_watertight
@@ -24,36 +24,20 @@ def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
     return mesh, list(mesh.metadata.get("flags", []))
 
 
-def _grid_of(source) -> OccupancyGrid:
-    # Accept an ObjectEstimate too (architecture.md passes the estimate): use its grid.
-    return getattr(source, "grid", source)
-
-
-def build_object_geometry(grid: OccupancyGrid, mesh_cfg: MeshConfig,
-                          dec_cfg: DecompositionConfig, density: float,
-                          name: str = "object") -> ObjectGeometry:
-    """Geometry of one object: visual mesh, CoACD parts, mass at `density` kg/m^3.
-
-    grid: the object's OccupancyGrid (or an ObjectEstimate holding one), box frame.
-    Raises GeometryError naming `name` when the grid holds no solid.
-    """
-    visual, flags = build_visual_mesh(_grid_of(grid), mesh_cfg, name)
-    mass = compute_mass_properties(visual, density, name)
-    parts, part_flags = decompose_convex(visual, dec_cfg, name)
-    return ObjectGeometry(visual=visual, collision_parts=parts, mass=mass,
-                          flags=sorted(set(flags + part_flags)))
-
-
 def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cfg: MeshConfig,
                            dec_cfg: DecompositionConfig, density: float) -> list[ObjectGeometry]:
-    """build_object_geometry for many objects, decomposing them in parallel
-    (dec_cfg.workers processes); results in input order."""
+    """Geometry of each object: watertight visual mesh, CoACD collision parts (decomposed in
+    parallel, dec_cfg.workers processes) and mass at `density` kg/m^3; results in input order.
+
+    grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
+    errors. Raises GeometryError naming the object when its grid holds no solid.
+    """
     if len(grids) != len(names):
         raise GeometryError(f"build_objects_geometry: {len(grids)} grids but {len(names)} names; "
                             "pass one name per grid")
     visuals, flags = [], []
     for grid, name in zip(grids, names):
-        visual, repair_flags = build_visual_mesh(_grid_of(grid), mesh_cfg, name)
+        visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
         visuals.append(visual)
         flags.append(repair_flags)
     masses = [compute_mass_properties(v, density, n) for v, n in zip(visuals, names)]

@@ -217,8 +217,3 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             tmp.unlink()
         raise
     _fsync_dir(path.parent)
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """atomic_write_bytes of `text` encoded as UTF-8 (newlines written as given)."""
-    atomic_write_bytes(path, text.encode("utf-8"))

@@ -5,13 +5,13 @@ import pytest
 
 from real2sim.config import MeshConfig
 from real2sim.errors import GeometryError
-from real2sim.geometry.object import build_object_geometry, build_objects_geometry
+from real2sim.geometry.object import build_objects_geometry
 from real2sim.geometry.repair import is_solid
 
 
 def test_sphere_object_has_consistent_geometry(grids, dec_cfg):
-    geom = build_object_geometry(grids.sphere(16, 5.0), MeshConfig(), dec_cfg, 500.0,
-                                 name="object_00")
+    geom, = build_objects_geometry([grids.sphere(16, 5.0)], ["object_00"], MeshConfig(), dec_cfg,
+                                   500.0)
     assert is_solid(geom.visual)
     assert geom.flags == []
     assert geom.mass.mass == pytest.approx(500.0 * geom.visual.volume)

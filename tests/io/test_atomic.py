@@ -13,7 +13,7 @@ import pytest
 from real2sim.errors import OutputError
 from real2sim.io import atomic
 from real2sim.io.atomic import (TerminatedError, atomic_output_dir, atomic_write_bytes,
-                                atomic_write_text, clean_stale_temps)
+                                clean_stale_temps)
 
 
 def make_old_output(target: Path) -> None:
@@ -180,11 +180,11 @@ def test_atomic_output_dir_recovers_a_crashed_swap_first(tmp_path):
     assert (tmp_path / "out").is_dir()
 
 
-def test_atomic_write_bytes_and_text(tmp_path):
+def test_atomic_write_bytes(tmp_path):
     atomic_write_bytes(tmp_path / "a.bin", b"\x00\x01")
     atomic_write_bytes(tmp_path / "a.bin", b"\x02" * 100_000)
     assert (tmp_path / "a.bin").read_bytes() == b"\x02" * 100_000
-    atomic_write_text(tmp_path / "b.json", '{"k": "\u00e9"}\n')
+    atomic_write_bytes(tmp_path / "b.json", '{"k": "\u00e9"}\n'.encode("utf-8"))
     assert (tmp_path / "b.json").read_text(encoding="utf-8") == '{"k": "\u00e9"}\n'
     assert leftovers(tmp_path) == []
 
@@ -197,7 +197,7 @@ def test_atomic_write_failure_keeps_old_content(tmp_path, monkeypatch):
 
     monkeypatch.setattr(atomic.os, "fsync", failing_fsync)
     with pytest.raises(OutputError, match="c.json: cannot write file"):
-        atomic_write_text(tmp_path / "c.json", "new")
+        atomic_write_bytes(tmp_path / "c.json", b"new")
     assert (tmp_path / "c.json").read_text() == "old"
     assert leftovers(tmp_path) == []
 

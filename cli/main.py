@@ -80,7 +80,8 @@ def build(
     color: Path = typer.Argument(..., help="colour image, PNG or JPEG, 8-bit RGB"),
     depth: Path = typer.Argument(..., help="depth: 16-bit PNG in depth units, or .npy/.exr metres"),
     camera: Optional[str] = typer.Option(None, help="intrinsics file (JSON/YAML) or preset name"),
-    extrinsics: Optional[str] = typer.Option(None, help="4x4 world_from_camera (JSON or .npy)"),
+    extrinsics: Optional[str] = typer.Option(
+        None, help="4x4 world_from_camera, JSON or .npy: the scene is written in that frame"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="output folder [default: ./<colour name>]"),
     backend: Optional[str] = typer.Option(None, help="geometric | obs_only | dreamup3d | dreamup3d_shape"),
     config: Optional[Path] = typer.Option(None, help="TOML/JSON config overrides"),

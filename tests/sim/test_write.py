@@ -88,5 +88,6 @@ def test_mesh_geoms_match_input_geometry(tmp_path):
     # The compiled AABB of the first box's collision geom matches its 6 cm edge.
     geom = model.geom("object_00_collision_00").id
     verts = model.mesh_vert[model.mesh_vertadr[model.geom_dataid[geom]]:][:8]
-    world = verts @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
-    np.testing.assert_allclose(world.max(0) - world.min(0), [0.06, 0.06, 0.06], atol=1e-6)
+    verts_scene = verts @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
+    np.testing.assert_allclose(verts_scene.max(0) - verts_scene.min(0), [0.06, 0.06, 0.06],
+                               atol=1e-6)

@@ -216,7 +216,8 @@ def diff(
 ) -> None:
     """Compare two scenes semantically: exit 0 when equal within tolerance, 1 when not, 2 on error."""
     from real2sim.errors import Real2SimError
-    from real2sim.sim.diff import diff_scenes, render_diff
+    from real2sim.sim.diff import diff_scenes
+    from real2sim_cli.render_diff import render_diff
     try:
         result = diff_scenes(a, b, pos_tol=pos_tol, rot_tol_deg=rot_tol, mass_rtol=mass_rtol,
                              geom_rtol=geom_rtol, exact_mesh=exact)

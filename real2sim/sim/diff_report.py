@@ -1,15 +1,13 @@
-"""Human-readable views of a SceneDiff: a rich table for the terminal, plain text for asserts."""
+"""Plain-text views of a SceneDiff for assertion messages and logs (no colour, no tables).
+
+The terminal table of `real2sim diff` is drawn by the CLI (real2sim_cli/render_diff.py) from
+the same formatters.
+"""
 from __future__ import annotations
 
 from typing import Any
 
-from rich import box
-from rich.console import Console
-from rich.table import Table
-
 from real2sim.sim.diff import SceneDiff
-
-_KIND_STYLE = {"added": "green", "removed": "red", "changed": "yellow"}
 
 
 def format_value(value: Any, digits: int = 6) -> str:
@@ -43,32 +41,6 @@ def summarize_diff(diff: SceneDiff) -> str:
     counts = diff.counts()
     return (f"{diff.a} vs {diff.b}: {counts['added']} added, {counts['removed']} removed, "
             f"{counts['changed']} changed")
-
-
-def render_diff(diff: SceneDiff, console: Console | None = None,
-                max_rows: int | None = None) -> Table:
-    """A rich Table with one row per change: element, name, field, A, B, delta, tolerance.
-
-    Added and removed elements show "added" / "removed" (green / red) in the field column.
-    console: also print to it (the summary line alone when the scenes are equal).
-    max_rows: show at most this many rows and a final '... N more' row (None shows all).
-    """
-    table = Table(title=summarize_diff(diff), title_justify="left", box=box.SIMPLE_HEAD)
-    for column in ("element", "name", "field", "A", "B", "delta", "tol"):
-        wide = column in ("name", "A", "B")  # only these may wrap; the rest stay one word
-        table.add_column(column, overflow="fold", no_wrap=not wide, ratio=2 if wide else None,
-                         justify="right" if column in ("delta", "tol") else "left")
-    rows = diff.changes if max_rows is None else diff.changes[:max_rows]
-    for c in rows:
-        label = c.field if c.kind == "changed" else f"[{_KIND_STYLE[c.kind]}]{c.kind}[/]"
-        tol = "-" if c.tol is None else format_delta(c.tol, c.unit)
-        table.add_row(c.element, c.name, label, format_value(c.a, 4), format_value(c.b, 4),
-                      format_delta(c.delta, c.unit), tol)
-    if len(rows) < len(diff.changes):
-        table.add_row("...", f"{len(diff.changes) - len(rows)} more", "", "", "", "", "")
-    if console is not None:
-        console.print(f"[green]{summarize_diff(diff)}[/]" if diff.equal else table)
-    return table
 
 
 def format_diff_text(diff: SceneDiff, max_lines: int = 50) -> str:

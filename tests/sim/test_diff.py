@@ -8,10 +8,9 @@ from pathlib import Path
 
 import mujoco
 import pytest
-from rich.console import Console
-
 from real2sim.errors import ConfigError, InputFileError, SimulationError
-from real2sim.sim.diff import diff_scenes, mesh_volume, render_diff
+from real2sim.sim.diff import diff_scenes
+from real2sim.sim.diff_records import mesh_volume
 from real2sim.sim.diff_report import format_diff_text
 
 CUBE_V = [(x, y, z) for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)]
@@ -206,16 +205,10 @@ def test_json_and_reports_are_readable(scene: Path, tmp_path: Path) -> None:
     assert {"kind", "element", "name", "field", "a", "b", "delta", "tol"} <= set(
         data["changes"][0])
     assert diff.to_json() == diff_scenes(scene, tmp_path / "b").to_json()  # deterministic
-    console = Console(record=True, width=200, color_system=None)
-    table = render_diff(diff, console)
-    assert table.row_count == len(diff.changes)
-    text = console.export_text()
-    assert "object_01" in text and "world_pos" in text and "2 mm" in text and "removed" in text
     plain = format_diff_text(diff)
     assert "changed body 'object_01' world_pos" in plain and "> tol 1 mm" in plain
-    console = Console(record=True, width=200, color_system=None)
-    render_diff(diff_scenes(scene, scene), console)
-    assert "equal within tolerance" in console.export_text()
+    assert "removed body 'object_02'" in plain
+    assert "equal within tolerance" in format_diff_text(diff_scenes(scene, scene))
 
 
 def test_mesh_volume_of_unit_cube_ignores_winding() -> None:

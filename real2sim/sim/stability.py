@@ -100,7 +100,7 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
 def apply_settled_poses(objects: list[SceneObject], report: StabilityReport,
                         scene_from_table: np.ndarray | None = None) -> list[SceneObject]:
     """Copies of `objects` whose table_from_body is the settled pose from `report` (for
-    --settle); rebuild and re-write the scene from them (assemble_scene).
+    --settle); rebuild and re-write the scene from them (place_and_write_scene).
 
     report.settled_poses are in the scene frame (the MJCF world); scene_from_table (4, 4) maps
     the table frame to it (None: identity). Objects absent from the report keep their pose. Raises

@@ -83,10 +83,3 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
     spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table)
     return write_scene(spec, out_dir), placed
 
-
-def assemble_scene(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
-                   table_from_cam: np.ndarray, cfg: SceneConfig, out_dir: str | Path,
-                   scene_from_table: np.ndarray | None = None) -> Path:
-    """place_and_write_scene, returning only the scene.xml path."""
-    return place_and_write_scene(table, objects, intrinsics, table_from_cam, cfg, out_dir,
-                                 scene_from_table)[0]

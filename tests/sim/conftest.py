@@ -2,10 +2,14 @@
 from __future__ import annotations
 
 import contextlib
+import sys
+from pathlib import Path
 
 import pytest
 
 from real2sim.errors import SimulationError
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # sim_scenes.py (--import-mode=importlib)
 
 # The start of the one SimulationError that means "this machine cannot render offscreen"
 # (real2sim/sim/render.py, _make_renderer); any other SimulationError is a real failure.

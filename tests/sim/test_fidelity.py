@@ -10,8 +10,9 @@ from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
 from real2sim.sim.fidelity import collision_mesh_scene, distance_to_parts, measure_fidelity
 from real2sim.sim.render import render_camera
-from real2sim.sim.scene import example_scene
-from real2sim.sim.write import assemble_scene, load_model
+from real2sim.sim.write import load_model
+
+from sim_scenes import assemble_scene, example_scene
 
 
 def _surface_points_table(obj, count: int, offset_m: float = 0.0) -> np.ndarray:

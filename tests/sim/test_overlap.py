@@ -10,8 +10,9 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.overlap import resolve_overlaps
-from real2sim.sim.scene import example_scene, object_from_mesh
 from real2sim.sim.spec import build_spec, compile_spec
+
+from sim_scenes import example_scene, object_from_mesh
 
 CFG = SceneConfig()
 

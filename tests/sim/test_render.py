@@ -11,9 +11,10 @@ from PIL import Image
 from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
 from real2sim.sim.render import overlay_labels, render_camera, render_scene_preview, write_preview
-from real2sim.sim.scene import example_scene
-from real2sim.sim.write import assemble_scene, load_model
+from real2sim.sim.write import load_model
 from real2sim.types import CameraIntrinsics
+
+from sim_scenes import assemble_scene, example_scene
 
 
 def _render(tmp_path, offscreen, intrinsics=None):

@@ -8,8 +8,9 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.errors import ConfigError, GeometryError, SimulationError
-from real2sim.sim.scene import example_scene, object_from_mesh
 from real2sim.sim.spec import MJCAM_FROM_CVCAM, build_spec, compile_spec, format_obj
+
+from sim_scenes import example_scene, object_from_mesh
 
 
 def translation(x: float, y: float, z: float) -> np.ndarray:

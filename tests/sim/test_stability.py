@@ -9,10 +9,10 @@ import pytest
 
 from real2sim.config import SceneConfig, ValidationConfig
 from real2sim.errors import SimulationError
-from real2sim.sim.scene import example_scene
 from real2sim.sim.stability import apply_settled_poses, check_stability
-from real2sim.sim.write import assemble_scene
 from real2sim.types import StabilityReport
+
+from sim_scenes import assemble_scene, example_scene, object_from_mesh
 
 CFG = ValidationConfig(seconds=1.0)
 
@@ -104,8 +104,6 @@ def test_apply_settled_poses_rejects_nan():
 
 def test_scanned_ycb_box_settles(tmp_path, shared_data_dir):
     import trimesh
-
-    from real2sim.sim.scene import object_from_mesh
 
     mesh = trimesh.load(shared_data_dir / "meshes" / "003_cracker_box.obj", force="mesh")
     mesh.apply_translation(-mesh.bounds.mean(axis=0))  # body frame at the box centre

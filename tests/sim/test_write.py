@@ -1,4 +1,4 @@
-"""write_scene / assemble_scene: deterministic bytes, relative paths, MuJoCo errors surfaced."""
+"""write_scene / place_and_write_scene: deterministic bytes, relative paths, MuJoCo errors surfaced."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,9 +9,10 @@ import pytest
 
 from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
-from real2sim.sim.scene import example_scene
 from real2sim.sim.spec import build_spec
-from real2sim.sim.write import assemble_scene, load_model, place_and_write_scene, write_scene
+from real2sim.sim.write import load_model, place_and_write_scene, write_scene
+
+from sim_scenes import assemble_scene, example_scene
 
 
 def _files(folder):

@@ -1,4 +1,5 @@
-"""`real2sim synth`, `eval` and `train`: the data-set side of the command line."""
+"""`real2sim synth` and `eval` (and, through train_commands, `train`): the data-set side of
+the command line."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -62,12 +63,12 @@ def evaluate(
     """Build every scene from one view with each backend and score it against ground truth."""
     from rich.progress import Progress
     from real2sim.config import load_config
-    from real2sim.eval.report import print_report
     from real2sim.eval.runner import evaluate_dataset
+    from real2sim_cli.render_eval import print_matching_report, print_report
     cfg = load_config(config)
     if matching:
         from real2sim.errors import ConfigError
-        from real2sim.eval.matching import evaluate_object_matching, print_matching_report
+        from real2sim.eval.matching import evaluate_object_matching
         from real2sim.eval.runner import write_eval_json
         chosen = backend or ["dreamup3d"]
         if len(chosen) != 1 or not chosen[0].startswith("dreamup3d"):
@@ -96,15 +97,4 @@ def evaluate(
     print_report(metrics, out, compare=compare)
 
 
-@app.command()
-@handles_errors
-def train(
-    data: Path = typer.Argument(..., help="a data set made by `real2sim synth`"),
-    config: Optional[Path] = typer.Option(None, help="training TOML (configs/small_cpu.toml ...)"),
-    out_dir: Path = typer.Option(Path("runs/dreamup3d"), "--out", help="checkpoint folder"),
-    resume: bool = typer.Option(True, help="continue from the last complete checkpoint"),
-    quiet: bool = typer.Option(False, help="no progress display"),
-) -> None:
-    """Train DreamUp3D on a synthetic data set (CUDA when present)."""
-    from real2sim.train.cli_support import run_training
-    run_training(data, config, out_dir, resume=resume, console=None if quiet else out)
+from real2sim_cli import train_commands  # noqa: E402,F401  registers train, export-checkpoint

@@ -306,32 +306,3 @@ def evaluate_object_matching(data_dir: str | Path, cfg: BuildConfig | None = Non
         "matching_config": dataclasses.asdict(match_cfg),
         "summary": summarise_matching(records), "scenes": records,
     })
-
-
-def print_matching_report(result: dict, console) -> None:
-    """A rich table of the methods' accuracies beside chance, with the counts under it."""
-    from rich.table import Table
-
-    summary = result["summary"]
-    table = Table(title=f"object matching, views {result['views'][0]} -> {result['views'][1]} "
-                        f"({result['backend']}; cf. paper Table II)")
-    table.add_column("descriptor")
-    table.add_column("accuracy", justify="right")
-    table.add_column("correct", justify="right")
-    for method, (_, _, _, title) in METHODS.items():
-        entry = summary["methods"][method]
-        acc = "-" if entry["accuracy"] is None else f"{100 * entry['accuracy']:.1f} %"
-        table.add_row(title, acc, f"{entry['n_correct']}/{summary['n_objects']}")
-    chance = "-" if summary["chance"] is None else f"{100 * summary['chance']:.1f} %"
-    table.add_row("chance (uniform guess)", chance, "")
-    console.print(table)
-    skipped = ", ".join(f"{n} {why.replace('_', ' ')}"
-                        for why, n in sorted(summary["skipped"].items())) or "none"
-    rate = summary["gt_assignment_rate"]
-    per_view = summary["seconds_per_view"]
-    console.print(
-        f"{summary['n_objects']} objects in {summary['n_scenes_counted']} of "
-        f"{summary['n_scenes']} scenes counted; skipped: {skipped}; gt objects found by mask "
-        f"IoU >= {result['matching_config']['min_mask_iou']}: "
-        f"{'-' if rate is None else f'{100 * rate:.0f} %'}; "
-        f"{'-' if per_view is None else f'{per_view:.2f}'} s per view", highlight=False)

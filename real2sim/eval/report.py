@@ -1,6 +1,8 @@
-"""Summaries and tables of evaluation results: rich tables on the terminal, the same numbers
-in JSON and Markdown. The compare layout has backends as rows and metrics as columns, like the
-paper's Tables I (reconstruction, time) and III (pose mIoU).
+"""Summaries of evaluation results, their compare rows and the Markdown tables (docs/results.md).
+
+The compare layout has backends as rows and metrics as columns, like the paper's Tables I
+(reconstruction, time) and III (pose mIoU); the terminal tables are drawn by the CLI
+(real2sim_cli/render_eval.py) from compare_rows and format_cell.
 """
 from __future__ import annotations
 
@@ -105,88 +107,35 @@ def compare_rows(results: dict | Sequence[dict]) -> list[dict]:
     return list(rows.values())
 
 
-def _cell(value, scale: float, fmt: str) -> str:
-    return "-" if value is None else fmt.format(value * scale)
-
-
-def make_compare_table(results: dict | Sequence[dict], group: str | None = None,
-                       title: str | None = None):
-    """rich Table: backends as rows, the metrics of one COMPARE_GROUPS group (all when None)
-    as columns."""
-    from rich.table import Table
-
-    columns = COMPARE_COLUMNS if group is None else COMPARE_GROUPS[group]
-    table = Table(title=title if title is not None else group)
-    table.add_column("Backend", style="bold", no_wrap=True)
-    for _, header, _, _ in columns:
-        table.add_column(header, justify="right", no_wrap=True)
-    for row in compare_rows(results):
-        table.add_row(row["backend"], *[_cell(row[key], scale, fmt)
-                                        for key, _, scale, fmt in columns])
-    return table
-
-
-def make_stage_table(result: dict):
-    """rich Table of mean seconds per build stage (rows) for each backend (columns)."""
-    from rich.table import Table
-
-    backends = list(result["backends"])
-    stages = sorted({k for b in backends for k in result["backends"][b]["summary"]["stage_seconds"]})
-    table = Table(title="seconds per stage (mean over scenes)")
-    table.add_column("Stage", style="bold")
-    for b in backends:
-        table.add_column(b, justify="right")
-    for stage in stages + ["total"]:
-        cells = []
-        for b in backends:
-            summary = result["backends"][b]["summary"]
-            value = (summary["seconds_per_scene"] if stage == "total"
-                     else summary["stage_seconds"].get(stage))
-            cells.append(_cell(value, 1.0, "{:.3f}"))
-        table.add_row(stage, *cells)
-    return table
-
-
-def make_scene_table(result: dict, backend: str):
-    """rich Table of one backend's scenes (rows) with their main numbers."""
-    from rich.table import Table
-
-    table = Table(title=f"{backend}: per scene")
-    for header in ("Scene", "DHD mm", "box IoU", "vol IoU", "P", "R", "Stable", "s"):
-        table.add_column(header, justify="left" if header == "Scene" else "right", no_wrap=True)
+def scene_rows(result: dict, backend: str) -> list[dict]:
+    """One backend's scenes with their main numbers: {"scene", "dhd_m", "box_iou" and
+    "volumetric_iou" (means over the scene's objects, None without any), "precision",
+    "recall", "passed" (None when not built), "total_s"}."""
+    rows = []
     for r in result["backends"][backend]["scenes"]:
         ious = [o["box_iou"] for o in r["objects"]]
         vols = [o["volumetric_iou"] for o in r["objects"] if o["volumetric_iou"] is not None]
-        passed = r["physics"]["passed"]
-        table.add_row(r["scene"], _cell(r["dhd_m"], 1000.0, "{:.1f}"),
-                      _cell(float(np.mean(ious)) if ious else None, 1.0, "{:.2f}"),
-                      _cell(float(np.mean(vols)) if vols else None, 1.0, "{:.2f}"),
-                      _cell(r["precision"], 1.0, "{:.2f}"), _cell(r["recall"], 1.0, "{:.2f}"),
-                      "-" if passed is None else ("yes" if passed else "no"),
-                      _cell(r["total_s"], 1.0, "{:.1f}"))
+        rows.append({"scene": r["scene"], "dhd_m": r["dhd_m"],
+                     "box_iou": float(np.mean(ious)) if ious else None,
+                     "volumetric_iou": float(np.mean(vols)) if vols else None,
+                     "precision": r["precision"], "recall": r["recall"],
+                     "passed": r["physics"]["passed"], "total_s": r["total_s"]})
+    return rows
+
+
+def stage_seconds(result: dict) -> dict[str, dict[str, float | None]]:
+    """stage -> backend -> mean seconds over scenes, stages sorted, then "total"."""
+    backends = result["backends"]
+    stages = sorted({k for b in backends.values() for k in b["summary"]["stage_seconds"]})
+    table = {stage: {name: b["summary"]["stage_seconds"].get(stage)
+                     for name, b in backends.items()} for stage in stages}
+    table["total"] = {name: b["summary"]["seconds_per_scene"] for name, b in backends.items()}
     return table
 
 
-def print_report(result: dict, console=None, compare: bool = False) -> None:
-    """Print the results. compare=True: only the compare layout (backends as rows, metrics as
-    columns, one table per COMPARE_GROUPS group like the paper's Tables I and III);
-    compare=False: also per-scene tables of each backend and the stage timings."""
-    from rich.console import Console
-
-    console = Console() if console is None else console
-    console.print(f"[bold]{result.get('data_dir', '')}[/]: {result.get('n_scenes', '?')} "
-                  f"scenes, view {result.get('view', '?')}")
-    if not compare:
-        for backend in result["backends"]:
-            console.print(make_scene_table(result, backend))
-    for group in COMPARE_GROUPS:  # one table per group: each fits an 80-column terminal
-        console.print(make_compare_table(result, group))
-    if not compare:
-        console.print(make_stage_table(result))
-    for backend, entry in result["backends"].items():
-        for record in entry["scenes"]:
-            if record.get("error"):
-                console.print(f"[yellow]{backend} {record['scene']}: {record['error']}[/]")
+def format_cell(value, scale: float, fmt: str) -> str:
+    """One table cell: value x scale in fmt, "-" when missing (terminal and Markdown)."""
+    return "-" if value is None else fmt.format(value * scale)
 
 
 def format_markdown_table(results: dict | Sequence[dict]) -> str:
@@ -198,7 +147,7 @@ def format_markdown_table(results: dict | Sequence[dict]) -> str:
         lines = [f"**{group}**", "", "| " + " | ".join(headers) + " |",
                  "|" + "---|" * len(headers)]
         for row in rows:
-            cells = [row["backend"]] + [_cell(row[key], scale, fmt)
+            cells = [row["backend"]] + [format_cell(row[key], scale, fmt)
                                         for key, _, scale, fmt in columns]
             lines.append("| " + " | ".join(cells) + " |")
         blocks.append("\n".join(lines))

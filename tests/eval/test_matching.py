@@ -15,8 +15,9 @@ from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.eval.matching import (assign_predictions_to_gt, describe_baseline,
                                     evaluate_object_matching, match_by_similarity,
-                                    print_matching_report, similarity_matrix, standardise)
+                                    similarity_matrix, standardise)
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, TablePlane
+from real2sim_cli.render_eval import print_matching_report  # the CLI draws the report
 
 H, W = 24, 32
 # gt object g -> (row0, row1, col0, col1) of its mask in each view

@@ -10,13 +10,13 @@ from PIL import Image
 
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.eval.boxes3d import refit_box_in_axes
-from real2sim.eval.report import (format_markdown_table, make_compare_table, print_report,
-                                  read_eval_json)
+from real2sim.eval.report import compare_rows, format_markdown_table, read_eval_json
 from real2sim.eval.runner import evaluate_dataset, transform_box
 from real2sim.eval.score import EvalConfig
 from real2sim.synth.dataset import load_dataset
 from real2sim.types import (MassProperties, ObjectEstimate, ObjectGeometry, OccupancyGrid,
                             PerceptionResult, StabilityReport, TablePlane)
+from real2sim_cli.render_eval import print_report  # the CLI draws the tables
 
 W, H, F = 48, 36, 45.0
 BOX_EXTENTS = np.array([0.08, 0.06, 0.10])
@@ -186,7 +186,7 @@ def test_shifted_build_scores_worse(data_dir):
     assert bad["mask_iou"] < 1.0 and bad["fg_ari"] < 1.0
     table = format_markdown_table(result)
     assert "| perfect |" in table and "| shifted |" in table
-    assert make_compare_table(result).row_count == 2
+    assert [row["backend"] for row in compare_rows(result)] == ["perfect", "shifted"]
     assert "**pose (cf. paper Table III)**" in table and "mIoU(0.7)" in table
 
 

@@ -23,6 +23,7 @@ from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.io.json_format import format_json
 from real2sim.scene_report import scene_from_table_frame
+from real2sim.transforms import transform_points
 from real2sim.types import PerceptionResult, RGBDFrame, StabilityReport
 
 
@@ -176,8 +177,8 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
             from real2sim.sim.fidelity import measure_fidelity
             with timer.stage("fidelity"):
                 scene_from_table = scene_from_table_frame(frame, perception.table)
-                points_scene = [o.points_table @ scene_from_table[:3, :3].T
-                                + scene_from_table[:3, 3] for o in perception.objects]
+                points_scene = [transform_points(scene_from_table, o.points_table)
+                                for o in perception.objects]
                 fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics,
                                             points_scene)
         if cfg.render.preview:

@@ -20,6 +20,7 @@ from real2sim.eval.report import summarise_scenes
 from real2sim.io.json_format import format_json, json_ready
 from real2sim.eval.score import (BoxFitter, EvalConfig, PredObject, PredScene, make_gt_objects,
                                  score_failed_build, score_scene)
+from real2sim.transforms import transform_points
 from real2sim.types import OrientedBox, RGBDFrame
 
 EVAL_FORMAT = "real2sim-eval"
@@ -44,9 +45,9 @@ def _default_box_fitter() -> BoxFitter:
 
 def transform_box(box: OrientedBox, b_from_a: np.ndarray) -> OrientedBox:
     """The same box expressed in frame b; b_from_a (4, 4) rigid."""
-    rot, trans = b_from_a[:3, :3], b_from_a[:3, 3]
-    return OrientedBox(rot @ np.asarray(box.center, float) + trans,
-                       rot @ np.asarray(box.rotation, float), np.asarray(box.extents, float))
+    return OrientedBox(transform_points(b_from_a, np.asarray(box.center, float)),
+                       b_from_a[:3, :3] @ np.asarray(box.rotation, float),
+                       np.asarray(box.extents, float))
 
 
 def map_build_to_gt(build, gt_from_cam: np.ndarray, total_s: float) -> PredScene:

@@ -73,7 +73,8 @@ def prepare_points(frame: RGBDFrame, cfg: PerceptionConfig, table=None):
     """Back-project, fit the table (unless given), crop to the workspace: table, table-frame
     points, colours, pixel ids (DBSCAN filtering happens when sampling N points)."""
     from real2sim.perception.backproject import backproject_depth
-    from real2sim.perception.plane import fit_support_plane, transform_points
+    from real2sim.perception.plane import fit_support_plane
+    from real2sim.transforms import transform_points
 
     points_cam, colors, pixels = backproject_depth(frame)
     if table is None:

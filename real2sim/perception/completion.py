@@ -13,6 +13,7 @@ from scipy.spatial import ConvexHull, QhullError
 from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import project_points
 from real2sim.perception.denoise import voxelize_points
+from real2sim.transforms import transform_points
 from real2sim.types import OccupancyGrid, OrientedBox, RGBDFrame, TablePlane
 
 MARGIN_VOXELS = 1  # empty voxels around the box so marching cubes closes the surface
@@ -73,7 +74,7 @@ def complete_geometric(points_table: np.ndarray, box: OrientedBox, table: TableP
     centers_box = grid.centers_box()
     centers_table = centers_box @ box.rotation.T + box.center
     cam_from_table = np.linalg.inv(table.table_from_cam)
-    centers_cam = centers_table @ cam_from_table[:3, :3].T + cam_from_table[:3, 3]
+    centers_cam = transform_points(cam_from_table, centers_table)
     u, v = project_points(centers_cam, frame)
     h, w = frame.depth_m.shape
     in_image = np.isfinite(u) & (u > -0.5) & (u < w - 0.5) & (v > -0.5) & (v < h - 0.5)

@@ -17,8 +17,9 @@ from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.perception.completion import (complete_geometric, complete_observed_only,
                                             occupied_points_table)
 from real2sim.perception.denoise import remove_outliers
-from real2sim.perception.plane import fit_support_plane, transform_points
+from real2sim.perception.plane import fit_support_plane
 from real2sim.perception.segment import segment_objects
+from real2sim.transforms import transform_points
 from real2sim.types import ObjectEstimate, PerceptionResult, RGBDFrame
 
 SMALL_OBJECT_M = 0.03

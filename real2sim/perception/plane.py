@@ -13,6 +13,7 @@ from real2sim.config import PerceptionConfig
 from real2sim.errors import PerceptionError
 from real2sim.perception.backproject import project_points
 from real2sim.perception.denoise import voxelize_points
+from real2sim.transforms import transform_points
 from real2sim.types import RGBDFrame, TablePlane
 
 CENTRE_SIGMA = 0.5  # std of the centrality weight, in half image diagonals
@@ -165,14 +166,10 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     on_plane = keep_largest_region(on_plane, points_cam, frame)
     inliers_cam = points_cam[on_plane]
     table_from_cam = build_table_from_cam(plane_cam, inliers_cam.mean(axis=0))
-    inliers_table = inliers_cam @ table_from_cam[:3, :3].T + table_from_cam[:3, 3]
+    inliers_table = transform_points(table_from_cam, inliers_cam)
     lo = np.percentile(inliers_table[:, :2], 1, axis=0)
     hi = np.percentile(inliers_table[:, :2], 99, axis=0)
     return TablePlane(table_from_cam=table_from_cam,
                       extent_table=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
                       plane_cam=plane_cam, inlier_count=int(on_plane.sum()))
 
-
-def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply a (4, 4) transform to (N, 3) points."""
-    return points @ transform[:3, :3].T + transform[:3, 3]

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from real2sim.transforms import transform_points
 from real2sim.types import ObjectGeometry
 
 
@@ -39,5 +40,5 @@ class SceneObject:
         if not parts:
             return np.zeros((0, 3))
         verts_body = np.concatenate(parts, axis=0)
-        return verts_body @ self.table_from_body[:3, :3].T + self.table_from_body[:3, 3]
+        return transform_points(self.table_from_body, verts_body)
 

@@ -18,6 +18,7 @@ from real2sim.config import SceneConfig
 from real2sim.errors import ConfigError, SimulationError
 from real2sim.sim.quaternions import quat_from_matrix
 from real2sim.sim.scene import SceneObject
+from real2sim.transforms import transform_points
 from real2sim.types import CameraIntrinsics, TablePlane
 
 TABLE_MARGIN_M = 0.05  # the table box reaches this far past the observed table and objects
@@ -113,7 +114,7 @@ def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject]
     if cfg.table_thickness_m <= 0:
         raise ConfigError(f"scene.table_thickness_m = {cfg.table_thickness_m}: must be > 0")
     centre, half = _table_box(table, objects, cfg.table_thickness_m)
-    pos = scene_from_table[:3, :3] @ centre + scene_from_table[:3, 3]
+    pos = transform_points(scene_from_table, centre)
     quat = quat_from_matrix(scene_from_table[:3, :3])
     box = mujoco.mjtGeom.mjGEOM_BOX
     spec.worldbody.add_geom(spec.find_default("visual"), name="table_visual", type=box,

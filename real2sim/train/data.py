@@ -23,10 +23,11 @@ from torch.utils.data import Dataset
 from real2sim.errors import DataError, PerceptionError
 from real2sim.model.pointcloud import crop_workspace, sample_clean_points, sample_fixed
 from real2sim.perception.backproject import backproject_pixels
-from real2sim.perception.plane import fit_plane_ransac, transform_points
+from real2sim.perception.plane import fit_plane_ransac
 from real2sim.synth.dataset import SynthScene, load_dataset
 from real2sim.train.config import TrainConfig
 from real2sim.train.losses import LossBatch
+from real2sim.transforms import transform_points
 
 CACHE_VERSION = 4  # 4: the key cam_from_world became cam_from_table
 # arrays stored once per scene (shared by its V input samples), indexed by "scene_index"

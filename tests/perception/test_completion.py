@@ -9,7 +9,8 @@ from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.perception.completion import (complete_geometric, complete_observed_only,
                                             occupied_points_table)
-from real2sim.perception.plane import fit_support_plane, transform_points
+from real2sim.perception.plane import fit_support_plane
+from real2sim.transforms import transform_points
 from real2sim.perception.segment import segment_objects
 
 CFG = PerceptionConfig()

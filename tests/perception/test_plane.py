@@ -5,7 +5,8 @@ from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.errors import PerceptionError
 from real2sim.perception.backproject import backproject_depth
-from real2sim.perception.plane import fit_support_plane, transform_points
+from real2sim.perception.plane import fit_support_plane
+from real2sim.transforms import transform_points
 
 CFG = PerceptionConfig()
 

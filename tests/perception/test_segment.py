@@ -3,7 +3,8 @@ import numpy as np
 from perception_scenes import Box, Cylinder, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import backproject_depth
-from real2sim.perception.plane import fit_support_plane, transform_points
+from real2sim.perception.plane import fit_support_plane
+from real2sim.transforms import transform_points
 from real2sim.perception.segment import build_grid_edges, segment_objects
 
 CFG = PerceptionConfig()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from contextlib import nullcontext
 from functools import wraps
 from pathlib import Path
 from typing import Optional
@@ -105,7 +106,7 @@ def build(
                            "validation.settle": settle or None})
     target = out_dir if out_dir is not None else Path.cwd() / color.stem
     show = not (quiet or as_json)
-    with out.status("loading", spinner="dots") if show else _nullcontext() as status:
+    with out.status("loading", spinner="dots") if show else nullcontext() as status:
         def progress(stage: str) -> None:
             if status is not None:
                 status.update(f"{stage}")
@@ -115,40 +116,11 @@ def build(
     if as_json:
         print(json.dumps({"scene": result.scene, "timings_s": result.timings_s}, indent=2))
     elif not quiet:
-        _print_build_summary(result, target)
+        from real2sim_cli.render_build import print_build_summary
+        print_build_summary(result, target, out, err)
     if strict and not result.stability.passed:
         raise ValidationFailed(f"{target / 'scene.xml'} did not pass validation "
                                "(see scene.json 'validation'); try --settle or a lower --friction")
-
-
-class _nullcontext:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
-
-
-def _print_build_summary(result, target: Path) -> None:
-    from rich.table import Table
-    table = Table(title=f"{target / 'scene.xml'}", show_lines=False)
-    for col in ("object", "position (m)", "extents (m)", "mass (kg)", "parts", "drift (mm/deg)"):
-        table.add_column(col, no_wrap=True)
-    table.add_column("flags")
-    for obj in result.scene["objects"]:
-        st = obj["stability"]
-        table.add_row(obj["name"], ",".join(f"{v:+.3f}" for v in obj["position"]),
-                      "x".join(f"{v:.3f}" for v in obj["box_extents"]), f"{obj['mass_kg']:.3f}",
-                      str(obj["convex_parts"]),
-                      f"{1000 * (st['translation_m'] or 0):.1f} / {st['rotation_deg'] or 0:.1f}",
-                      ", ".join(obj["flags"]))
-    out.print(table)
-    val = result.scene["validation"]
-    verdict = "[green]passed[/]" if val["passed"] else "[yellow]FAILED[/]"
-    total = sum(v for k, v in result.timings_s.items() if "." not in k)
-    out.print(f"validation {verdict}; {len(result.scene['objects'])} objects; {total:.1f} s")
-    for warning in result.warnings:
-        err.print(f"[yellow]warning:[/] {warning}")
 
 
 @app.command()
@@ -168,17 +140,8 @@ def validate(
     if as_json:
         print(json.dumps(dataclasses.asdict(report), indent=2, sort_keys=True))
     else:
-        from rich.table import Table
-        table = Table(title=str(path))
-        for col in ("body", "translation (mm)", "rotation (deg)"):
-            table.add_column(col)
-        for name in sorted(report.translation_m):
-            table.add_row(name, f"{1000 * report.translation_m[name]:.2f}",
-                          f"{report.rotation_deg[name]:.2f}")
-        out.print(table)
-        out.print(f"max penetration {1000 * report.max_penetration_m:.2f} mm; warnings: "
-                  f"{', '.join(report.warnings) or 'none'}; NaN: {report.has_nan}")
-        out.print("[green]passed[/]" if report.passed else "[red]failed[/]")
+        from real2sim_cli.render_build import print_stability_report
+        print_stability_report(report, path, out)
     if not report.passed:
         raise typer.Exit(ValidationFailed.exit_code)
 
@@ -193,13 +156,9 @@ def view(scene: Path = typer.Argument(..., help="an MJCF file or a scene folder"
         raise SimulationError(
             "no display found (DISPLAY is not set): `real2sim view` needs a screen; "
             f"use `real2sim validate {path}` or open {path} in MuJoCo on a desktop machine")
-    import mujoco
     import mujoco.viewer
-    try:
-        model = mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        raise SimulationError(f"{path}: MuJoCo cannot load it: {exc}") from None
-    mujoco.viewer.launch(model)
+    from real2sim.sim.write import load_model
+    mujoco.viewer.launch(load_model(path))
 
 
 @app.command()

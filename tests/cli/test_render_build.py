@@ -1,0 +1,36 @@
+"""`real2sim build`'s summary: one whole line per object at 80 columns, flags listed below."""
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+from rich.console import Console
+
+from real2sim_cli.render_build import print_build_summary
+
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "example_geometric" / "scene.json"
+
+
+def test_build_summary_fits_80_columns_with_whole_names_and_flags():
+    scene = json.loads(GOLDEN.read_text())
+    scene = copy.deepcopy(scene)
+    scene["objects"][0]["flags"] = ["touches_image_border", "learned_shape_fallback",
+                                    "thin_object", "occluded"]
+    result = SimpleNamespace(scene=scene, timings_s={"perception": 1.0, "geometry": 2.0,
+                                                     "geometry.decompose": 1.5},
+                             warnings=["a warning"])
+    out = Console(record=True, width=80, color_system=None)
+    err = Console(record=True, width=80, color_system=None, stderr=True)
+    print_build_summary(result, Path("out"), out, err)
+    lines = out.export_text().splitlines()
+    assert all(len(line) <= 80 for line in lines), "\n".join(lines)
+    for obj in scene["objects"]:
+        row = [line for line in lines if line.lstrip().startswith(obj["name"] + " ")]
+        assert len(row) == 1, "\n".join(lines)  # the name whole, the row on one line
+        x, y, z = (round(1000 * v) for v in obj["position"])
+        assert f"{x:+d},{y:+d},{z:+d}" in row[0]
+    flags = ", ".join(scene["objects"][0]["flags"])
+    assert f"{scene['objects'][0]['name']}: {flags}" in " ".join(lines)
+    assert "3.0 s" in lines[-1] and "a warning" in err.export_text()

@@ -75,12 +75,17 @@ def test_every_gt_object_becomes_one_body_with_a_good_box(example_build):
     cost = np.array([[np.linalg.norm(p.center - g.center) for g, _ in gt] for p in pred])
     match = match_objects(cost, max_cost=0.05)
     assert match.recall == 1.0 and match.precision == 1.0, cost
-    ious = []
+    ious, centre_errors = [], []
     for i, j in match.pairs:
         box, symmetry = gt[j]
         iou = symmetric_box_iou(pred[i], box) if symmetry != "none" else box_iou_3d(pred[i], box)
         ious.append(iou)
-    assert np.mean(np.array(ious) > 0.5) >= 0.6, ious
+        centre_errors.append(cost[i, j])
+    # Measured on this example (geometric backend): IoU 0.54, 0.59, 0.65, 0.79, 0.82 (mean
+    # 0.68); centre errors 3-18 mm. The bounds keep a margin of about 0.04 IoU and 7 mm so
+    # only a real regression of one box fails, not numerical noise.
+    assert min(ious) >= 0.5 and np.mean(ious) >= 0.64, ious
+    assert max(centre_errors) <= 0.025, centre_errors
 
 
 def test_build_is_byte_identical_across_processes(example_build, tmp_path):

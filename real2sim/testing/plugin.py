@@ -12,7 +12,9 @@ A relative golden name resolves inside the golden folder: the `golden_dir` ini v
 to the rootdir) if set, else the nearest existing `golden/` folder from the test file's folder
 up to the rootdir, else <rootdir>/tests/golden when <rootdir>/tests exists, else golden/ next to
 the test file. An absolute path is used as is. A golden is a folder holding scene.xml, and
-meshes/ and scene.json when the actual scene has them.
+meshes/ and scene.json when the actual scene has them. Both are compared: the MJCF with
+`real2sim diff` tolerances, scene.json field by field (real2sim.testing.scene_json: names,
+flags and the validation verdict exactly, numbers within the same tolerances).
 """
 from __future__ import annotations
 

@@ -74,6 +74,161 @@ def _shifts_for_pair(depth: float, normal: np.ndarray) -> tuple[np.ndarray, np.n
     return -step * direction, step * direction
 
 
+@dataclasses.dataclass
+class _Placement:
+    """The state one resolution works on: body i sits at start[i] + shift[i] (table frame,
+    metres) in a collision-only model of the table and the objects."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    index_of: dict[int, int]  # MuJoCo body id -> object index; the table (world) is absent
+    qpos_adr: list[int]  # (N,) qpos address of each object's free joint
+    start: np.ndarray  # (N, 3) initial body positions
+    shift: np.ndarray  # (N, 3) accumulated moves
+    lifted: np.ndarray  # (N,) bool: moved up out of the table or off a neighbour below
+    pushed: np.ndarray  # (N,) bool: moved away from another object
+    lowest: np.ndarray  # (N,) lowest collision vertex z after the table lift
+    tolerance: float  # penetration allowed, metres
+    slack: float  # extra distance each separation adds, metres
+
+    @classmethod
+    def build(cls, objects: list[SceneObject], table: TablePlane,
+              cfg: SceneConfig) -> "_Placement":
+        model = _collision_model(objects, table, cfg)
+        body_ids = [model.body(obj.name).id for obj in objects]
+        start = np.array([obj.table_from_body[:3, 3] for obj in objects], dtype=float)
+        n = len(objects)
+        return cls(model=model, data=mujoco.MjData(model),
+                   index_of={b: i for i, b in enumerate(body_ids)},
+                   qpos_adr=[model.jnt_qposadr[model.body_jntadr[b]] for b in body_ids],
+                   start=start, shift=np.zeros_like(start), lifted=np.zeros(n, dtype=bool),
+                   pushed=np.zeros(n, dtype=bool), lowest=np.zeros(n),
+                   tolerance=cfg.overlap_tolerance_m,
+                   slack=SLACK_FRACTION * cfg.overlap_tolerance_m)
+
+    def centres(self) -> np.ndarray:
+        """(N, 3) current body positions."""
+        return self.start + self.shift
+
+    def penetrations(self) -> dict[tuple[int, int], tuple[float, np.ndarray]]:
+        """_deepest_pairs at the current positions."""
+        for i, adr in enumerate(self.qpos_adr):
+            self.data.qpos[adr:adr + 3] = self.start[i] + self.shift[i]
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        return _deepest_pairs(self.model, self.data, self.tolerance)
+
+    def objects_in(self, pairs: dict) -> set[int]:
+        """Object indices that take part in any of `pairs`."""
+        return {self.index_of[b] for pair in pairs for b in pair if b in self.index_of}
+
+
+def _lift_out_of_table(placement: _Placement, objects: list[SceneObject]) -> None:
+    """Exact first guess for the table: no collision vertex below z = 0 - tolerance; records
+    each body's lowest vertex after the lift."""
+    for i, obj in enumerate(objects):
+        verts = obj.collision_vertices_table()
+        if len(verts) and verts[:, 2].min() < -placement.tolerance:
+            placement.shift[i, 2] = -verts[:, 2].min() + placement.slack
+            placement.lifted[i] = True
+        placement.lowest[i] = (verts[:, 2].min() if len(verts) else 0.0) + placement.shift[i, 2]
+
+
+def _object_pair_normal(placement: _Placement, b1: int, b2: int, normal: np.ndarray,
+                        centres: np.ndarray) -> np.ndarray:
+    """The separation direction (3,) of two objects whose deepest contact has `normal`.
+
+    Interlocking part sets give contacts whose vertical normals disagree; lifting by each
+    would make the pair climb over each other, so the body centres decide which is on top,
+    once for the whole pair. A body that stands on the table cannot rest on another: such a
+    pair is separated sideways (horizontal normal, else centre to centre, else +x).
+    """
+    i, j = placement.index_of[b1], placement.index_of[b2]
+    up = centres[j, 2] - centres[i, 2]
+    upper = j if normal[2] > 0 else i
+    on_table = placement.lowest[upper] < STACKED_MIN_HEIGHT_M
+    if abs(normal[2]) < VERTICAL_NORMAL_Z or not (on_table or np.sign(normal[2]) != np.sign(up)):
+        return normal
+    normal = normal * np.array([1.0, 1.0, 0.0])
+    if np.linalg.norm(normal) < 1e-6:
+        normal = centres[j] - centres[i]
+        normal[2] = 0.0
+        if np.linalg.norm(normal) < 1e-9:
+            normal = np.array([1.0, 0.0, 0.0])
+    return normal / np.linalg.norm(normal)
+
+
+def _separate_along_normals(placement: _Placement) -> tuple[dict, set[int]]:
+    """Up to MAX_ITERATIONS + 1 rounds of moving every penetrating pair apart along its
+    contact normal (the table stays). Returns the pairs of the last round that found any
+    (empty when all are resolved) and the objects still penetrating."""
+    pairs: dict = {}
+    unresolved: set[int] = set()
+    for _ in range(MAX_ITERATIONS + 1):
+        pairs = placement.penetrations()
+        if not pairs:
+            return pairs, set()
+        unresolved = placement.objects_in(pairs)
+        centres = placement.centres()
+        for (b1, b2), (depth, normal) in sorted(pairs.items()):
+            if b1 in placement.index_of and b2 in placement.index_of:
+                normal = _object_pair_normal(placement, b1, b2, normal, centres)
+            move1, move2 = _shifts_for_pair(depth + placement.slack, normal)
+            for body, move in ((b1, move1), (b2, move2)):
+                if body not in placement.index_of or not move.any():
+                    continue  # the world body (table) does not move
+                i = placement.index_of[body]
+                placement.shift[i] += move
+                other = b2 if body == b1 else b1
+                if other in placement.index_of:
+                    placement.pushed[i] = True
+                else:
+                    placement.lifted[i] = True
+    return pairs, unresolved
+
+
+def _separate_centres(placement: _Placement, pairs: dict) -> set[int]:
+    """Fallback when normals did not suffice: contact normals of deeply interpenetrating part
+    sets can cancel out, so move each object pair apart along the horizontal line between
+    their centres, which always ends. Returns the objects still penetrating."""
+    index_of = placement.index_of
+    centres = placement.centres()
+    for _ in range(FALLBACK_ITERATIONS):
+        pairs = {k: v for k, v in pairs.items() if k[0] in index_of and k[1] in index_of}
+        if not pairs:
+            break
+        for (b1, b2), (depth, _) in sorted(pairs.items()):
+            i, j = index_of[b1], index_of[b2]
+            away = (centres[j] - centres[i]) * np.array([1.0, 1.0, 0.0])
+            norm = np.linalg.norm(away)
+            away = away / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+            step = max(depth, FALLBACK_STEP_M) / 2 + placement.slack
+            placement.shift[i] -= step * away
+            placement.shift[j] += step * away
+            placement.pushed[i] = placement.pushed[j] = True
+        pairs = placement.penetrations()
+        centres = placement.centres()
+    return placement.objects_in(pairs)
+
+
+def _placed_objects(objects: list[SceneObject], placement: _Placement,
+                    unresolved: set[int]) -> list[SceneObject]:
+    """Copies of `objects` at their resolved positions with their shifts and flags."""
+    placed = []
+    for i, obj in enumerate(objects):
+        pose = obj.table_from_body.copy()
+        pose[:3, 3] = placement.start[i] + placement.shift[i]
+        flags = list(obj.flags)
+        for flag, on in ((FLAG_LIFTED, placement.lifted[i]), (FLAG_PUSHED, placement.pushed[i]),
+                         (FLAG_UNRESOLVED, i in unresolved)):
+            if on and flag not in flags:
+                flags.append(flag)
+        placed.append(dataclasses.replace(
+            obj, table_from_body=pose, flags=flags,
+            overlap_shift_table=obj.overlap_shift_table + placement.shift[i]))
+    return placed
+
+
 def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
                      cfg: SceneConfig) -> list[SceneObject]:
     """Copies of `objects` moved so no collision geoms interpenetrate by more than
@@ -85,104 +240,9 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
     """
     if not objects:
         return []
-    model = _collision_model(objects, table, cfg)
-    data = mujoco.MjData(model)
-    body_ids = [model.body(obj.name).id for obj in objects]
-    index_of = {b: i for i, b in enumerate(body_ids)}
-    start = np.array([obj.table_from_body[:3, 3] for obj in objects], dtype=float)  # (N, 3)
-    shift = np.zeros_like(start)
-    lifted = np.zeros(len(objects), dtype=bool)
-    pushed = np.zeros(len(objects), dtype=bool)
-    tolerance = cfg.overlap_tolerance_m
-    slack = SLACK_FRACTION * tolerance
-    qpos_adr = [model.jnt_qposadr[model.body_jntadr[b]] for b in body_ids]
-
-    # Exact first guess for the table: the lowest collision vertex must not be below z = 0.
-    for i, obj in enumerate(objects):
-        verts = obj.collision_vertices_table()
-        if len(verts) and verts[:, 2].min() < -tolerance:
-            shift[i, 2] = -verts[:, 2].min() + slack
-            lifted[i] = True
-
-    lowest = np.array([obj.collision_vertices_table()[:, 2].min()
-                       if len(obj.collision_vertices_table()) else 0.0
-                       for obj in objects]) + shift[:, 2]  # (N,) after the table lift
-    unresolved = set()
-    for _ in range(MAX_ITERATIONS + 1):
-        for i, adr in enumerate(qpos_adr):
-            data.qpos[adr:adr + 3] = start[i] + shift[i]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_collision(model, data)
-        pairs = _deepest_pairs(model, data, tolerance)
-        if not pairs:
-            unresolved = set()
-            break
-        unresolved = {index_of[b] for pair in pairs for b in pair if b in index_of}
-        centres = start + shift
-        for (b1, b2), (depth, normal) in sorted(pairs.items()):
-            if b1 in index_of and b2 in index_of:
-                # Interlocking part sets give contacts whose vertical normals disagree; lifting
-                # by each would make the pair climb over each other. Let the body centres
-                # decide which is on top, once for the whole pair.
-                up = centres[index_of[b2], 2] - centres[index_of[b1], 2]
-                upper = index_of[b2] if normal[2] > 0 else index_of[b1]
-                # A body that stands on the table cannot rest on another: separate sideways.
-                on_table = lowest[upper] < STACKED_MIN_HEIGHT_M
-                if abs(normal[2]) >= VERTICAL_NORMAL_Z and (
-                        on_table or np.sign(normal[2]) != np.sign(up)):
-                    normal = normal * np.array([1.0, 1.0, 0.0])
-                    if np.linalg.norm(normal) < 1e-6:
-                        normal = centres[index_of[b2]] - centres[index_of[b1]]
-                        normal[2] = 0.0
-                        if np.linalg.norm(normal) < 1e-9:
-                            normal = np.array([1.0, 0.0, 0.0])
-                    normal = normal / np.linalg.norm(normal)
-            move1, move2 = _shifts_for_pair(depth + slack, normal)
-            for body, move in ((b1, move1), (b2, move2)):
-                if body not in index_of or not move.any():
-                    continue  # the world body (table) does not move
-                i = index_of[body]
-                shift[i] += move
-                other = b2 if body == b1 else b1
-                if other in index_of:
-                    pushed[i] = True
-                else:
-                    lifted[i] = True
-
+    placement = _Placement.build(objects, table, cfg)
+    _lift_out_of_table(placement, objects)
+    pairs, unresolved = _separate_along_normals(placement)
     if unresolved:
-        # Contact normals of deeply interpenetrating part sets can cancel out; fall back to
-        # moving each pair apart along the line between their centres, which always ends.
-        centres = start + shift
-        for _ in range(FALLBACK_ITERATIONS):
-            pairs = {k: v for k, v in pairs.items() if k[0] in index_of and k[1] in index_of}
-            if not pairs:
-                break
-            for (b1, b2), (depth, _) in sorted(pairs.items()):
-                i, j = index_of[b1], index_of[b2]
-                away = (centres[j] - centres[i]) * np.array([1.0, 1.0, 0.0])
-                norm = np.linalg.norm(away)
-                away = away / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-                step = max(depth, FALLBACK_STEP_M) / 2 + slack
-                shift[i] -= step * away
-                shift[j] += step * away
-                pushed[i] = pushed[j] = True
-            for k, adr in enumerate(qpos_adr):
-                data.qpos[adr:adr + 3] = start[k] + shift[k]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_collision(model, data)
-            pairs = _deepest_pairs(model, data, tolerance)
-            centres = start + shift
-        unresolved = {index_of[b] for pair in pairs for b in pair if b in index_of}
-
-    placed = []
-    for i, obj in enumerate(objects):
-        pose = obj.table_from_body.copy()
-        pose[:3, 3] = start[i] + shift[i]
-        flags = list(obj.flags)
-        for flag, on in ((FLAG_LIFTED, lifted[i]), (FLAG_PUSHED, pushed[i]),
-                         (FLAG_UNRESOLVED, i in unresolved)):
-            if on and flag not in flags:
-                flags.append(flag)
-        placed.append(dataclasses.replace(obj, table_from_body=pose, flags=flags,
-                                          overlap_shift_table=obj.overlap_shift_table + shift[i]))
-    return placed
+        unresolved = _separate_centres(placement, pairs)
+    return _placed_objects(objects, placement, unresolved)

@@ -17,7 +17,12 @@ def synth(
     scenes: int = typer.Option(10, help="number of scenes"),
     views: int = typer.Option(4, help="views per scene"),
     seed: int = typer.Option(0, help="data set seed"),
-    meshes: Optional[Path] = typer.Option(None, help="folder of OBJ/STL meshes to mix in"),
+    meshes: Optional[List[Path]] = typer.Option(
+        None, help="folder of OBJ/STL meshes (YCB scans, meshes_extra with index.json); "
+                   "repeat the flag for several"),
+    layout: Optional[List[str]] = typer.Option(
+        None, help="sparse|clutter|stack|bin|edge|mixed (default mixed); repeat the flag to "
+                   "cycle through several (equal counts)"),
     min_objects: Optional[int] = typer.Option(None, help="fewest objects per scene"),
     max_objects: Optional[int] = typer.Option(None, help="most objects per scene"),
     config: Optional[Path] = typer.Option(None, help="TOML overrides of SynthConfig"),
@@ -33,7 +38,9 @@ def synth(
     from real2sim.config import merge_config
     cfg = load_config(config, base=SynthConfig())
     overrides = {k: v for k, v in {"min_objects": min_objects, "max_objects": max_objects,
-                                    "meshes_dir": str(meshes) if meshes else None}.items()
+                                    "meshes_dirs": [str(m) for m in meshes] if meshes
+                                    else None,
+                                    "layout": ",".join(layout) if layout else None}.items()
                  if v is not None}
     cfg = merge_config(cfg, overrides, where="flags")
     with Progress(disable=quiet, console=out) as bar:

@@ -144,6 +144,7 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
                 record = score_failed_build(gt, f"{type(exc).__name__}: {exc}",
                                             time.perf_counter() - start)
             record["scene"] = scene.scene_id
+            record["layout"], record["split"] = scene.layout, scene.split
             records[backend].append(record)
             if progress:
                 progress(sum(len(r) for r in records.values()), n_scenes * len(backends))

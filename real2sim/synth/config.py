@@ -13,6 +13,10 @@ from real2sim.errors import ConfigError
 
 SHAPE_FAMILIES = ("box", "cylinder", "sphere", "ellipsoid", "capsule", "cone", "cup",
                   "l_shape", "t_shape")
+THIN_FAMILIES = ("book", "phone", "plate", "lid", "marker", "scissors")  # 5-15 mm tall
+LAYOUTS = ("sparse", "clutter", "stack", "bin", "edge")  # "mixed" draws one of these per scene
+SENSORS = ("d415", "d435", "l515", "azure_kinect", "xtion", "d435_1280x720")  # synth/sensors.py
+MATERIALS = ("solid", "native", "pattern", "table", "dark", "shiny")  # synth/appearance.py
 
 
 @dataclass(frozen=True)
@@ -21,8 +25,22 @@ class SynthConfig:
     min_objects: int = 2  # objects per scene, at least; >= 1 (the paper uses 2-4)
     max_objects: int = 4  # objects per scene, at most; >= min_objects
     shape_families: tuple[str, ...] = SHAPE_FAMILIES  # procedural families drawn uniformly
-    meshes_dir: str = ""  # folder of OBJ/STL "seen objects" (e.g. YCB scans); "" = none
-    mesh_fraction: float = 0.5  # share of objects drawn from meshes_dir when it is set; [0, 1]
+    meshes_dirs: tuple[str, ...] = ()  # folders of OBJ/STL meshes (YCB scans, meshes_extra
+    # with its index.json); () = procedural only. Families are weighted by sqrt(members)
+    mesh_fraction: float = 0.5  # unused since version 2 (family weights decide); kept for configs
+    heldout_mesh_fraction: float = 0.25  # share of each family's meshes held out; [0, 0.9]
+    split_seed: int = 0  # seed of the train/held-out mesh split; NOT the data seed, so train
+    # and evaluation data sets made with different seeds share one split
+    heldout_scene_fraction: float = 0.2  # share of scenes whose meshes are all held out; [0, 1]
+    thin_fraction: float = 0.2  # chance that an object is thin and flat (5-15 mm); [0, 1]
+    max_object_extent_m: float = 0.36  # library meshes larger than this are never drawn
+    # --- layouts (synth/layouts.py) ---
+    layout: str = "mixed"  # sparse | clutter | stack | bin | edge | mixed | "a,b,..." (cycle)
+    layout_mix: tuple[float, ...] = (0.2, 0.25, 0.2, 0.15, 0.2)  # weights of LAYOUTS in mixed
+    clutter_objects: tuple[int, int] = (6, 12)  # objects in a clutter scene
+    bin_objects: tuple[int, int] = (3, 7)  # objects in a bin scene
+    bin_wall_height_m: tuple[float, float] = (0.04, 0.15)  # bin wall height range
+    layout_attempts: int = 4  # re-drops when a layout's claim (a stack, a touching pair) failed
     mesh_max_faces: int = 2000  # face budget of each library mesh after repair (file size)
     spawn_half_extent_m: tuple[float, float] = (0.16, 0.12)  # objects spawn within +-x, +-y
     # --- table ---
@@ -44,14 +62,22 @@ class SynthConfig:
     height: int = 480  # image height, pixels
     fx: float = 615.0  # focal lengths in pixels at 640x480 (D435 colour ~ 615)
     fy: float = 615.0
-    distance_range_m: tuple[float, float] = (0.5, 0.9)  # camera to table centre
-    elevation_range_deg: tuple[float, float] = (30.0, 60.0)  # viewing angle below horizontal
+    sensors: tuple[str, ...] = SENSORS  # one drawn per scene; "custom" = width/height/fx/fy
+    image_scale: float = 1.0  # sensor images scaled by this (tests use 0.25); (0, 1]
+    distance_range_m: tuple[float, float] = (0.4, 1.2)  # camera to table centre
+    elevation_range_deg: tuple[float, float] = (30.0, 90.0)  # below horizontal; 90 = top-down
+    roll_level_fraction: float = 0.5  # views with a near-level image (roll within +-jitter)
+    roll_level_jitter_deg: float = 10.0  # the others draw roll uniformly over the full circle
     azimuth_jitter_deg: float = 20.0  # views are spread evenly in azimuth, then jittered
     target_jitter_m: float = 0.03  # cameras look at the table centre, +- this in x and y
     color_noise_std: float = 2.0  # sensor noise of the colour image, 8-bit levels
+    # --- appearance (synth/appearance.py) ---
+    material_mix: tuple[float, ...] = (0.3, 0.2, 0.2, 0.1, 0.12, 0.08)  # weights of MATERIALS
     # --- depth noise (RealSense-like), each part switchable ---
     noise_axial: bool = True  # Gaussian noise with std = axial_coeff * depth^2
     axial_coeff_per_m: float = 0.0025  # std per m^2: 1.2 mm at 0.7 m (D435 ~ 1-2 % at 2 m)
+    axial_const_m: float = 0.0  # depth-independent std added to it (time-of-flight sensors)
+    min_range_m: float = 0.0  # depth nearer than this reads 0 (sensor minimum range)
     noise_edges: bool = True  # dropped and flying pixels at depth discontinuities
     edge_jump_m: float = 0.015  # a neighbour farther than this (relative) marks an edge pixel
     edge_drop_prob: float = 0.5  # chance an edge pixel reads 0
@@ -72,11 +98,34 @@ class SynthConfig:
             raise ConfigError(f"synth: min_objects={self.min_objects}, max_objects="
                               f"{self.max_objects}; need 1 <= min_objects <= max_objects <= 254")
         unknown = [f for f in self.shape_families if f not in SHAPE_FAMILIES]
-        if unknown or (not self.shape_families and not self.meshes_dir):
+        if unknown or (not self.shape_families and not self.meshes_dirs):
             raise ConfigError(f"synth.shape_families: unknown or empty {list(unknown)}; valid: "
                               f"{', '.join(SHAPE_FAMILIES)}")
-        if not 0.0 <= self.mesh_fraction <= 1.0:
-            raise ConfigError(f"synth.mesh_fraction={self.mesh_fraction}; must be in [0, 1]")
+        for name in ("mesh_fraction", "heldout_scene_fraction", "thin_fraction",
+                     "roll_level_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"synth.{name}={getattr(self, name)}; must be in [0, 1]")
+        if not 0.0 <= self.heldout_mesh_fraction <= 0.9:
+            raise ConfigError(f"synth.heldout_mesh_fraction={self.heldout_mesh_fraction}; "
+                              "must be in [0, 0.9]")
+        names = self.layout.split(",")
+        if any(n not in LAYOUTS for n in names) and self.layout != "mixed":
+            raise ConfigError(f"synth.layout={self.layout!r}; valid: {', '.join(LAYOUTS)}, "
+                              "mixed, or a comma-separated list of layouts")
+        if len(self.layout_mix) != len(LAYOUTS) or min(self.layout_mix) < 0 \
+                or sum(self.layout_mix) <= 0:
+            raise ConfigError(f"synth.layout_mix={list(self.layout_mix)}; need {len(LAYOUTS)} "
+                              f"non-negative weights for {', '.join(LAYOUTS)}")
+        if len(self.material_mix) != len(MATERIALS) or min(self.material_mix) < 0 \
+                or sum(self.material_mix) <= 0:
+            raise ConfigError(f"synth.material_mix={list(self.material_mix)}; need "
+                              f"{len(MATERIALS)} non-negative weights for {', '.join(MATERIALS)}")
+        bad_sensors = [s for s in self.sensors if s not in (*SENSORS, "custom")]
+        if bad_sensors or not self.sensors:
+            raise ConfigError(f"synth.sensors: unknown or empty {bad_sensors}; valid: "
+                              f"{', '.join(SENSORS)}, custom")
+        if not 0.0 < self.image_scale <= 1.0:
+            raise ConfigError(f"synth.image_scale={self.image_scale}; must be in (0, 1]")
         if self.width < 16 or self.height < 16:
             raise ConfigError(f"synth: image {self.width}x{self.height} too small; use >= 16")
         if not 0 <= self.png_compress_level <= 9:

@@ -1,4 +1,4 @@
-"""The one loader of the synthetic data set format (version 1, see docs/data_format.md).
+"""The one loader of the synthetic data set format (version 2, see docs/data_format.md).
 
 Training and evaluation read data sets only through `load_dataset`. Images are read lazily
 (on first access of `SynthView.color` / `depth_m` / `masks`) so a scene with many views costs
@@ -19,7 +19,7 @@ from real2sim.errors import DataError
 from real2sim.types import CameraIntrinsics
 
 FORMAT_NAME = "real2sim-synth"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: layouts, support/touching/split per object, roll per view
 SYMMETRIES = ("none", "axial_z", "spherical")
 SCENE_PREFIX = "scene_"
 VIEW_PREFIX = "view_"
@@ -33,6 +33,9 @@ class SynthObject:
     world_from_object: (4, 4) maps object coordinates to world coordinates (table top z = 0).
     symmetry: "none" | "axial_z" (about the object z axis) | "spherical".
     color: (3,) uint8-range RGB of its base colour.
+    support: "table" | "bin" | index of the object it rests on; touching: indices of the
+    objects within 2 mm; split: "train" | "heldout" (its mesh); visible_fraction: per view,
+    the share of the object the view sees (occlusion and image border), in [0, 1].
     """
 
     name: str
@@ -41,6 +44,11 @@ class SynthObject:
     world_from_object: np.ndarray
     symmetry: str
     color: tuple[int, int, int]
+    support: str | int = "table"
+    touching: tuple[int, ...] = ()
+    split: str = "train"
+    visible_fraction: tuple[float, ...] = ()
+    family: str = ""
 
     def mesh_world(self) -> trimesh.Trimesh:
         """A copy of the mesh in world coordinates."""
@@ -63,6 +71,17 @@ class SynthView:
     depth_path: Path
     camera_path: Path
     masks_path: Path
+    extra: dict = field(default_factory=dict)  # the other camera.json keys (sensor, ...)
+
+    @property
+    def roll_rad(self) -> float:
+        """Rotation of the image about the optical axis (0 level, pi upside down)."""
+        return float(self.extra.get("roll_rad", 0.0))
+
+    @property
+    def elevation_rad(self) -> float:
+        """Angle of the optical axis below the table plane (pi / 2 = straight down)."""
+        return float(self.extra.get("elevation_rad", 0.0))
 
     @cached_property
     def color(self) -> np.ndarray:
@@ -93,6 +112,8 @@ class SynthScene:
     table_top_z: float
     views: list[SynthView]
     extra: dict = field(default_factory=dict)  # unknown scene.json keys (compatible extensions)
+    layout: str = "sparse"  # sparse | clutter | stack | bin | edge
+    split: str = "train"  # "heldout" when its library meshes are all held-out ones
 
 
 @dataclass
@@ -141,9 +162,11 @@ def load_dataset(path: str | Path) -> SynthDataset:
         raise DataError(f"{info_path}: format is {info.get('format')!r}, expected "
                         f"{FORMAT_NAME!r}; this folder is not a real2sim synthetic data set")
     if info.get("version") != FORMAT_VERSION:
-        raise DataError(f"{info_path}: format version {info.get('version')!r} is not supported "
-                        f"(this loader reads version {FORMAT_VERSION}); regenerate the data set "
-                        "with this version of real2sim")
+        old = " (version 1 has no layouts, supports or held-out split)" \
+            if info.get("version") == 1 else ""
+        raise DataError(f"{info_path}: format version {info.get('version')!r} is not supported"
+                        f"{old}; this loader reads version {FORMAT_VERSION}: regenerate the "
+                        "data set with `real2sim synth` of this version")
     for key in ("scenes", "views"):
         if not isinstance(info.get(key), int):
             raise DataError(f"{info_path}: '{key}' must be an integer, got {info.get(key)!r}; "
@@ -177,7 +200,8 @@ def load_scene_dir(scene_dir: str | Path) -> SynthScene:
     extra = {k: v for k, v in data.items() if k not in ("objects", "table")}
     return SynthScene(scene_id=scene_dir.name, path=scene_dir, objects=objects,
                       table_size=table_size, table_top_z=float(table.get("top_z", 0.0)),
-                      views=views, extra=extra)
+                      views=views, extra=extra, layout=str(data.get("layout", "sparse")),
+                      split=str(data.get("split", "train")))
 
 
 def _parse_object(scene_dir: Path, scene_path: Path, index: int, obj: dict) -> SynthObject:
@@ -192,9 +216,15 @@ def _parse_object(scene_dir: Path, scene_path: Path, index: int, obj: dict) -> S
     mesh = trimesh.load(mesh_path, force="mesh", process=False)
     world_from_object = _as_transform(obj["world_from_object"], scene_path)
     color = tuple(int(c) for c in obj.get("color", (128, 128, 128)))
+    support = obj.get("support", "table")
     return SynthObject(name=str(obj["name"]), kind=str(obj["kind"]), mesh=mesh,
                        world_from_object=world_from_object, symmetry=symmetry,
-                       color=color)  # type: ignore[arg-type]
+                       color=color,  # type: ignore[arg-type]
+                       support=support if isinstance(support, int) else str(support),
+                       touching=tuple(int(t) for t in obj.get("touching", ())),
+                       split=str(obj.get("split", "train")),
+                       visible_fraction=tuple(float(v) for v in obj.get("visible_fraction", ())),
+                       family=str(obj.get("family", "")))
 
 
 def _parse_view(view_dir: Path) -> SynthView:
@@ -212,10 +242,12 @@ def _parse_view(view_dir: Path) -> SynthView:
     for name, p in paths.items():
         if not p.is_file():
             raise DataError(f"{p}: {name} image of the view is missing; regenerate the data set")
+    known = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale", "world_from_camera")
     return SynthView(intrinsics=intrinsics, world_from_cam=world_from_cam,
                      depth_scale=depth_scale, color_path=paths["color"],
                      depth_path=paths["depth"], camera_path=camera_path,
-                     masks_path=paths["masks"])
+                     masks_path=paths["masks"],
+                     extra={k: v for k, v in cam.items() if k not in known})
 
 
 def _as_transform(value, where: Path) -> np.ndarray:

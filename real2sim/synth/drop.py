@@ -8,7 +8,8 @@ the table are discarded and, when too few remain, the whole drop is retried.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -31,18 +32,29 @@ class DropResult:
     settle_s: float
     at_rest: bool
     attempts: int
+    support: list = field(default_factory=list)  # per kept object: "table" | "bin" | kept index
+    max_penetration_m: float = 0.0  # deepest contact at rest (hulls), metres
 
 
-def drop_objects(shapes: list[Shape], rng: np.random.Generator, cfg: SynthConfig) -> DropResult:
-    """Spawn `shapes` above the table, drop them, return the resting poses of those kept."""
-    want = min(cfg.min_objects, len(shapes))
+def drop_objects(shapes: list[Shape], rng: np.random.Generator, cfg: SynthConfig,
+                 spawn: Callable[[np.random.Generator], np.ndarray] | None = None,
+                 statics: Sequence = (), keep: Callable[[np.ndarray], bool] | None = None,
+                 min_kept: int | None = None) -> DropResult:
+    """Spawn `shapes` above the table (spawn(rng), default spawn_poses), drop them among the
+    static boxes `statics` (layouts.StaticPart with collides), return the resting poses of
+    those kept (keep(pose), default on the table top)."""
+    want = min(cfg.min_objects if min_kept is None else min_kept, len(shapes))
+    spawn = spawn or (lambda r: spawn_poses(shapes, r, cfg))
+    keep = keep or (lambda pose: _is_on_table(pose, cfg))
     best = None
     for attempt in range(1, cfg.redrop_attempts + 2):
-        start = spawn_poses(shapes, rng, cfg)
-        poses, settle_s, at_rest = simulate_poses(shapes, start, cfg, cfg.max_settle_s,
-                                                  stop_at_rest=True)
-        kept = [i for i, p in enumerate(poses) if _is_on_table(p, cfg)]
-        result = DropResult(kept, poses[kept], settle_s, at_rest, attempt)
+        model = build_drop_model(shapes, spawn(rng), cfg, statics)
+        data = mujoco.MjData(model)
+        settle_s, at_rest = settle(model, data, len(shapes), cfg, cfg.max_settle_s, True)
+        poses = _read_poses(data, len(shapes))
+        kept = [i for i, p in enumerate(poses) if keep(p)]
+        support, penetration = contact_supports(model, data, kept)
+        result = DropResult(kept, poses[kept], settle_s, at_rest, attempt, support, penetration)
         if len(kept) >= want:
             return result
         if best is None or len(kept) > len(best.kept):
@@ -55,27 +67,14 @@ def drop_objects(shapes: list[Shape], rng: np.random.Generator, cfg: SynthConfig
 
 
 def spawn_poses(shapes: list[Shape], rng: np.random.Generator, cfg: SynthConfig) -> np.ndarray:
-    """(N, 4, 4) world_from_object start poses: random orientation, random xy in the spawn
-    area, z high enough to clear the table and every earlier object overlapping in xy."""
-    poses = np.tile(np.eye(4), (len(shapes), 1, 1))
-    radii = [float(np.linalg.norm(s.mesh.vertices, axis=1).max()) for s in shapes]
-    tops: list[tuple[np.ndarray, float, float]] = []  # (xy, radius, top z)
+    """(N, 4, 4) world_from_object start poses: random orientation (thin objects flat),
+    random xy in the spawn area, z high enough to clear the table and every earlier object
+    overlapping in xy."""
+    from real2sim.synth.layouts import scatter_poses
+
     hx, hy = cfg.spawn_half_extent_m
-    for i, shape in enumerate(shapes):
-        quat = rng.normal(size=4)
-        quat /= np.linalg.norm(quat)
-        xy = rng.uniform([-hx, -hy], [hx, hy])
-        floor_z = 0.0
-        for other_xy, other_r, other_top in tops:
-            if np.linalg.norm(xy - other_xy) < radii[i] + other_r:
-                floor_z = max(floor_z, other_top)
-        z = floor_z + cfg.drop_gap_m + radii[i]
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, quat)
-        poses[i, :3, :3] = rot.reshape(3, 3)
-        poses[i, :3, 3] = [xy[0], xy[1], z]
-        tops.append((xy, radii[i], z + radii[i]))
-    return poses
+    return scatter_poses(shapes, rng, lambda r, k: r.uniform([-hx, -hy], [hx, hy]),
+                         gap_m=cfg.drop_gap_m)
 
 
 def simulate_poses(shapes: list[Shape], world_from_object: np.ndarray, cfg: SynthConfig,
@@ -88,6 +87,13 @@ def simulate_poses(shapes: list[Shape], world_from_object: np.ndarray, cfg: Synt
     """
     model = build_drop_model(shapes, world_from_object, cfg)
     data = mujoco.MjData(model)
+    elapsed_s, at_rest = settle(model, data, len(shapes), cfg, seconds, stop_at_rest)
+    return _read_poses(data, len(shapes)), elapsed_s, at_rest
+
+
+def settle(model: mujoco.MjModel, data: mujoco.MjData, n_bodies: int, cfg: SynthConfig,
+           seconds: float, stop_at_rest: bool) -> tuple[float, bool]:
+    """Step data in place; returns (simulated seconds, at_rest) as simulate_poses does."""
     check_every = max(1, int(round(0.02 / cfg.timestep_s)))
     hold_steps = int(round(cfg.rest_hold_s / cfg.timestep_s))
     min_steps = int(round(cfg.min_settle_s / cfg.timestep_s))
@@ -100,17 +106,57 @@ def simulate_poses(shapes: list[Shape], world_from_object: np.ndarray, cfg: Synt
         if not np.all(np.isfinite(data.qpos)):
             raise SimulationError("synth drop: the simulation diverged (NaN); lower timestep_s "
                                   "in the synth config")
-        if not _moved_little(anchor, data.qpos, len(shapes), cfg):
+        if not _moved_little(anchor, data.qpos, n_bodies, cfg):
             anchor, anchor_step = data.qpos.copy(), step
         at_rest = step - anchor_step >= hold_steps
         if stop_at_rest and step >= min_steps and at_rest:
             break
-    return _read_poses(data, len(shapes)), step * cfg.timestep_s, at_rest
+    return step * cfg.timestep_s, at_rest
 
 
-def build_drop_model(shapes: list[Shape], world_from_object: np.ndarray,
-                     cfg: SynthConfig) -> mujoco.MjModel:
-    """A MuJoCo model: static table box (top at z = 0) and one free body per shape."""
+def contact_supports(model: mujoco.MjModel, data: mujoco.MjData,
+                     kept: list[int]) -> tuple[list, float]:
+    """What each kept body rests on: the table, the bin or the kept object pushing it up the
+    most (summed vertical contact force), and the deepest contact penetration in metres."""
+    mujoco.mj_forward(model, data)
+    up = np.zeros((model.nbody, model.nbody))  # up[i, j]: upward force of body j on body i
+    force = np.zeros(6)
+    deepest = 0.0
+    for c in range(data.ncon):
+        contact = data.contact[c]
+        deepest = max(deepest, -float(contact.dist))
+        mujoco.mj_contactForce(model, data, c, force)
+        normal_z = float(contact.frame[2]) * force[0]  # on geom2, along the normal 1 -> 2
+        b1, b2 = model.geom_bodyid[contact.geom1], model.geom_bodyid[contact.geom2]
+        up[b2, b1] += normal_z
+        up[b1, b2] -= normal_z
+    body_of = {i: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"object_{i:02d}")
+               for i in kept}
+    index_of = {body: k for k, body in enumerate(body_of.values())}
+    support = []
+    for i in kept:
+        pushes = up[body_of[i]]
+        best = int(np.argmax(pushes))
+        if best in index_of and pushes[best] > 0:
+            support.append(index_of[best])
+        else:
+            world_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == 0]
+            on_bin = any(_touches(data, body_of[i], g, model) for g in world_geoms
+                         if model.geom(g).name.startswith("bin"))
+            support.append("bin" if on_bin else "table")
+    return support, deepest
+
+
+def _touches(data: mujoco.MjData, body: int, geom: int, model: mujoco.MjModel) -> bool:
+    return any((c.geom1 == geom and model.geom_bodyid[c.geom2] == body) or
+               (c.geom2 == geom and model.geom_bodyid[c.geom1] == body)
+               for c in data.contact[:data.ncon])
+
+
+def build_drop_model(shapes: list[Shape], world_from_object: np.ndarray, cfg: SynthConfig,
+                     statics: Sequence = ()) -> mujoco.MjModel:
+    """A MuJoCo model: static table box (top at z = 0), the colliding static boxes (bins)
+    and one free body per shape."""
     spec = mujoco.MjSpec()
     spec.modelname = "synth_drop"
     spec.option.timestep = cfg.timestep_s
@@ -124,6 +170,16 @@ def build_drop_model(shapes: list[Shape], world_from_object: np.ndarray,
     table.size = [sx / 2, sy / 2, thickness / 2]
     table.pos = [0.0, 0.0, -thickness / 2]
     table.friction = [cfg.friction, 0.005, 0.0005]
+    for part in statics:
+        if part.collides:
+            geom = spec.worldbody.add_geom()
+            geom.name, geom.type = part.name, mujoco.mjtGeom.mjGEOM_BOX
+            geom.size = [v / 2 for v in part.size_m]
+            geom.pos = part.table_from_part[:3, 3].tolist()
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(part.table_from_part[:3, :3]).ravel())
+            geom.quat = quat.tolist()
+            geom.friction = [cfg.friction, 0.005, 0.0005]
     for i, (shape, pose) in enumerate(zip(shapes, world_from_object)):
         name = f"object_{i:02d}"
         mesh = spec.add_mesh()

@@ -13,22 +13,28 @@ from real2sim.synth.config import SynthConfig
 
 
 def corrupt_depth(depth_m: np.ndarray, fx: float, seed: int | np.random.SeedSequence,
-                  cfg: SynthConfig) -> np.ndarray:
+                  cfg: SynthConfig, dropout: np.ndarray | None = None) -> np.ndarray:
     """depth_m: (H, W) float32 metres, 0 = no data -> corrupted (H, W) float32 copy.
 
-    fx: focal length in pixels (sets the disparity quantisation step).
+    fx: focal length in pixels (sets the disparity quantisation step). dropout: (H, W)
+    float32 chance per pixel that the material loses it (dark / shiny), applied as blotches
+    after the holes; depth nearer than cfg.min_range_m reads 0 (sensor minimum range).
     """
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     # children by explicit spawn keys: SeedSequence.spawn() would mutate `seed`
     streams = [np.random.default_rng(np.random.SeedSequence(
-        root.entropy, spawn_key=(*root.spawn_key, i))) for i in range(3)]
+        root.entropy, spawn_key=(*root.spawn_key, i))) for i in range(4)]
     out = np.asarray(depth_m, np.float32).copy()
+    if cfg.min_range_m > 0:
+        out[out < cfg.min_range_m] = 0.0
     if cfg.noise_edges:
         out = add_edge_artefacts(out, streams[0], cfg)
     if cfg.noise_axial:
         out = add_axial_noise(out, streams[1], cfg)
     if cfg.noise_holes:
         out = add_holes(out, streams[2], cfg)
+    if dropout is not None and cfg.noise_holes:
+        out = add_material_dropout(out, dropout, streams[3])
     if cfg.noise_quantise:
         out = quantise_depth(out, fx, cfg)
     return out
@@ -68,7 +74,7 @@ def add_axial_noise(depth_m: np.ndarray, rng: np.random.Generator,
     """Gaussian noise with std axial_coeff_per_m x depth^2 on valid pixels (zeros stay 0)."""
     valid = depth_m > 0
     noise = rng.standard_normal(depth_m.shape).astype(np.float32)
-    std = np.float32(cfg.axial_coeff_per_m) * depth_m * depth_m
+    std = np.float32(cfg.axial_coeff_per_m) * depth_m * depth_m + np.float32(cfg.axial_const_m)
     out = np.where(valid, depth_m + noise * std, 0.0).astype(np.float32)
     return np.where(valid, np.maximum(out, 1e-4), 0.0).astype(np.float32)
 
@@ -88,6 +94,19 @@ def add_holes(depth_m: np.ndarray, rng: np.random.Generator, cfg: SynthConfig) -
         dy, dx = rows - cy, cols - cx
         u, v = (c * dx + s * dy) / max(ax, 0.5), (-s * dx + c * dy) / max(ay, 0.5)
         out[u * u + v * v <= 1.0] = 0.0
+    return out
+
+
+def add_material_dropout(depth_m: np.ndarray, dropout: np.ndarray,
+                         rng: np.random.Generator) -> np.ndarray:
+    """Zero pixels where a smooth random field (blotches ~8 px) falls below `dropout`, so a
+    dark object loses patches of its depth, not salt-and-pepper pixels."""
+    h, w = depth_m.shape
+    coarse = rng.random((h // 8 + 2, w // 8 + 2)).astype(np.float32)
+    field = ndimage.zoom(coarse, 8, order=1)[:h, :w]
+    field = field + 0.15 * rng.random((h, w), dtype=np.float32)  # ragged blotch borders
+    out = depth_m.copy()
+    out[field / 1.15 < dropout] = 0.0
     return out
 
 

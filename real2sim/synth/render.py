@@ -1,9 +1,12 @@
 """Ray-cast RGB-D views of a synthetic scene with open3d (CPU, no OpenGL).
 
 One RaycastingScene per scene is reused for every view. Geometry ids: 0 the table box,
-1 the floor, 2 + k object k, so the instance label (0 table/background, k + 1 object k) is
-geometry_id - 1 for objects. Colour is Lambertian under one directional light with cast
-shadows plus ambient; the table gets a procedural wood grain.
+1 the floor, then the static background boxes (bins, distractors), then the objects, so the
+instance label is 0 for everything but objects (k + 1 for object k). Colour: albedo from
+synth.appearance (table texture, object materials) x (ambient + key light x cast shadow),
+a Blinn-Phong highlight on shiny materials, the light's tint and a per-view exposure. A mesh
+given for one view only (the edge layout's gripper) is ray-cast in its own small scene and
+composited by depth; it casts no shadow.
 """
 from __future__ import annotations
 
@@ -13,62 +16,44 @@ import open3d as o3d
 import numpy as np
 import trimesh
 
+from real2sim.synth.appearance import Lighting, Material, lookup_texture, pattern_albedo
 from real2sim.synth.config import SynthConfig
 from real2sim.types import CameraIntrinsics
 
-_LIGHT_DIR_WORLD = (np.array([0.35, -0.45, 1.0]) / np.linalg.norm([0.35, -0.45, 1.0])).astype(np.float32)
-_AMBIENT = 0.35
 _SHADOW_FACTOR = 0.35  # diffuse light left in shadow (indirect light)
-_FLOOR_RGB = np.array([0.33, 0.33, 0.36], np.float32)
-_WOOD_TEXEL_M = 0.0015  # table texture resolution (~1 px at 0.9 m)
-_TABLE_ID, _FLOOR_ID, _FIRST_OBJECT_ID = 0, 1, 2
-# YCB-like base colours (8-bit RGB): red, yellow, blue, green, white, brown, orange, ...
-PALETTE = np.array([[200, 40, 35], [235, 200, 40], [40, 80, 180], [50, 150, 70],
-                    [225, 225, 215], [130, 85, 50], [235, 120, 30], [120, 50, 140],
-                    [40, 40, 45], [90, 170, 200], [210, 110, 150], [160, 160, 160]])
+_TABLE_ID, _FLOOR_ID = 0, 1
+# surface codes of RenderedView.surface
+SURFACE_NONE, SURFACE_TABLE, SURFACE_FLOOR, SURFACE_STATIC, SURFACE_VIEW_EXTRA, \
+    SURFACE_OBJECT = range(6)
 
 
 @dataclass
 class RenderedView:
     """color: (H, W, 3) uint8; depth_m: (H, W) float32 metres, 0 = no hit;
-    masks: (H, W) uint8, 0 table/background, k + 1 object k."""
+    masks: (H, W) uint8, 0 table/background, k + 1 object k; surface: (H, W) uint8 SURFACE_*
+    code of what each pixel sees; dropout: (H, W) float32 chance the sensor loses the pixel
+    (dark and shiny materials)."""
 
     color: np.ndarray
     depth_m: np.ndarray
     masks: np.ndarray
+    surface: np.ndarray
+    dropout: np.ndarray
 
 
-def make_intrinsics(cfg: SynthConfig) -> CameraIntrinsics:
-    """D435-like pinhole at cfg.width x cfg.height; fx, fy given at 640x480 and scaled."""
-    scale = cfg.width / 640.0
-    return CameraIntrinsics(cfg.fx * scale, cfg.fy * cfg.height / 480.0,
-                            (cfg.width - 1) / 2.0, (cfg.height - 1) / 2.0, cfg.width, cfg.height)
+@dataclass
+class SceneLook:
+    """Everything about colour: per object material and object_from_table (4, 4) (pattern
+    lookups) and face_rgb ((F, 3) uint8 or None); statics_rgb (S, 3) float32; table texture
+    (Ty, Tx, 3) float32; floor_rgb (3,); lighting."""
 
-
-def sample_object_colors(rng: np.random.Generator, n_objects: int) -> np.ndarray:
-    """(N, 3) uint8 colours: distinct palette entries with a small seeded jitter."""
-    order = rng.permutation(len(PALETTE))
-    picks = PALETTE[order[np.arange(n_objects) % len(PALETTE)]]
-    jitter = rng.integers(-15, 16, size=picks.shape)
-    return np.clip(picks + jitter, 0, 255).astype(np.uint8)
-
-
-def sample_cameras(rng: np.random.Generator, n_views: int, cfg: SynthConfig) -> np.ndarray:
-    """(V, 4, 4) world_from_cam: views spread evenly around the table (azimuth), at random
-    distance and elevation in the configured ranges, looking at the table centre."""
-    offset = rng.uniform(0.0, 2 * np.pi)
-    poses = np.empty((n_views, 4, 4))
-    for v in range(n_views):
-        azimuth = offset + 2 * np.pi * v / n_views + np.deg2rad(
-            rng.uniform(-cfg.azimuth_jitter_deg, cfg.azimuth_jitter_deg))
-        elevation = np.deg2rad(rng.uniform(*cfg.elevation_range_deg))
-        distance = rng.uniform(*cfg.distance_range_m)
-        target = np.array([*rng.uniform(-cfg.target_jitter_m, cfg.target_jitter_m, 2), 0.0])
-        eye = target + distance * np.array([np.cos(elevation) * np.cos(azimuth),
-                                            np.cos(elevation) * np.sin(azimuth),
-                                            np.sin(elevation)])
-        poses[v] = look_at(eye, target)
-    return poses
+    materials: list[Material]
+    object_from_table: list[np.ndarray]
+    face_rgb: list[np.ndarray | None]
+    statics_rgb: np.ndarray
+    table_texture: np.ndarray
+    floor_rgb: np.ndarray
+    lighting: Lighting
 
 
 def look_at(eye_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
@@ -84,16 +69,21 @@ def look_at(eye_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
     return pose
 
 
-class SceneRaycaster:
-    """Holds one open3d RaycastingScene for a scene and renders views of it.
+def _add(scene, mesh: trimesh.Trimesh) -> None:
+    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
+                        o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
 
-    meshes_world: object meshes in world coordinates; colors: (N, 3) uint8 per object;
-    wood_seed: picks the table's grain phase and tint.
+
+class SceneRaycaster:
+    """One open3d RaycastingScene of a scene; renders its views.
+
+    meshes_table: object meshes in the table frame; statics_table: background meshes (bin
+    parts, distractors) in the table frame; look: their colours and the lighting.
     """
 
-    def __init__(self, meshes_world: list[trimesh.Trimesh], colors: np.ndarray,
-                 cfg: SynthConfig, wood_seed: int):
-        self.cfg = cfg
+    def __init__(self, meshes_table: list[trimesh.Trimesh],
+                 statics_table: list[trimesh.Trimesh], look: SceneLook, cfg: SynthConfig):
+        self.cfg, self.look = cfg, look
         self.scene = o3d.t.geometry.RaycastingScene(nthreads=1)  # one per worker process
         sx, sy, thickness = cfg.table_size_m
         table = trimesh.creation.box((sx, sy, thickness))
@@ -102,43 +92,88 @@ class SceneRaycaster:
         floor = trimesh.Trimesh([[-half, -half, 0], [half, -half, 0], [half, half, 0],
                                  [-half, half, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
         floor.apply_translation([0.0, 0.0, -cfg.floor_below_m])
-        for mesh in [table, floor, *meshes_world]:
-            self.scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                                     o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
-        self.albedo_objects = np.asarray(colors, np.float32).reshape(-1, 3) / np.float32(255.0)
-        self._wood_texture = self._make_wood_texture(np.random.default_rng(wood_seed))
+        for mesh in [table, floor, *statics_table, *meshes_table]:
+            _add(self.scene, mesh)
+        self.first_object_id = 2 + len(statics_table)
+        self.n_objects = len(meshes_table)
         self._dirs_key: CameraIntrinsics | None = None
         self._dirs = np.empty((0, 3), np.float32)
 
-    def render(self, world_from_cam: np.ndarray, intrinsics: CameraIntrinsics,
-               rng: np.random.Generator) -> RenderedView:
-        """Noise-free depth and masks, colour with seeded sensor noise (cfg.color_noise_std)."""
+    def render(self, table_from_cam: np.ndarray, intrinsics: CameraIntrinsics,
+               rng: np.random.Generator, extra: trimesh.Trimesh | None = None,
+               extra_rgb: np.ndarray | None = None) -> RenderedView:
+        """Noise-free depth, masks and surface codes; colour with seeded sensor noise.
+        extra: a mesh (table frame) seen in this view only, albedo extra_rgb (3,)."""
         h, w = intrinsics.height, intrinsics.width
-        rot = world_from_cam[:3, :3].astype(np.float32)
-        dirs_world = self._pixel_dirs_cam(intrinsics) @ rot.T  # (H*W, 3), camera z = 1
+        rot = table_from_cam[:3, :3].astype(np.float32)
         rays = np.empty((h * w, 6), np.float32)
-        rays[:, :3] = world_from_cam[:3, 3]
-        rays[:, 3:] = dirs_world
+        rays[:, :3] = table_from_cam[:3, 3]
+        rays[:, 3:] = self._pixel_dirs_cam(intrinsics) @ rot.T  # (H*W, 3), camera z = 1
         hits = self.scene.cast_rays(o3d.core.Tensor(rays), nthreads=1)
         t_hit = hits["t_hit"].numpy().reshape(-1)
-        valid = np.isfinite(t_hit)
-        idx = np.flatnonzero(valid)
-        gid = hits["geometry_ids"].numpy().reshape(-1)[idx].astype(np.int64)
+        gid = hits["geometry_ids"].numpy().reshape(-1).astype(np.int64)
+        prim = hits["primitive_ids"].numpy().reshape(-1).astype(np.int64)
+        normals = hits["primitive_normals"].numpy().reshape(-1, 3)
+        if extra is not None:
+            side = o3d.t.geometry.RaycastingScene(nthreads=1)
+            _add(side, extra)
+            near = side.cast_rays(o3d.core.Tensor(rays), nthreads=1)
+            t_near = near["t_hit"].numpy().reshape(-1)
+            closer = np.isfinite(t_near) & ~(t_near >= t_hit)
+            t_hit = np.where(closer, t_near, t_hit)
+            gid[closer] = -1  # -1: the view's extra mesh
+            normals[closer] = near["primitive_normals"].numpy().reshape(-1, 3)[closer]
+        idx = np.flatnonzero(np.isfinite(t_hit))
         # camera-frame z of every ray direction is 1, so t_hit is the depth itself
         depth = np.zeros(h * w, np.float32)
         depth[idx] = t_hit[idx]
+        g = gid[idx]
         masks = np.zeros(h * w, np.uint8)
-        masks[idx] = np.where(gid >= _FIRST_OBJECT_ID, gid - (_FIRST_OBJECT_ID - 1), 0)
-        normals = hits["primitive_normals"].numpy().reshape(-1, 3)[idx]
-        shade = self._shade(rays[idx], t_hit[idx], gid, normals)  # (n_valid, 3) in [0, 1]
+        masks[idx] = np.where(g >= self.first_object_id, g - (self.first_object_id - 1), 0)
+        surface = np.zeros(h * w, np.uint8)
+        surface[idx] = self._surface_codes(g)
         color = np.zeros((h * w, 3), np.float32)
-        color[idx] = shade * 255.0
+        dropout = np.zeros(h * w, np.float32)
+        color[idx], dropout[idx] = self._shade(rays[idx], t_hit[idx], g, prim[idx],
+                                               normals[idx], extra_rgb)
+        color *= np.float32(rng.uniform(0.85, 1.15) * 255.0)  # exposure
         if self.cfg.color_noise_std > 0:
             color += rng.standard_normal(color.shape, dtype=np.float32) * np.float32(
                 self.cfg.color_noise_std)
         return RenderedView(
             color=np.clip(np.rint(color), 0, 255).astype(np.uint8).reshape(h, w, 3),
-            depth_m=depth.reshape(h, w), masks=masks.reshape(h, w))
+            depth_m=depth.reshape(h, w), masks=masks.reshape(h, w),
+            surface=surface.reshape(h, w), dropout=dropout.reshape(h, w))
+
+    def amodal_counts(self, table_from_cam: np.ndarray, intrinsics: CameraIntrinsics,
+                      stride: int, margin: int) -> np.ndarray:
+        """(N,) lattice rays (every `stride` pixels, image grown by `margin` pixels on each
+        side) that pass through each object, occluded or not."""
+        cols = np.arange(-margin, intrinsics.width + margin, stride, dtype=np.float32)
+        rows = np.arange(-margin, intrinsics.height + margin, stride, dtype=np.float32)
+        uu, vv = np.meshgrid(cols, rows)
+        dirs = np.stack([(uu - intrinsics.cx) / intrinsics.fx, (vv - intrinsics.cy)
+                         / intrinsics.fy, np.ones_like(uu)], -1).reshape(-1, 3)
+        rays = np.empty((len(dirs), 6), np.float32)
+        rays[:, :3] = table_from_cam[:3, 3]
+        rays[:, 3:] = dirs @ table_from_cam[:3, :3].T.astype(np.float32)
+        found = self.scene.list_intersections(o3d.core.Tensor(rays), nthreads=1)
+        splits = found["ray_splits"].numpy().astype(np.int64)
+        ray_of = np.repeat(np.arange(len(rays)), np.diff(splits))
+        gids = found["geometry_ids"].numpy().astype(np.int64)
+        on_object = gids >= self.first_object_id
+        pairs = np.unique(np.stack([ray_of[on_object], gids[on_object]], 1), axis=0)
+        return np.bincount(pairs[:, 1] - self.first_object_id,
+                           minlength=self.n_objects)[:self.n_objects] if len(pairs) else \
+            np.zeros(self.n_objects, np.int64)
+
+    def _surface_codes(self, g: np.ndarray) -> np.ndarray:
+        codes = np.full(len(g), SURFACE_STATIC, np.uint8)
+        codes[g == _TABLE_ID] = SURFACE_TABLE
+        codes[g == _FLOOR_ID] = SURFACE_FLOOR
+        codes[g == -1] = SURFACE_VIEW_EXTRA
+        codes[g >= self.first_object_id] = SURFACE_OBJECT
+        return codes
 
     def _pixel_dirs_cam(self, intrinsics: CameraIntrinsics) -> np.ndarray:
         """(H*W, 3) float32 camera-frame ray directions through pixel centres, z = 1."""
@@ -151,52 +186,70 @@ class SceneRaycaster:
             self._dirs, self._dirs_key = dirs.reshape(-1, 3).astype(np.float32), intrinsics
         return self._dirs
 
-    def _shade(self, rays: np.ndarray, t_hit: np.ndarray, gid: np.ndarray,
-               normals: np.ndarray) -> np.ndarray:
-        """Colour of hit pixels: albedo x (ambient + diffuse x shadow). All inputs are for the
-        n hit pixels: rays (n, 6) world, t_hit (n,), gid (n,), normals (n, 3) world."""
+    def _albedo(self, points: np.ndarray, g: np.ndarray, prim: np.ndarray,
+                extra_rgb: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, 3) albedo, (n,) specular strength, (n,) dropout chance of the hit pixels."""
+        look = self.look
+        albedo = np.empty((len(g), 3), np.float32)
+        albedo[:] = look.floor_rgb
+        specular, dropout = np.zeros(len(g), np.float32), np.zeros(len(g), np.float32)
+        on_table = g == _TABLE_ID
+        albedo[on_table] = lookup_texture(look.table_texture, points[on_table],
+                                          self.cfg.table_size_m[:2])
+        for s, rgb in enumerate(look.statics_rgb):
+            albedo[g == 2 + s] = rgb
+        albedo[g == -1] = extra_rgb if extra_rgb is not None else 0.3
+        for k, material in enumerate(look.materials):
+            sel = np.flatnonzero(g == self.first_object_id + k)
+            if not len(sel):
+                continue
+            if material.kind == "native" and look.face_rgb[k] is not None:
+                albedo[sel] = look.face_rgb[k][prim[sel]] / np.float32(255.0)
+            elif material.kind == "pattern":
+                pts = points[sel] @ look.object_from_table[k][:3, :3].T.astype(np.float32) \
+                    + look.object_from_table[k][:3, 3].astype(np.float32)
+                albedo[sel] = pattern_albedo(material, pts)
+            elif material.kind == "table":
+                albedo[sel] = lookup_texture(look.table_texture, points[sel],
+                                             self.cfg.table_size_m[:2])
+            else:
+                albedo[sel] = material.rgb
+            specular[sel], dropout[sel] = material.specular, material.dropout
+        return albedo, specular, dropout
+
+    def _shade(self, rays, t_hit, g, prim, normals, extra_rgb):
+        """(n, 3) colour in [0, ~1] and (n,) dropout chance of the n hit pixels; rays (n, 6)
+        table frame, t_hit (n,), g (n,) geometry ids, prim (n,) triangle ids, normals (n, 3)."""
+        light = self.look.lighting
+        light_dir = light.direction_table.astype(np.float32)
         dirs = rays[:, 3:]
         facing = np.einsum("ij,ij->i", normals, dirs) > 0
         normals = np.where(facing[:, None], -normals, normals)  # light the side the camera sees
-        points = rays[:, :3] + t_hit[:, None] * dirs  # (n, 3) world
-        albedo = np.empty((len(gid), 3), np.float32)
-        albedo[:] = _FLOOR_RGB
-        on_table = gid == _TABLE_ID
-        albedo[on_table] = self._wood_albedo(points[on_table])
-        on_object = gid >= _FIRST_OBJECT_ID
-        albedo[on_object] = self.albedo_objects[gid[on_object] - _FIRST_OBJECT_ID]
-        diffuse = np.clip(normals @ _LIGHT_DIR_WORLD.astype(np.float32), 0.0, None)
+        points = rays[:, :3] + t_hit[:, None] * dirs  # (n, 3) table frame
+        albedo, specular, dropout = self._albedo(points, g, prim, extra_rgb)
+        diffuse = np.clip(normals @ light_dir, 0.0, None)
         lit = np.flatnonzero(diffuse > 0)
         if len(lit):
             shadow_rays = np.empty((len(lit), 6), np.float32)
             shadow_rays[:, :3] = points[lit] + 1e-4 * normals[lit]
-            shadow_rays[:, 3:] = _LIGHT_DIR_WORLD
+            shadow_rays[:, 3:] = light_dir
             blocked = np.isfinite(self.scene.cast_rays(
                 o3d.core.Tensor(shadow_rays), nthreads=1)["t_hit"].numpy())
             diffuse[lit[blocked]] *= _SHADOW_FACTOR
-        intensity = _AMBIENT + (1.0 - _AMBIENT) * diffuse
-        return albedo * intensity[:, None]
-
-    def _wood_albedo(self, points_world: np.ndarray) -> np.ndarray:
-        """(N, 3) wood colour looked up in the grain texture (nearest texel)."""
-        tex = self._wood_texture
-        sx, sy, _ = self.cfg.table_size_m
-        col = ((points_world[:, 0] + sx / 2) / _WOOD_TEXEL_M).astype(np.int64)
-        row = ((points_world[:, 1] + sy / 2) / _WOOD_TEXEL_M).astype(np.int64)
-        return tex[np.clip(row, 0, tex.shape[0] - 1), np.clip(col, 0, tex.shape[1] - 1)]
-
-    def _make_wood_texture(self, rng: np.random.Generator) -> np.ndarray:
-        """(Ty, Tx, 3) float32 table albedo: grain stripes along x that wobble, plus a fine
-        streak and per-plank tint, at _WOOD_TEXEL_M per texel."""
-        sx, sy, _ = self.cfg.table_size_m
-        x = np.arange(int(np.ceil(sx / _WOOD_TEXEL_M)), dtype=np.float32) * _WOOD_TEXEL_M
-        y = np.arange(int(np.ceil(sy / _WOOD_TEXEL_M)), dtype=np.float32) * _WOOD_TEXEL_M
-        xx, yy = np.meshgrid(x, y)
-        p = rng.uniform(0, 2 * np.pi, size=3).astype(np.float32)
-        wobble = 0.015 * np.sin(7.0 * xx + p[0]) + 0.004 * np.sin(23.0 * xx + p[1])
-        grain = np.sin(2 * np.pi * (yy + wobble) / 0.028 + p[2]) ** 3  # ~3 cm soft stripes
-        streak = np.sin(2 * np.pi * (yy + 0.3 * wobble) / 0.0071)
-        plank = rng.uniform(0.92, 1.05, size=int(sy / 0.12) + 1)[(yy / 0.12).astype(int)]
-        tone = (0.9 + 0.07 * grain + 0.015 * streak) * plank
-        rgb = np.array([0.62, 0.44, 0.27]) * rng.uniform(0.85, 1.1)
-        return (rgb[None, None, :] * tone[..., None]).astype(np.float32)
+        intensity = light.ambient + light.key * diffuse
+        color = albedo * intensity[:, None]
+        shiny = np.flatnonzero(specular > 0)
+        if len(shiny):
+            view = -dirs[shiny] / np.linalg.norm(dirs[shiny], axis=1, keepdims=True)
+            half = view + light_dir
+            half /= np.linalg.norm(half, axis=1, keepdims=True)
+            ids = g[shiny] - self.first_object_id
+            power = np.array([self.look.materials[i].shininess for i in ids], np.float32)
+            highlight = np.clip(np.einsum("ij,ij->i", normals[shiny], half), 0, 1) ** power
+            highlight *= (diffuse[shiny] > 0.1 * light.key)
+            color[shiny] += (specular[shiny] * light.key * highlight)[:, None]
+            # dark materials drop everywhere; shiny ones where the highlight saturates
+            keep_dark = np.array([self.look.materials[i].kind == "dark" for i in ids])
+            dropout[shiny] = np.where(keep_dark, dropout[shiny],
+                                      dropout[shiny] * (highlight > 0.35))
+        return color * light.tint, dropout

@@ -22,14 +22,24 @@ KNOWN_MESH_SYMMETRY = {"005_tomato_soup_can": "axial_z", "002_master_chef_can": 
 _SEGMENTS = 32  # facets around round shapes; enough for 640x480 silhouettes
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Shape:
     """kind: family name or "mesh:<file stem>"; mesh: watertight, object frame, metres;
-    symmetry: "none" | "axial_z" | "spherical"."""
+    symmetry: "none" | "axial_z" | "spherical"; family: the library family it was drawn from
+    ("procedural", "thin", "ycb", an index.json category, ...); split: "train" | "heldout";
+    face_rgb: (F, 3) uint8 baked colour per face of `mesh` or None."""
 
     kind: str
     mesh: trimesh.Trimesh
     symmetry: str
+    family: str = "procedural"
+    split: str = "train"
+    face_rgb: np.ndarray | None = None
+
+    @property
+    def thin(self) -> bool:
+        """A flat object 5-15 mm at its thinnest (books, lids, plates, markers lying)."""
+        return bool(0.004 <= float(self.mesh.extents.min()) <= 0.016)
 
 
 def make_shape(family: str, rng: np.random.Generator) -> Shape:
@@ -156,14 +166,32 @@ def load_library_mesh(path: str, max_faces: int) -> Shape:
     if len(mesh.faces) == 0 or mesh.extents.max() > 2.0:
         raise InputFileError(f"{path}: empty mesh or larger than 2 m ({mesh.extents.max():.3g});"
                              " meshes must be in metres")
+    source = mesh
     mesh = repair_mesh(mesh, what=path)
     if len(mesh.faces) > max_faces:
         reduced = _decimate(mesh, max_faces)
         if reduced.is_watertight and reduced.is_volume:
             mesh = reduced  # else keep the full mesh: correctness beats file size
     stem = Path(path).stem
-    return Shape(kind=f"mesh:{stem}", mesh=finalise_mesh(mesh, path),
-                 symmetry=KNOWN_MESH_SYMMETRY.get(stem, "none"))
+    final = finalise_mesh(mesh, path)
+    return Shape(kind=f"mesh:{stem}", mesh=final, symmetry=KNOWN_MESH_SYMMETRY.get(stem, "none"),
+                 face_rgb=_transfer_face_colors(source, final))
+
+
+def _transfer_face_colors(source: trimesh.Trimesh, final: trimesh.Trimesh) -> np.ndarray | None:
+    """(F, 3) uint8 colours of final's faces from the nearest source vertex colours, or None
+    when the file has no vertex colours (or only one grey)."""
+    colors = getattr(source.visual, "vertex_colors", None)
+    if colors is None or len(colors) != len(source.vertices):
+        return None
+    rgb = np.asarray(colors)[:, :3]
+    if np.ptp(rgb, axis=0).max() < 8:
+        return None  # one flat colour (e.g. the grey 160 of meshes without a texture)
+    from scipy.spatial import cKDTree
+
+    centred = source.vertices - source.bounds.mean(axis=0)  # finalise_mesh centres likewise
+    _, nearest = cKDTree(centred).query(final.triangles_center)
+    return rgb[nearest].astype(np.uint8)
 
 
 def repair_mesh(mesh: trimesh.Trimesh, what: str = "mesh",

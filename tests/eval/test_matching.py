@@ -63,7 +63,7 @@ def data_dir(tmp_path):
     _write_scene(root, "scene_00000", 2)
     _write_scene(root, "scene_00001", 1)  # one view only: not countable
     (root / "dataset.json").write_text(json.dumps(
-        {"format": "real2sim-synth", "version": 1, "seed": 0, "scenes": 2, "views": 2,
+        {"format": "real2sim-synth", "version": 2, "seed": 0, "scenes": 2, "views": 2,
          "config": {}}))
     return root
 

@@ -68,7 +68,7 @@ def _ray_cast(gt_from_cam, gt_from_object):
 def _write_dataset(root):
     (root / "scene_00000" / "meshes").mkdir(parents=True)
     (root / "dataset.json").write_text(json.dumps(
-        {"format": "real2sim-synth", "version": 1, "seed": 0, "scenes": 1, "views": 1,
+        {"format": "real2sim-synth", "version": 2, "seed": 0, "scenes": 1, "views": 1,
          "config": {}}))
     trimesh.creation.box(BOX_EXTENTS).export(root / "scene_00000" / "meshes" / "object_00.obj")
     (root / "scene_00000" / "scene.json").write_text(json.dumps({

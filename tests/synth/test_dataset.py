@@ -10,7 +10,7 @@ from real2sim.errors import DataError
 from real2sim.synth.dataset import load_dataset
 
 
-def _write_tiny(root, version=1):
+def _write_tiny(root, version=2):
     root.mkdir()
     (root / "dataset.json").write_text(json.dumps(
         {"format": "real2sim-synth", "version": version, "seed": 3, "scenes": 1, "views": 1,
@@ -67,8 +67,14 @@ def test_missing_dataset_json(tmp_path):
 
 
 def test_wrong_version(tmp_path):
-    with pytest.raises(DataError, match="version 2 is not supported"):
-        load_dataset(_write_tiny(tmp_path / "d", version=2))
+    with pytest.raises(DataError, match="version 3 is not supported"):
+        load_dataset(_write_tiny(tmp_path / "d", version=3))
+
+
+def test_version_1_data_refused_with_the_fix(tmp_path):
+    with pytest.raises(DataError, match=r"version 1 is not supported \(version 1 has no "
+                                        r"layouts.*regenerate the data set with `real2sim synth`"):
+        load_dataset(_write_tiny(tmp_path / "d", version=1))
 
 
 def test_missing_folder_and_bad_index(tmp_path):

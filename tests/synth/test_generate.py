@@ -10,10 +10,13 @@ from real2sim.synth.config import SynthConfig
 from real2sim.synth.dataset import load_dataset
 from real2sim.synth.drop import drop_objects
 from real2sim.synth.generate import generate_dataset
-from real2sim.synth.render import SceneRaycaster, look_at, make_intrinsics, sample_cameras
+from real2sim.synth.cameras import sample_cameras, sensor_intrinsics, sensor_model
+from real2sim.synth.render import look_at
 from real2sim.synth.shapes import make_shape
+from synth_helpers import make_raycaster
 
-TINY = SynthConfig(width=160, height=120, min_objects=2, max_objects=3, workers=1)
+TINY = SynthConfig(sensors=("custom",), width=160, height=120, min_objects=2, max_objects=3,
+                   workers=1, layout="sparse")
 
 
 def _files(root):
@@ -22,14 +25,16 @@ def _files(root):
 
 
 def test_same_seed_byte_identical_and_worker_count_irrelevant(tmp_path):
-    a = generate_dataset(tmp_path / "a", 2, 2, seed=11, cfg=TINY)
+    mixed = dataclasses.replace(TINY, layout="mixed", sensors=("d435", "l515"),
+                                image_scale=0.25)
+    a = generate_dataset(tmp_path / "a", 2, 2, seed=11, cfg=mixed)
     b = generate_dataset(tmp_path / "b", 2, 2, seed=11,
-                         cfg=dataclasses.replace(TINY, workers=2))
+                         cfg=dataclasses.replace(mixed, workers=2))
     files_a, files_b = _files(a), _files(b)
     assert files_a.keys() == files_b.keys()
     differing = [k for k in files_a if files_a[k] != files_b[k] and k != "dataset.json"]
     assert not differing
-    c = generate_dataset(tmp_path / "c", 2, 2, seed=12, cfg=TINY)
+    c = generate_dataset(tmp_path / "c", 2, 2, seed=12, cfg=mixed)
     assert _files(c)["scene_00000/view_00/depth.png"] != files_a["scene_00000/view_00/depth.png"]
     assert not list(tmp_path.glob(".*partial"))  # temp folders renamed away
 
@@ -46,7 +51,7 @@ def test_round_trip_through_loader(tmp_path):
     ds = load_dataset(out)
     assert ds.scene_ids == ["scene_00000", "scene_00001"] and ds.n_views == 2
     info = json.loads((out / "dataset.json").read_text())
-    assert info["format"] == "real2sim-synth" and info["version"] == 1
+    assert info["format"] == "real2sim-synth" and info["version"] == 2
     assert SynthConfig.from_dict(info["config"]) == TINY
     for i in range(len(ds)):
         scene = ds.load_scene(i)
@@ -86,11 +91,11 @@ def test_masks_have_valid_clean_depth():
     drop = drop_objects(shapes, rng, TINY)
     meshes = [shapes[i].mesh.copy().apply_transform(p)
               for i, p in zip(drop.kept, drop.world_from_object)]
-    caster = SceneRaycaster(meshes, np.full((len(meshes), 3), 128, np.uint8), TINY, wood_seed=1)
-    intr = make_intrinsics(TINY)
+    caster = make_raycaster(meshes, TINY)
+    intr = sensor_intrinsics(sensor_model("custom", TINY), 1.0)
     seen = set()
-    for pose in sample_cameras(rng, 3, TINY):
-        view = caster.render(pose, intr, rng)
+    for cam in sample_cameras(rng, 3, TINY):
+        view = caster.render(cam.table_from_cam, intr, rng)
         assert np.all(view.depth_m[view.masks > 0] > 0)
         seen |= set(np.unique(view.masks).tolist())
     assert seen - {0}  # objects are in view

@@ -74,6 +74,6 @@ def write_tiny_dataset(root: Path, n_scenes: int = 1, n_views: int = 2, width: i
                 {"fx": fx, "fy": fy, "cx": cx, "cy": cy, "width": width, "height": height,
                  "depth_scale": 0.001, "world_from_camera": table_from_cam.tolist()}))
     (root / "dataset.json").write_text(json.dumps(
-        {"format": "real2sim-synth", "version": 1, "seed": seed, "scenes": n_scenes,
+        {"format": "real2sim-synth", "version": 2, "seed": seed, "scenes": n_scenes,
          "views": n_views, "config": {}}))
     return root

@@ -14,7 +14,7 @@ from real2sim.synth.appearance import (make_table_texture, sample_lighting, samp
 from real2sim.synth.cameras import (sample_cameras, sensor_intrinsics, sensor_model,
                                     sensor_noise_config)
 from real2sim.synth.config import SynthConfig
-from real2sim.synth.distractors import gripper_mesh
+from real2sim.synth.background import gripper_mesh
 from real2sim.synth.drop import drop_objects
 from real2sim.synth.layouts import LayoutPlan, choose_layout, plan_layout
 from real2sim.synth.library import build_library

@@ -7,7 +7,7 @@
 - bin: a tray or bin (walls bin_wall_height_m, background) holding bin_objects objects.
 - edge: sparse objects plus distractors off the support surface (a wall or a monitor behind
   the table, a box on the floor beside it) and, per view, a gripper entering from the image
-  border (synth/distractors.py); all of them are background (label 0).
+  border (synth/background.py); all of them are background (label 0).
 Every layout draws thin flat objects at cfg.thin_fraction per object. mixed draws one layout
 per scene with weights cfg.layout_mix (sparse 0.2, clutter 0.25, stack 0.2, bin 0.15,
 edge 0.2); a comma-separated list ("sparse,clutter") cycles through its layouts.
@@ -20,23 +20,12 @@ from typing import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from real2sim.synth.background import StaticPart, edge_distractors
 from real2sim.synth.config import LAYOUTS, SynthConfig
 from real2sim.synth.library import ObjectLibrary, sample_object
 from real2sim.synth.shapes import Shape
 
 SpawnFn = Callable[[np.random.Generator], np.ndarray]  # -> (N, 4, 4) table_from_object
-
-
-@dataclass(frozen=True)
-class StaticPart:
-    """A fixed background box: name, kind ("bin" | "wall" | "monitor" | "floor_box"),
-    size_m (3,) full extents, table_from_part (4, 4); collides: part of the drop simulation."""
-
-    name: str
-    kind: str
-    size_m: tuple[float, float, float]
-    table_from_part: np.ndarray
-    collides: bool
 
 
 @dataclass
@@ -82,7 +71,6 @@ def plan_layout(layout: str, rng: np.random.Generator, library: ObjectLibrary, s
     shapes = [draw() for _ in range(n)]
     plan = LayoutPlan(layout, shapes, lambda r: scatter_poses(shapes, r, _uniform_xy(cfg)))
     if layout == "edge":
-        from real2sim.synth.distractors import edge_distractors
         plan.statics, plan.target_offset_m = edge_distractors(rng, cfg, camera_azimuth_rad)
     return plan
 

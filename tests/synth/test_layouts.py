@@ -10,7 +10,7 @@ from real2sim.synth.cameras import camera_roll_elevation, sample_cameras
 from real2sim.synth.compose import scene_streams
 from real2sim.synth.config import SynthConfig
 from real2sim.synth.dataset import load_dataset
-from real2sim.synth.distractors import gripper_mesh
+from real2sim.synth.background import gripper_mesh
 from real2sim.synth.generate import generate_dataset
 from real2sim.synth.render import SURFACE_OBJECT, SURFACE_VIEW_EXTRA
 from synth_helpers import make_raycaster

@@ -1,15 +1,28 @@
-"""Background distractors of the edge layout, all label 0: a wall or a monitor behind the
-table, a box on the floor beside it (static boxes, StaticPart), and per view a robot-gripper
-shape entering from the image border (a mesh in the table frame, rendered for that view only).
-"Behind" is the table side opposite the first camera."""
+"""Background parts, all label 0: static boxes (StaticPart: bin walls and floors, and the
+edge layout's distractors: a wall or a monitor behind the table, a box on the floor beside
+it) and per view a robot-gripper shape entering from the image border (a mesh in the table
+frame, rendered for that view only). "Behind" is the table side opposite the first camera."""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
 from real2sim.synth.config import SynthConfig
-from real2sim.synth.layouts import StaticPart
 from real2sim.types import CameraIntrinsics
+
+
+@dataclass(frozen=True)
+class StaticPart:
+    """A fixed background box: name, kind ("bin" | "wall" | "monitor" | "floor_box"),
+    size_m (3,) full extents, table_from_part (4, 4); collides: part of the drop simulation."""
+
+    name: str
+    kind: str
+    size_m: tuple[float, float, float]
+    table_from_part: np.ndarray
+    collides: bool
 
 
 def _box_pose(center_table) -> np.ndarray:

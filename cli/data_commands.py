@@ -62,6 +62,9 @@ def evaluate(
     out_json: Optional[Path] = typer.Option(None, "--out", help="write metrics JSON here"),
     compare: bool = typer.Option(False, help="one table, backends as rows (paper Tables I/III)"),
     limit: Optional[int] = typer.Option(None, help="evaluate only the first N scenes"),
+    layout: Optional[List[str]] = typer.Option(
+        None, help="evaluate only scenes of this layout (sparse|clutter|stack|bin|edge); "
+                   "repeat the flag for several"),
     config: Optional[Path] = typer.Option(None, help="TOML/JSON BuildConfig overrides"),
     quiet: bool = typer.Option(False, help="no progress bar"),
     matching: bool = typer.Option(False, help="instead: object matching between views 0 and 1 "
@@ -100,7 +103,7 @@ def evaluate(
             bar.update(task, completed=done, total=total)
 
         metrics = evaluate_dataset(data, backend, view=view, out_json=out_json, cfg=cfg,
-                                   limit=limit, progress=progress)
+                                   limit=limit, progress=progress, layouts=layout or None)
     print_report(metrics, out, compare=compare)
 
 

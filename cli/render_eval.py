@@ -8,17 +8,18 @@ from typing import Sequence
 from rich.console import Console
 from rich.table import Table
 
+from real2sim.eval.groups import group_result
 from real2sim.eval.matching import METHODS
 from real2sim.eval.report import (COMPARE_COLUMNS, COMPARE_GROUPS, compare_rows, format_cell,
                                   scene_rows, stage_seconds)
 
 
 def make_compare_table(results: dict | Sequence[dict], group: str | None = None,
-                       title: str | None = None) -> Table:
+                       title: str | None = None, row_header: str = "Backend") -> Table:
     """Backends as rows, the metrics of one COMPARE_GROUPS group (all when None) as columns."""
     columns = COMPARE_COLUMNS if group is None else COMPARE_GROUPS[group]
     table = Table(title=title if title is not None else group)
-    table.add_column("Backend", style="bold", no_wrap=True)
+    table.add_column(row_header, style="bold", no_wrap=True)
     for _, header, _, _ in columns:
         table.add_column(header, justify="right", no_wrap=True)
     for row in compare_rows(results):
@@ -69,10 +70,22 @@ def print_report(result: dict, console: Console | None = None, compare: bool = F
         console.print(make_compare_table(result, group))
     if not compare:
         console.print(make_stage_table(result))
+    print_group_tables(result, console)
     for backend, entry in result["backends"].items():
         for record in entry["scenes"]:
             if record.get("error"):
                 console.print(f"[yellow]{backend} {record['scene']}: {record['error']}[/]")
+
+
+def print_group_tables(result: dict, console: Console) -> None:
+    """Per backend, the compare tables with one row per layout and per object split."""
+    for backend, entry in result["backends"].items():
+        if not entry.get("groups"):
+            continue
+        grouped = group_result(result, backend)
+        for group in COMPARE_GROUPS:
+            console.print(make_compare_table(grouped, group, f"{backend} by layout and split: "
+                                             f"{group}", row_header="Scenes (n)"))
 
 
 def print_matching_report(result: dict, console: Console) -> None:

@@ -138,12 +138,13 @@ def format_cell(value, scale: float, fmt: str) -> str:
     return "-" if value is None else fmt.format(value * scale)
 
 
-def format_markdown_table(results: dict | Sequence[dict]) -> str:
-    """The compare tables as GitHub Markdown, one per COMPARE_GROUPS group (docs/results.md)."""
+def format_markdown_table(results: dict | Sequence[dict], row_header: str = "Backend") -> str:
+    """The compare tables as GitHub Markdown, one per COMPARE_GROUPS group (docs/results.md);
+    row_header titles the first column (groups.group_result rows are scene groups)."""
     rows = compare_rows(results)
     blocks = []
     for group, columns in COMPARE_GROUPS.items():
-        headers = ["Backend"] + [h for _, h, _, _ in columns]
+        headers = [row_header] + [h for _, h, _, _ in columns]
         lines = [f"**{group}**", "", "| " + " | ".join(headers) + " |",
                  "|" + "---|" * len(headers)]
         for row in rows:

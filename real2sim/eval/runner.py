@@ -16,6 +16,7 @@ import numpy as np
 
 from real2sim.config import BuildConfig, config_to_dict
 from real2sim.errors import ConfigError, OutputError, Real2SimError
+from real2sim.eval.groups import summarise_groups
 from real2sim.eval.report import summarise_scenes
 from real2sim.io.json_format import format_json, json_ready
 from real2sim.eval.score import (BoxFitter, EvalConfig, PredObject, PredScene, make_gt_objects,
@@ -105,12 +106,16 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
                      out_json: str | Path | None = None, cfg: BuildConfig | None = None,
                      limit: int | None = None, progress: Progress | None = None,
                      build_fn: BuildFn | None = None, fit_box: BoxFitter | None = None,
-                     eval_cfg: EvalConfig | None = None) -> dict:
+                     eval_cfg: EvalConfig | None = None,
+                     layouts: list[str] | None = None) -> dict:
     """Build each scene of a data set from one view with each backend and score it.
 
     Returns (and writes to `out_json` when given) {"format", "version", "data_dir", "view",
-    "config", "eval_config", "backends": {name: {"summary": {...}, "scenes": [...]}}}; see
-    score.score_scene for a scene record and report.summarise_scenes for the summary.
+    "config", "eval_config", "backends": {name: {"summary": {...}, "groups": {...},
+    "scenes": [...]}}}; see score.score_scene for a scene record, report.summarise_scenes for
+    the summary and groups.summarise_groups for the per-layout and per-split summaries.
+    layouts: evaluate only the scenes of these layouts (all when None); limit: at most this
+    many scenes (after the layout filter).
     A build that raises a Real2SimError counts as a failed scene (all its objects missed).
     build_fn / fit_box: injectable for tests; default the pipeline and perception's fitter.
     progress(done, total) is called after each build (total = scenes x backends).
@@ -125,11 +130,10 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
     eval_cfg = EvalConfig() if eval_cfg is None else eval_cfg
     build_fn = _default_build_fn if build_fn is None else build_fn
     fit_box = _default_box_fitter() if fit_box is None else fit_box
-    dataset = load_dataset(data_dir)
-    n_scenes = len(dataset) if limit is None else min(limit, len(dataset))
+    scenes = _select_scenes(load_dataset(data_dir), layouts, limit)
+    n_scenes = len(scenes)
     records: dict[str, list[dict]] = {b: [] for b in backends}
-    for i in range(n_scenes):
-        scene = dataset.load_scene(i)
+    for i, scene in scenes:
         chosen = _pick_view(scene, view)
         gt = make_gt_objects(scene, fit_box)
         masks = chosen.masks
@@ -153,12 +157,33 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
         "view": view, "n_scenes": n_scenes, "config": config_to_dict(cfg),
         "eval_config": dataclasses.asdict(eval_cfg),
         "backends": {b: {"summary": summarise_scenes(records[b], eval_cfg.miou_thresholds),
+                         "groups": summarise_groups(records[b], eval_cfg.miou_thresholds),
                          "scenes": records[b]} for b in backends},
     }
     result = json_ready(result)
     if out_json is not None:
         write_eval_json(result, out_json)
     return result
+
+
+def _select_scenes(dataset, layouts: list[str] | None, limit: int | None) -> list[tuple]:
+    """(index, SynthScene) of the scenes to evaluate, in data set order."""
+    from real2sim.synth.config import LAYOUTS
+
+    unknown = sorted(set(layouts or ()) - set(LAYOUTS))
+    if unknown:
+        raise ConfigError(f"--layout {', '.join(unknown)}: unknown; valid: {', '.join(LAYOUTS)}")
+    chosen = []
+    for i in range(len(dataset)):
+        if limit is not None and len(chosen) >= limit:
+            break
+        scene = dataset.load_scene(i)
+        if not layouts or scene.layout in layouts:
+            chosen.append((i, scene))
+    if not chosen:
+        raise ConfigError(f"{dataset.path}: no scene of layout {', '.join(layouts or ())}; "
+                          "the data set has other layouts (see its scene.json files)")
+    return chosen
 
 
 def write_eval_json(result: dict, path: str | Path) -> None:

@@ -233,3 +233,17 @@ def test_print_report_and_progress(data_dir):
     print_report(result, console, compare=True)
     text = console.export_text()
     assert "again" in text and "mIoU(0.7)" in text and "per scene" not in text
+
+
+def test_layout_filter_and_groups(data_dir):
+    result = evaluate_dataset(data_dir, ["perfect"], build_fn=_make_build_fn(data_dir),
+                              fit_box=_fit_upright_box, eval_cfg=EVAL, layouts=["sparse"])
+    groups = result["backends"]["perfect"]["groups"]
+    assert list(groups["layout"]) == ["sparse"] and list(groups["split"]) == ["train"]
+    assert groups["layout"]["sparse"]["recall"] == 1.0
+    with pytest.raises(ConfigError, match="no scene of layout clutter"):
+        evaluate_dataset(data_dir, ["perfect"], build_fn=_make_build_fn(data_dir),
+                         fit_box=_fit_upright_box, eval_cfg=EVAL, layouts=["clutter"])
+    with pytest.raises(ConfigError, match="valid: sparse, clutter"):
+        evaluate_dataset(data_dir, ["perfect"], build_fn=_make_build_fn(data_dir),
+                         fit_box=_fit_upright_box, eval_cfg=EVAL, layouts=["piles"])

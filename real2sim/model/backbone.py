@@ -56,7 +56,8 @@ class KPUNet(nn.Module):
 class Backbone(nn.Module):
     """KPConv U-Net plus the GENESIS-v2 style heads.
 
-    Returns zeta_seg (B, N, D) for IC-SBP and zeta_feat (B, N, D) for the encoders.
+    Returns zeta_seg (B, N, C) for IC-SBP and zeta_feat (B, N, C) for the encoders
+    (C = cfg.feature_dim).
     """
 
     def __init__(self, cfg: DreamUp3DConfig):
@@ -68,8 +69,9 @@ class Backbone(nn.Module):
 
     def forward(self, points_table: torch.Tensor, colors: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
-        """points_table (B, N, 3) metres (table z = 0), colors (B, N, 3) in [0, 1]."""
+        """points_table (B, N, 3) metres (table z = 0), colors (B, N, 3) in [0, 1]
+        -> zeta_seg, zeta_feat (B, N, C)."""
         ones = torch.ones_like(points_table[..., :1])
-        feats = torch.cat([colors, points_table[..., 2:3], ones], dim=-1)
+        feats = torch.cat([colors, points_table[..., 2:3], ones], dim=-1)  # (B, N, 5)
         zeta = self.unet(points_table, feats)
         return self.seg_head(zeta), self.feat_head(zeta)

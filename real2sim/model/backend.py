@@ -55,12 +55,13 @@ def get_model(cfg: ModelConfig) -> tuple[DreamUp3D, torch.device]:
 
 def make_grid(model: DreamUp3D, out: ModelOutput, slot: int, voxel_m: float
               ) -> OccupancyGrid:
-    """Object-GRAF occupancy of one slot on a regular grid covering its canonical cube."""
+    """Object-GRAF occupancy of `slot` (0-based, batch item 0 of `out`) on a regular grid of
+    voxel_m metres (8 to MAX_GRID cells per edge) covering its canonical cube, box frame."""
     size = float(out.object_boxes.size[0, slot])
     g = int(np.clip(np.ceil(size / voxel_m), 8, MAX_GRID))
     voxel = size / g
     c = (torch.arange(g, dtype=torch.float32) + 0.5) / g * 2 - 1
-    pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(1, -1, 3)
+    pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(1, -1, 3)  # (1, g^3, 3)
     planes = out.object_planes[slot:slot + 1]
     with torch.no_grad():
         sigma, _ = model.object_graf.query(planes, pts.to(planes.device))
@@ -70,8 +71,9 @@ def make_grid(model: DreamUp3D, out: ModelOutput, slot: int, voxel_m: float
 
 
 def prepare_points(frame: RGBDFrame, cfg: PerceptionConfig, table=None):
-    """Back-project, fit the table (unless given), crop to the workspace: table, table-frame
-    points, colours, pixel ids (DBSCAN filtering happens when sampling N points)."""
+    """Back-project, fit the table (unless given), crop to the workspace. Returns the
+    TablePlane, points_table (N, 3) metres, colours (N, 3) in [0, 1] and pixel_indices (N,)
+    flat image indices (DBSCAN filtering happens when sampling the model's points)."""
     from real2sim.perception.backproject import backproject_depth
     from real2sim.perception.plane import fit_support_plane
     from real2sim.transforms import transform_points
@@ -121,16 +123,16 @@ def perceive_dreamup3d(frame: RGBDFrame, model_cfg: ModelConfig, cfg: Perception
     nearest = cKDTree(pts[sample]).query(pts, k=1)[1]
     slot_of_point = slot_of_sample[nearest]
     objects = []
-    for k in range(1, s + 1):
-        if (slot_of_sample == k).sum() < MIN_SLOT_POINTS:
+    for slot in range(s):
+        if (slot_of_sample == slot + 1).sum() < MIN_SLOT_POINTS:
             continue
-        if int((out.slot_weight[0, k - 1] > 0.5).sum()) < 4:
+        if int((out.slot_weight[0, slot] > 0.5).sum()) < 4:
             continue  # no confident point: the network kept the seed frame, not an object
-        members = np.flatnonzero(slot_of_point == k)
-        box = OrientedBox(center=out.object_boxes.center[0, k - 1].cpu().numpy().astype(float),
-                          rotation=out.object_boxes.rotation[0, k - 1].cpu().numpy().astype(float),
-                          extents=out.object_boxes.extents[0, k - 1].cpu().numpy().astype(float))
-        grid = make_grid(model, out, k - 1, cfg.completion_voxel_m)
+        members = np.flatnonzero(slot_of_point == slot + 1)
+        box = OrientedBox(center=out.object_boxes.center[0, slot].cpu().numpy().astype(float),
+                          rotation=out.object_boxes.rotation[0, slot].cpu().numpy().astype(float),
+                          extents=out.object_boxes.extents[0, slot].cpu().numpy().astype(float))
+        grid = make_grid(model, out, slot, cfg.completion_voxel_m)
         flags = flag_object(pixels[members], box.extents, frame, cfg)
         if not grid_is_usable(grid, mesh_cfg):
             from real2sim.perception.completion import complete_observed_only
@@ -138,12 +140,12 @@ def perceive_dreamup3d(frame: RGBDFrame, model_cfg: ModelConfig, cfg: Perception
             flags = sorted(set(flags) | {LEARNED_SHAPE_FALLBACK})
         objects.append(ObjectEstimate(points_table=pts[members], colors=cols[members],
                                       pixel_indices=pixels[members], box=box, grid=grid,
-                                      latent=out.z_mu[0, k - 1].cpu().numpy().astype(np.float32),
+                                      latent=out.z_mu[0, slot].cpu().numpy().astype(np.float32),
                                       flags=flags))
     objects.sort(key=sort_key)
     labels = np.where(frame.depth_m.reshape(-1) > 0, 0, -1).astype(np.int32)
-    for k, obj in enumerate(objects):
-        labels[obj.pixel_indices] = k + 1
+    for i, obj in enumerate(objects):
+        labels[obj.pixel_indices] = i + 1
     timings["total"] = time.perf_counter() - t0
     return PerceptionResult(table=table, objects=objects,
                             labels=labels.reshape(frame.depth_m.shape), timings_s=timings)
@@ -172,21 +174,21 @@ def complete_shapes(frame: RGBDFrame, cfg: PerceptionConfig, mesh_cfg: MeshConfi
     rng = np.random.default_rng(seed)
     sample = sample_clean_points(pts, model.cfg.num_points, DBSCAN_EPS_M, DBSCAN_MIN_POINTS, rng)
     label_of_pixel = geo.labels.reshape(-1)
-    lab = label_of_pixel[pixels[sample]]  # 0 table, k+1 object k, -1 none
-    k_obj = len(geo.objects)
-    masks = np.zeros((k_obj + 2, len(sample)), dtype=np.float32)
+    lab = label_of_pixel[pixels[sample]]  # 0 table, i+1 object i, -1 none
+    n_objects = len(geo.objects)
+    masks = np.zeros((n_objects + 2, len(sample)), dtype=np.float32)  # (S+2, N), S = n_objects
     masks[0, lab <= 0] = 1.0
-    for k in range(k_obj):
-        masks[k + 1, lab == k + 1] = 1.0
+    for i in range(n_objects):
+        masks[i + 1, lab == i + 1] = 1.0
     boxes = geo_boxes([o.box for o in geo.objects], model, device)
     p_t = torch.as_tensor(pts[sample], dtype=torch.float32, device=device).unsqueeze(0)
     c_t = torch.as_tensor(cols[sample], dtype=torch.float32, device=device).unsqueeze(0)
     with torch.no_grad():
         out = model(p_t, c_t, masks_override=torch.as_tensor(masks, device=device).unsqueeze(0),
                     boxes_override=boxes)
-    for k, obj in enumerate(geo.objects):
-        grid = make_grid(model, out, k, cfg.completion_voxel_m)
-        obj.latent = out.z_mu[0, k].cpu().numpy().astype(np.float32)
+    for slot, obj in enumerate(geo.objects):
+        grid = make_grid(model, out, slot, cfg.completion_voxel_m)
+        obj.latent = out.z_mu[0, slot].cpu().numpy().astype(np.float32)
         if grid_is_usable(grid, mesh_cfg):
             obj.grid = grid
             obj.flags = sorted(set(obj.flags) | {"learned_completion"})
@@ -196,7 +198,8 @@ def complete_shapes(frame: RGBDFrame, cfg: PerceptionConfig, mesh_cfg: MeshConfi
 
 
 def geo_boxes(boxes: list[OrientedBox], model: DreamUp3D, device: torch.device) -> SlotBoxes:
-    """SlotBoxes (batch 1) from given oriented boxes; cube edge = margin x largest extent."""
+    """SlotBoxes (B = 1, S = len(boxes)) from table-frame oriented boxes; cube edge =
+    box_margin x largest extent."""
     cfg = model.cfg
     ext = torch.as_tensor(np.stack([b.extents for b in boxes]), dtype=torch.float32)
     size = (ext.max(-1).values * cfg.box_margin).clamp(cfg.min_box_m, 2 * cfg.initial_box_m)

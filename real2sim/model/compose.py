@@ -1,7 +1,7 @@
 """Scene composition (paper eqs. 5-6) and the canonical-frame transforms (eq. 1).
 
-Letters: B batch, S object slots, K = S + 1 components (background first), P query points,
-G shape-voxel resolution.
+Letters (STYLE.md): B batch, S object slots (S + 1 components: the background first),
+N points, G shape-voxel resolution.
 """
 from __future__ import annotations
 
@@ -24,16 +24,18 @@ class SlotBoxes:
 
 
 def canonicalise_points(points_table: torch.Tensor, boxes: SlotBoxes) -> torch.Tensor:
-    """P_can = 2/b R^-1 (P - T): points_table (B, S, P, 3) -> (B, S, P, 3)."""
+    """p_can = 2/b R^-1 (p - T): points_table (B, S, N, 3) metres -> (B, S, N, 3) canonical,
+    the box's cube at [-1, 1]^3."""
     rel = points_table - boxes.center.unsqueeze(2)
-    local = torch.einsum("bsji,bspj->bspi", boxes.rotation, rel)  # R^T (P - T)
+    local = torch.einsum("bsji,bsnj->bsni", boxes.rotation, rel)  # R^T (p - T), (B, S, N, 3)
     return local * (2.0 / boxes.size)[..., None, None]
 
 
 def decanonicalise_points(points_can: torch.Tensor, boxes: SlotBoxes) -> torch.Tensor:
-    """Inverse of canonicalise_points: (B, S, P, 3) canonical -> table-frame metres."""
+    """Inverse of canonicalise_points: (B, S, N, 3) canonical -> (B, S, N, 3) table-frame
+    metres."""
     local = points_can * (boxes.size / 2.0)[..., None, None]
-    return torch.einsum("bsij,bspj->bspi", boxes.rotation, local) + boxes.center.unsqueeze(2)
+    return torch.einsum("bsij,bsnj->bsni", boxes.rotation, local) + boxes.center.unsqueeze(2)
 
 
 def make_voxel_centres(resolution: int, device=None) -> torch.Tensor:
@@ -47,21 +49,22 @@ def make_voxel_centres(resolution: int, device=None) -> torch.Tensor:
 def interpolate_voxels(values: torch.Tensor, points_can: torch.Tensor) -> torch.Tensor:
     """Trilinear interpolation T_tr of a C-order voxel field at canonical points.
 
-    values: (B, G^3) on make_voxel_centres(G); points_can: (B, P, 3) -> (B, P), 0 outside.
+    values: (B, G^3) on make_voxel_centres(G); points_can: (B, N, 3) -> (B, N), 0 outside.
     """
     b, n = values.shape
     g = round(n ** (1.0 / 3.0))
     vol = values.view(b, 1, g, g, g)  # (B, 1, D=x, H=y, W=z)
     # grid_sample reads grid[..., 0] along W (our z), [..., 1] along H (y), [..., 2] along D (x)
-    grid = points_can.flip(-1).view(b, 1, 1, -1, 3)
+    grid = points_can.flip(-1).view(b, 1, 1, -1, 3)  # (B, 1, 1, N, 3) as (z, y, x)
     out = F.grid_sample(vol, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
-    return out.view(b, -1)
+    return out.view(b, -1)  # (B, 1, 1, 1, N) -> (B, N)
 
 
 def compose_scene(sigma: torch.Tensor, colour: torch.Tensor
                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """sigma (B, K, P) logits, colour (B, K, P, 3) -> phi_scene (B, P) (eq. 5),
-    phi_hat (B, K, P) = phi_scene * softmax_K(sigma), colour_scene (B, P, 3) (eq. 6)."""
+    """sigma (B, S+1, N) logits, colour (B, S+1, N, 3) in [0, 1] -> phi_scene (B, N) (eq. 5),
+    phi_hat (B, S+1, N) = phi_scene * softmax over the S+1 components of sigma,
+    colour_scene (B, N, 3) (eq. 6)."""
     phi_scene = torch.tanh(F.softplus(sigma).sum(dim=1))
     phi_hat = phi_scene.unsqueeze(1) * torch.softmax(sigma, dim=1)
     colour_scene = (phi_hat.unsqueeze(-1) * colour).sum(dim=1)

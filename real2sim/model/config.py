@@ -24,7 +24,7 @@ DBSCAN_MIN_POINTS = 8  # DBSCAN core size; points outside all clusters are dropp
 class DreamUp3DConfig:
     num_points: int = 2048  # N input points per scene; 2048 fits a CPU step in well under 1 s
     num_slots: int = 6  # S object slots; masks are background + S objects + redundant scope
-    feature_dim: int = 32  # D of zeta_seg and zeta_feat
+    feature_dim: int = 32  # C of zeta_seg and zeta_feat
     backbone_channels: tuple[int, ...] = (32, 64, 128)  # U-Net width per level (N, N/4, N/16)
     backbone_radii_m: tuple[float, ...] = (0.025, 0.05, 0.1)  # KPConv neighbour radius per level
     neighbours: int = 16  # M neighbours per KPConv query (fixed; radius masks the far ones)

@@ -49,11 +49,13 @@ class GaussianEncoder(nn.Module):
         super().__init__()
         self.encoder = PointSetEncoder(cfg, in_channels, 2 * cfg.latent_dim)
 
-    def forward(self, points, features, weights) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, points: torch.Tensor, features: torch.Tensor, weights: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """points (B, N, 3), features (B, N, C), weights (B, N) -> mu, logvar (B, L)."""
         mu, logvar = self.encoder(points, features, weights).chunk(2, dim=-1)
         return mu, logvar.clamp(-8.0, 4.0)
 
 
 def encoder_in_channels(cfg: DreamUp3DConfig) -> int:
-    """zeta_feat * m (D) + the mask itself (1) + canonical height (1)."""
+    """zeta_feat * m (C) + the mask itself (1) + canonical height (1)."""
     return cfg.feature_dim + 2

@@ -25,7 +25,7 @@ class SlotMasks:
 
 
 def embedding_kernel(zeta: torch.Tensor, seed: torch.Tensor, temperature: float) -> torch.Tensor:
-    """alpha = exp(-|zeta - seed|^2 / temperature): zeta (B, N, D), seed (B, D) -> (B, N)."""
+    """alpha = exp(-|zeta - seed|^2 / temperature): zeta (B, N, C), seed (B, C) -> (B, N)."""
     return torch.exp(-((zeta - seed.unsqueeze(1)) ** 2).sum(-1) / temperature)
 
 
@@ -38,7 +38,8 @@ class ICSBP(nn.Module):
 
     def forward(self, zeta_seg: torch.Tensor, points: torch.Tensor,
                 generator: torch.Generator | None = None) -> SlotMasks:
-        """zeta_seg (B, N, D), points (B, N, 3). Stochastic seeds iff self.training."""
+        """zeta_seg (B, N, C), points (B, N, 3) table-frame metres -> SlotMasks (S slots).
+        Stochastic seeds (drawn with `generator`) iff self.training."""
         b, n, _ = zeta_seg.shape
         scope = torch.ones(b, n, dtype=zeta_seg.dtype, device=zeta_seg.device)
         alpha = embedding_kernel(zeta_seg, self.background_seed.expand(b, -1), self.temperature)
@@ -53,7 +54,7 @@ class ICSBP(nn.Module):
                 score = scope.detach()
             idx = score.argmax(dim=1)  # (B,)
             seeds.append(idx)
-            seed = zeta_seg[torch.arange(b, device=idx.device), idx]  # (B, D)
+            seed = zeta_seg[torch.arange(b, device=idx.device), idx]  # (B, C)
             alpha = embedding_kernel(zeta_seg, seed, self.temperature)
             masks.append(scope * alpha)
             scope = scope * (1.0 - alpha)

@@ -10,8 +10,8 @@ from real2sim.errors import PerceptionError
 
 
 def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarray:
-    """(P,) bool: points that belong to a DBSCAN cluster (paper: DBSCAN removes the depth
-    noise at object edges; isolated flying pixels end up as DBSCAN noise)."""
+    """(N,) bool: which of (N, 3) points (metres) belong to a DBSCAN cluster (paper: DBSCAN
+    removes the depth noise at object edges; isolated flying pixels end up as DBSCAN noise)."""
     import open3d as o3d
 
     if len(points) == 0:
@@ -22,7 +22,7 @@ def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarr
 
 def sample_clean_points(points: np.ndarray, count: int, eps_m: float, min_points: int,
                         rng: np.random.Generator, oversample: int = 4) -> np.ndarray:
-    """`count` indices (random order) of DBSCAN-clean points out of (P, 3) points.
+    """`count` indices (random order) of DBSCAN-clean points out of (N, 3) points.
 
     DBSCAN runs on a random subset of oversample x count points (a 300k-pixel frame would
     take seconds); eps_m must suit that subset's spacing (2 cm for 8k points on a tabletop).
@@ -45,6 +45,7 @@ def sample_fixed(count: int, total: int, rng: np.random.Generator) -> np.ndarray
 
 
 def crop_workspace(points_table: np.ndarray, half_m: float, top_m: float) -> np.ndarray:
-    """(P,) bool: inside |x|, |y| <= half_m and -0.05 <= z <= top_m (table frame, z = 0 on the table)."""
+    """(N,) bool: which of (N, 3) table-frame points (metres, table z = 0) lie inside
+    |x|, |y| <= half_m and -0.05 <= z <= top_m."""
     return ((np.abs(points_table[:, 0]) <= half_m) & (np.abs(points_table[:, 1]) <= half_m)
             & (points_table[:, 2] >= -0.05) & (points_table[:, 2] <= top_m))

@@ -23,15 +23,15 @@ PLANE_AXES = ((0, 1), (0, 2), (1, 2))
 def sample_triplane(planes: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     """Bilinear features of each plane at the points.
 
-    planes: (B, 3, C, R, R); points: (B, P, 3) in [-1, 1] (zero features outside).
-    Returns (B, 3, P, C).
+    planes: (B, 3, C, R, R); points: (B, N, 3) in [-1, 1] (zero features outside).
+    Returns (B, 3, N, C).
     """
     b, _, c, r, _ = planes.shape
     out = []
     for i, (u, v) in enumerate(PLANE_AXES):
-        grid = torch.stack([points[..., u], points[..., v]], dim=-1).unsqueeze(1)  # (B, 1, P, 2)
+        grid = torch.stack([points[..., u], points[..., v]], dim=-1).unsqueeze(1)  # (B, 1, N, 2)
         feat = F.grid_sample(planes[:, i], grid, mode="bilinear", padding_mode="zeros",
-                             align_corners=False)  # (B, C, 1, P)
+                             align_corners=False)  # (B, C, 1, N)
         out.append(feat[:, :, 0].transpose(1, 2))
     return torch.stack(out, dim=1)
 
@@ -56,8 +56,9 @@ class TriplaneGenerator(nn.Module):
         self.out = nn.Conv2d(width, width, 3, padding=1)
 
     def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        """latent (B, L) -> planes (B, 3, C, R, R)."""
         b = latent.shape[0]
-        x = self.fc(latent).view(b, 3 * self.channels, self.base, self.base)
+        x = self.fc(latent).view(b, 3 * self.channels, self.base, self.base)  # (B, 3C, base, base)
         for conv in self.stages:
             x = F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=False)
             x = F.leaky_relu(conv(x), 0.1)
@@ -69,7 +70,7 @@ class TriplaneGenerator(nn.Module):
 
 
 class TriplaneGRAF(nn.Module):
-    """A GRAF: latent + query points -> sigma (B, P) [and colour (B, P, 3) in [0, 1]].
+    """A GRAF: latent + query points -> sigma (B, N) [and colour (B, N, 3) in [0, 1]].
 
     Queries outside the unit cube get sigma = OUTSIDE_SIGMA: an object or the background is
     empty outside its own box.
@@ -85,12 +86,13 @@ class TriplaneGRAF(nn.Module):
         self.mlp = make_mlp([channels, hidden, hidden, 4 if with_colour else 1])
 
     def make_planes(self, latent: torch.Tensor) -> torch.Tensor:
+        """latent (B, L) -> planes (B, 3, C, R, R)."""
         return self.generator(latent)
 
     def query(self, planes: torch.Tensor, points: torch.Tensor
               ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """planes (B, 3, C, R, R), points (B, P, 3) canonical -> sigma (B, P), colour."""
-        feat = sample_triplane(planes, points).sum(dim=1)  # (B, P, C)
+        """planes (B, 3, C, R, R), points (B, N, 3) canonical -> sigma (B, N), colour (B, N, 3)."""
+        feat = sample_triplane(planes, points).sum(dim=1)  # (B, N, C)
         out = self.mlp(feat)
         inside = (points.abs() <= 1.0).all(dim=-1)
         sigma = torch.where(inside, out[..., 0], torch.full_like(out[..., 0],
@@ -100,6 +102,7 @@ class TriplaneGRAF(nn.Module):
 
     def forward(self, latent: torch.Tensor, points: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """latent (B, L), points (B, N, 3) canonical -> sigma (B, N), colour (B, N, 3) or None."""
         return self.query(self.make_planes(latent), points)
 
 

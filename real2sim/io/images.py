@@ -35,11 +35,16 @@ _DECODE_ERRORS = (OSError, SyntaxError, ValueError, EOFError, struct.error, zlib
                   IndexError, TypeError, Image.DecompressionBombError)
 
 
-def _open_image(path: Path, what: str) -> Image.Image:
-    """Open and fully decode `path`, turning every decoder failure into one InputFileError."""
+def _require_file(path: Path, what: str) -> None:
+    """InputFileError saying `what` (e.g. "depth file") is missing or a folder."""
     if not path.is_file():
         kind = "is a folder, not a file" if path.is_dir() else "does not exist"
-        raise InputFileError(f"{path}: {what} image {kind}; check the path")
+        raise InputFileError(f"{path}: {what} {kind}; check the path")
+
+
+def _open_image(path: Path, what: str) -> Image.Image:
+    """Open and fully decode `path`, turning every decoder failure into one InputFileError."""
+    _require_file(path, f"{what} image")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
@@ -125,9 +130,7 @@ def _read_depth_png(path: Path) -> np.ndarray:
 
 def _read_depth_npy(path: Path) -> np.ndarray:
     """(H, W) array from a .npy file: float metres or integer depth units."""
-    if not path.is_file():
-        kind = "is a folder, not a file" if path.is_dir() else "does not exist"
-        raise InputFileError(f"{path}: depth file {kind}; check the path")
+    _require_file(path, "depth file")
     try:
         array = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError, SyntaxError, TypeError, MemoryError) as exc:
@@ -150,9 +153,7 @@ def _read_depth_npy(path: Path) -> np.ndarray:
 
 def _read_depth_exr(path: Path) -> np.ndarray:
     """(H, W) float metres from an OpenEXR file via imageio, when it has an EXR plugin."""
-    if not path.is_file():
-        kind = "is a folder, not a file" if path.is_dir() else "does not exist"
-        raise InputFileError(f"{path}: depth file {kind}; check the path")
+    _require_file(path, "depth file")
     try:
         import imageio.v3 as iio
         array = np.asarray(iio.imread(path))

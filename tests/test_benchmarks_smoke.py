@@ -1,8 +1,10 @@
-"""Smoke test of benchmarks/run.py on one tiny synthetic scene, one repeat (never timing),
-plus the two pieces with arithmetic of their own: the growth fit and the naive Poisson."""
+"""Smoke test of benchmarks/run.py (run -> stages -> report) on one tiny synthetic scene, one
+repeat, never timing, plus the pieces with arithmetic of their own: the growth fit, the gt
+matching and the naive Poisson."""
 from __future__ import annotations
 
-import importlib.util
+import dataclasses
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -14,12 +16,11 @@ BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def _load(name: str):
-    sys.path.insert(0, str(BENCH_DIR))  # run.py imports naive as a top-level module
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH_DIR / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while being built
-    spec.loader.exec_module(module)
-    return module
+    """benchmarks/<name>.py as the top-level module `name`, the way run.py imports its
+    siblings (stages, report, naive), so the test patches the modules the command uses."""
+    if str(BENCH_DIR) not in sys.path:
+        sys.path.insert(0, str(BENCH_DIR))
+    return importlib.import_module(name)
 
 
 @pytest.fixture(scope="module")
@@ -27,24 +28,34 @@ def run_module():
     return _load("run")
 
 
-def test_fit_growth_recognises_linear_and_quadratic(run_module):
+@pytest.fixture(scope="module")
+def stages_module():
+    return _load("stages")
+
+
+@pytest.fixture(scope="module")
+def report_module():
+    return _load("report")
+
+
+def test_fit_growth_recognises_linear_and_quadratic(stages_module):
     n = [1, 2, 4, 8]
-    linear = run_module.fit_growth(n, [2.0 + 0.5 * k for k in n])
+    linear = stages_module.fit_growth(n, [2.0 + 0.5 * k for k in n])
     assert linear["slope_s_per_object"] == pytest.approx(0.5)
     assert linear["intercept_s"] == pytest.approx(2.0)
     assert linear["time_ratio"] <= linear["object_ratio"]
     assert linear["exponent"] < 1.0
-    quadratic = run_module.fit_growth(n, [0.1 * k * k for k in n])
+    quadratic = stages_module.fit_growth(n, [0.1 * k * k for k in n])
     assert quadratic["exponent"] == pytest.approx(2.0)
     assert quadratic["time_ratio"] > quadratic["object_ratio"]
 
 
-def test_match_gt_takes_the_majority_gt_object(run_module):
+def test_match_gt_takes_the_majority_gt_object(stages_module):
     labels = np.array([[1, 1, 1], [2, 2, 0]])
     gt_masks = np.array([[3, 3, 1], [0, 2, 2]])
-    assert run_module.match_gt(labels, gt_masks, 0) == 2  # gt value 3 -> object index 2
-    assert run_module.match_gt(labels, gt_masks, 1) == 1
-    assert run_module.match_gt(labels, gt_masks, 5) is None
+    assert stages_module.match_gt(labels, gt_masks, 0) == 2  # gt value 3 -> object index 2
+    assert stages_module.match_gt(labels, gt_masks, 1) == 1
+    assert stages_module.match_gt(labels, gt_masks, 5) is None
 
 
 def test_naive_poisson_closes_a_sampled_sphere():
@@ -59,31 +70,55 @@ def test_naive_poisson_closes_a_sampled_sphere():
     assert np.median(radii) == pytest.approx(0.05, abs=0.004)
 
 
-def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, tmp_path):
+def tiny_config(cfg):
+    """fast_config made cheaper still: the smoke test checks the stages run, not their times."""
+    from real2sim.config import fast_config
+    cfg = fast_config(cfg)
+    return dataclasses.replace(
+        cfg, decomposition=dataclasses.replace(cfg.decomposition, max_convex_hull=2,
+                                               mcts_iterations=10, mcts_nodes=10),
+        validation=dataclasses.replace(cfg.validation, seconds=0.2))
+
+
+def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, stages_module,
+                                                         report_module, tmp_path, monkeypatch):
+    # One 320x240 scene of one object, built once in a tiny "fast" mode plus the warm rebuild
+    # and scored with 2000 IoU samples; the naive pipeline's CoACD (defaults, tens of seconds) is cut by a 1 s timeout, which
+    # exercises the timed-out path; the curve is one more scene of one object.
+    monkeypatch.setattr(stages_module, "SYNTH", dataclasses.replace(stages_module.SYNTH,
+                                                                    image_scale=0.5))
+    monkeypatch.setitem(stages_module.MODES, "fast", tiny_config)
+    monkeypatch.setattr(stages_module, "IOU_SAMPLES", 2000)  # 20000 takes ~10 s per object
     out = tmp_path / "bench.md"
     argv = ["--scenes", "synth", "--synth-counts", "1", "--modes", "fast", "--repeats", "1",
-            "--curve", "1", "--curve-modes", "fast", "--naive-timeout", "30",
+            "--curve", "1", "--curve-modes", "fast", "--naive-timeout", "1",
             "--checkpoint", str(tmp_path / "absent.pt"), "--work-dir", str(tmp_path / "work"),
             "--out", str(out)]
-    out.write_text("stale tables\n" + run_module.NOTES_MARKER + "\nhand-written finding\n")
+    out.write_text("stale tables\n" + report_module.NOTES_MARKER + "\nhand-written finding\n")
     assert run_module.main(argv) == 0
     results = json.loads((tmp_path / "work" / "results.json").read_text())
-    stages = results["scenes"][0]["modes"]["fast"]["stages"]
+    scene = results["scenes"][0]
+    assert scene["gt_objects"] == 1 and scene["modes"]["fast"]["objects"] >= 1
+    stages = scene["modes"]["fast"]["stages"]
     for stage in ("load", "perception", "meshing", "decomposition", "mjcf", "validation",
                   "fidelity", "total"):
         assert stage in stages and stages[stage] >= 0.0
-    tables = run_module.make_tables(results)
+    assert scene["modes"]["fast"]["quality"], "no perceived object was matched to the gt one"
+    assert scene["naive"]["timed_out"] == 1 and scene["naive"]["notes"]
+    assert results["curve"]["fast"]["points"][0]["objects"] >= 1
+    tables = report_module.make_tables(results)
     timing = tables[0]
-    for stage in run_module.STAGE_COLUMNS:
+    for stage in report_module.STAGE_COLUMNS:
         assert stage in timing["headers"]
     assert len(timing["rows"]) == 1 and len(timing["rows"][0]) == len(timing["headers"])
-    titles = " ".join(t["title"] for t in tables)
-    for word in ("Naive", "Quality", "curve", "Targets", "Model"):
-        assert word in titles
-    assert "naive" in results["scenes"][0]
+    titles = [t["title"] for t in tables]
+    for word in ("Stage timings", "Perception sub-stages", "Model", "Naive", "Quality",
+                 "curve", "Targets"):
+        assert sum(word in t for t in titles) == 1, (word, titles)
     text = out.read_text()
     assert "benchmarks/run.py --scenes synth" in text
     assert "| scene | mode | gt/built |" in text
+    assert "| >=" in text  # the naive row's lower bound
     assert "Load average" in text and "CPU cores" in text
     assert "stale tables" not in text and text.endswith("hand-written finding\n")
 

@@ -11,7 +11,12 @@ from real2sim.errors import PerceptionError
 
 def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarray:
     """(N,) bool: which of (N, 3) points (metres) belong to a DBSCAN cluster (paper: DBSCAN
-    removes the depth noise at object edges; isolated flying pixels end up as DBSCAN noise)."""
+    removes the depth noise at object edges; isolated flying pixels end up as DBSCAN noise).
+
+    A second DBSCAN on purpose: perception/denoise.remove_outliers filters every point of a
+    frame through voxel centroids; the network's input is this filter on a random subset,
+    the same at training and inference time, so the model sees the noise it was trained on.
+    """
     import open3d as o3d
 
     if len(points) == 0:

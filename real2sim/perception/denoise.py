@@ -3,6 +3,8 @@
 The paper filters the raw cloud with DBSCAN; we run open3d's statistical outlier removal and a
 DBSCAN noise test on voxel centroids (uniform density up to ~2.5 m for 4 mm voxels, so the
 statistics do not punish far but valid surfaces) and map the verdict back to every point.
+The DreamUp3D input keeps its own filter on a random subset (model/pointcloud.filter_dbscan),
+identical at training and inference time, so the network sees the noise it was trained on.
 """
 from __future__ import annotations
 

@@ -2,11 +2,12 @@
 
     .venv/bin/python scripts/synth_contact_sheet.py [--out docs/synth_layouts.png]
         [--meshes ../shared/data/meshes ../shared/data/meshes_extra] [--seed 3]
+Layout i is scene 0 of a one-scene data set with seed `seed + i` (edge: + 10 k, the first
+whose view shows the gripper).
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import tempfile
 from pathlib import Path
 
@@ -54,10 +55,14 @@ def main() -> None:
     meshes = tuple(d for d in args.meshes if Path(d).is_dir())
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for layout in LAYOUTS:
+        for i, layout in enumerate(LAYOUTS):
             cfg = SynthConfig(layout=layout, meshes_dirs=meshes, workers=1)
-            scene = load_dataset(generate_dataset(Path(tmp) / layout, 1, 1, args.seed,
-                                                  dataclasses.replace(cfg))).load_scene(0)
+            for attempt in range(8):  # edge: the first seed whose view shows the gripper
+                seed = args.seed + i + 10 * attempt
+                scene = load_dataset(generate_dataset(Path(tmp) / f"{layout}{attempt}", 1, 1,
+                                                      seed, cfg)).load_scene(0)
+                if layout != "edge" or scene.views[0].extra.get("gripper"):
+                    break
             view = scene.views[0]
             row = Image.new("RGB", (3 * TILE_W, TILE_H + 22), (255, 255, 255))
             for c, image in enumerate([view.color, _depth_rgb(view.depth_m),
@@ -65,7 +70,7 @@ def main() -> None:
                 row.paste(_tile(image), (c * TILE_W, 22))
             cam = view.extra
             ImageDraw.Draw(row).text((4, 4), (
-                f"{layout}: {len(scene.objects)} objects, {cam.get('sensor')}, elevation "
+                f"{layout} (seed {seed}): {len(scene.objects)} objects, {cam.get('sensor')}, elev. "
                 f"{np.degrees(cam.get('elevation_rad', 0)):.0f} deg, roll "
                 f"{np.degrees(cam.get('roll_rad', 0)):.0f} deg   |   depth   |   instance masks "
                 "(0 = background)"), fill=(0, 0, 0))

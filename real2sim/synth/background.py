@@ -78,16 +78,18 @@ def edge_distractors(rng: np.random.Generator, cfg: SynthConfig,
 
 
 def gripper_mesh(rng: np.random.Generator, intrinsics: CameraIntrinsics,
-                 table_from_cam: np.ndarray, distance_m: float) -> trimesh.Trimesh | None:
+                 table_from_cam: np.ndarray, distance_m: float,
+                 min_depth_m: float = 0.0) -> trimesh.Trimesh | None:
     """A parallel-jaw gripper on a wrist tube whose fingertips are inside the image near a
-    random border and whose tube leaves the image through that border; table frame. None
-    when it would reach below the table top."""
+    random border and whose tube leaves the image through that border, fingertips at least
+    min_depth_m from the camera (the sensor sees them); table frame. None when it would reach
+    below the table top."""
     w, h = intrinsics.width, intrinsics.height
     side = int(rng.integers(4))  # 0 left, 1 right, 2 top, 3 bottom
     inset, along = rng.uniform(0.1, 0.3), rng.uniform(0.25, 0.75)
     u = [inset * w, (1 - inset) * w, along * w, along * w][side]
     v = [along * h, along * h, inset * h, (1 - inset) * h][side]
-    depth = rng.uniform(0.3, 0.6) * distance_m
+    depth = max(rng.uniform(0.3, 0.6) * distance_m, min_depth_m)
     tip_cam = np.array([(u - intrinsics.cx) / intrinsics.fx,
                         (v - intrinsics.cy) / intrinsics.fy, 1.0]) * depth
     inward = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]][side], float)

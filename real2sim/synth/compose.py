@@ -29,7 +29,7 @@ _STATIC_RGB = {"bin": [[0.15, 0.3, 0.7], [0.2, 0.2, 0.22], [0.85, 0.85, 0.82], [
                        [0.55, 0.6, 0.6]],
                "wall": [[0.85, 0.84, 0.8], [0.6, 0.65, 0.7], [0.75, 0.7, 0.6]],
                "monitor": [[0.05, 0.05, 0.06]], "floor_box": [[0.6, 0.45, 0.3]]}
-_LATTICE_STRIDE, _LATTICE_MARGIN = 4, 160  # visible-fraction lattice, pixels
+_LATTICE_STRIDE, _LATTICE_MARGIN = 8, 160  # visible-fraction lattice, pixels
 
 
 def scene_streams(seed: int, index: int) -> dict[str, np.random.SeedSequence]:
@@ -132,7 +132,7 @@ def generate_scene(scene_dir: Path, seed: int, index: int, n_views: int,
         gripper = None
         if plan.layout == "edge" and rng_distractors.random() < 0.6:
             gripper = gripper_mesh(rng_distractors, intrinsics, cam.table_from_cam,
-                                   cam.distance_m)
+                                   cam.distance_m, noise_cfg.min_range_m + 0.05)
         view = raycaster.render(cam.table_from_cam, intrinsics, render_rng, gripper,
                                 rng_distractors.uniform(0.1, 0.8, 3).astype(np.float32))
         amodal = raycaster.amodal_counts(cam.table_from_cam, intrinsics, _LATTICE_STRIDE,

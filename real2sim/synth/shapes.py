@@ -152,7 +152,7 @@ def list_mesh_files(meshes_dir: str | Path) -> list[Path]:
     return files
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=256)  # the whole library stays loaded: every scene draws from it
 def load_library_mesh(path: str, max_faces: int) -> Shape:
     """Read a mesh file, repair it to a watertight volume, reduce it to `max_faces`.
 

@@ -69,6 +69,21 @@ def look_at(eye_world: np.ndarray, target_world: np.ndarray) -> np.ndarray:
     return pose
 
 
+def camera_rays(table_from_cam: np.ndarray, intrinsics: CameraIntrinsics, stride: int = 1,
+                margin: int = 0) -> o3d.core.Tensor:
+    """(H', W', 6) float32 rays (origin, direction; table frame) through pixels u = -margin,
+    -margin + stride, ... < width + margin (rows likewise); direction has camera z = 1 so the
+    hit distance is the depth. Pixel centres at integer coordinates (cx = (W - 1) / 2)."""
+    cols = len(range(-margin, intrinsics.width + margin, stride))
+    rows = len(range(-margin, intrinsics.height + margin, stride))
+    # open3d puts pixel centres at i + 0.5: shift the principal point to match ours
+    k = np.array([[intrinsics.fx / stride, 0.0, (intrinsics.cx + margin) / stride + 0.5],
+                  [0.0, intrinsics.fy / stride, (intrinsics.cy + margin) / stride + 0.5],
+                  [0.0, 0.0, 1.0]])
+    return o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+        o3d.core.Tensor(k), o3d.core.Tensor(np.linalg.inv(table_from_cam)), cols, rows)
+
+
 def _add(scene, mesh: trimesh.Trimesh) -> None:
     scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
                         o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
@@ -96,8 +111,6 @@ class SceneRaycaster:
             _add(self.scene, mesh)
         self.first_object_id = 2 + len(statics_table)
         self.n_objects = len(meshes_table)
-        self._dirs_key: CameraIntrinsics | None = None
-        self._dirs = np.empty((0, 3), np.float32)
 
     def render(self, table_from_cam: np.ndarray, intrinsics: CameraIntrinsics,
                rng: np.random.Generator, extra: trimesh.Trimesh | None = None,
@@ -105,11 +118,9 @@ class SceneRaycaster:
         """Noise-free depth, masks and surface codes; colour with seeded sensor noise.
         extra: a mesh (table frame) seen in this view only, albedo extra_rgb (3,)."""
         h, w = intrinsics.height, intrinsics.width
-        rot = table_from_cam[:3, :3].astype(np.float32)
-        rays = np.empty((h * w, 6), np.float32)
-        rays[:, :3] = table_from_cam[:3, 3]
-        rays[:, 3:] = self._pixel_dirs_cam(intrinsics) @ rot.T  # (H*W, 3), camera z = 1
-        hits = self.scene.cast_rays(o3d.core.Tensor(rays), nthreads=1)
+        rays_o3d = camera_rays(table_from_cam, intrinsics)
+        rays = rays_o3d.numpy().reshape(-1, 6)  # (H*W, 6) origin, direction with camera z = 1
+        hits = self.scene.cast_rays(rays_o3d, nthreads=1)
         t_hit = hits["t_hit"].numpy().reshape(-1)
         gid = hits["geometry_ids"].numpy().reshape(-1).astype(np.int64)
         prim = hits["primitive_ids"].numpy().reshape(-1).astype(np.int64)
@@ -117,7 +128,7 @@ class SceneRaycaster:
         if extra is not None:
             side = o3d.t.geometry.RaycastingScene(nthreads=1)
             _add(side, extra)
-            near = side.cast_rays(o3d.core.Tensor(rays), nthreads=1)
+            near = side.cast_rays(rays_o3d, nthreads=1)
             t_near = near["t_hit"].numpy().reshape(-1)
             closer = np.isfinite(t_near) & ~(t_near >= t_hit)
             t_hit = np.where(closer, t_near, t_hit)
@@ -149,17 +160,10 @@ class SceneRaycaster:
                       stride: int, margin: int) -> np.ndarray:
         """(N,) lattice rays (every `stride` pixels, image grown by `margin` pixels on each
         side) that pass through each object, occluded or not."""
-        cols = np.arange(-margin, intrinsics.width + margin, stride, dtype=np.float32)
-        rows = np.arange(-margin, intrinsics.height + margin, stride, dtype=np.float32)
-        uu, vv = np.meshgrid(cols, rows)
-        dirs = np.stack([(uu - intrinsics.cx) / intrinsics.fx, (vv - intrinsics.cy)
-                         / intrinsics.fy, np.ones_like(uu)], -1).reshape(-1, 3)
-        rays = np.empty((len(dirs), 6), np.float32)
-        rays[:, :3] = table_from_cam[:3, 3]
-        rays[:, 3:] = dirs @ table_from_cam[:3, :3].T.astype(np.float32)
-        found = self.scene.list_intersections(o3d.core.Tensor(rays), nthreads=1)
+        rays = camera_rays(table_from_cam, intrinsics, stride, margin)
+        found = self.scene.list_intersections(rays.reshape((-1, 6)), nthreads=1)
         splits = found["ray_splits"].numpy().astype(np.int64)
-        ray_of = np.repeat(np.arange(len(rays)), np.diff(splits))
+        ray_of = np.repeat(np.arange(len(splits) - 1), np.diff(splits))
         gids = found["geometry_ids"].numpy().astype(np.int64)
         on_object = gids >= self.first_object_id
         pairs = np.unique(np.stack([ray_of[on_object], gids[on_object]], 1), axis=0)
@@ -174,17 +178,6 @@ class SceneRaycaster:
         codes[g == -1] = SURFACE_VIEW_EXTRA
         codes[g >= self.first_object_id] = SURFACE_OBJECT
         return codes
-
-    def _pixel_dirs_cam(self, intrinsics: CameraIntrinsics) -> np.ndarray:
-        """(H*W, 3) float32 camera-frame ray directions through pixel centres, z = 1."""
-        if self._dirs_key != intrinsics:
-            cols, rows = np.meshgrid(np.arange(intrinsics.width, dtype=np.float32),
-                                     np.arange(intrinsics.height, dtype=np.float32))
-            dirs = np.stack([(cols - intrinsics.cx) / intrinsics.fx,
-                             (rows - intrinsics.cy) / intrinsics.fy,
-                             np.ones_like(cols)], axis=-1)
-            self._dirs, self._dirs_key = dirs.reshape(-1, 3).astype(np.float32), intrinsics
-        return self._dirs
 
     def _albedo(self, points: np.ndarray, g: np.ndarray, prim: np.ndarray,
                 extra_rgb: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -79,7 +79,9 @@ def main() -> None:
     for i, row in enumerate(rows):
         sheet.paste(row, (0, i * row.height))
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(args.out, optimize=True)
+    # 256 colours keep the file ~4x smaller; the tiles stay readable
+    sheet.quantize(colors=256, method=Image.Quantize.MEDIANCUT,
+                   dither=Image.Dither.NONE).save(args.out, optimize=True)
     print(f"wrote {args.out}")
 
 

@@ -31,9 +31,12 @@ from real2sim.synth.generate import format_json, generate_scene  # noqa: E402
 SEED = 20240611
 BORDER_MARGIN_PX = 8  # objects keep this far from the image border
 MIN_VISIBLE_PX = 600  # each object shows at least this many pixels
+# version 2 generator held to the version 1 example: sparse layout, D435 at 640x480, level
+# images, no thin objects (the bundled example predates them)
 EXAMPLE_CFG = SynthConfig(min_objects=4, max_objects=5, distance_range_m=(0.55, 0.7),
                           elevation_range_deg=(45.0, 60.0), spawn_half_extent_m=(0.14, 0.10),
-                          png_compress_level=9, workers=1)
+                          png_compress_level=9, workers=1, layout="sparse", sensors=("d435",),
+                          roll_level_fraction=1.0, roll_level_jitter_deg=0.0, thin_fraction=0.0)
 
 
 def is_good_example(scene_dir: Path) -> bool:

@@ -6,8 +6,8 @@ Colour must not be a free segmentation cue, so a scene mixes (weights cfg.materi
 - table: the table's own texture, looked up where the object stands (camouflage);
 - dark: near-black albedo; its depth drops out (sensor dark_dropout), like black plastic;
 - shiny: a strong specular highlight; depth drops where the highlight is bright.
-Tables are wood, stripes, checker, print (blobs) or plain; the light's direction, strength
-and colour change per scene, the exposure per view.
+Tables are wood, stripes, checker, print (blobs) or plain on a laminate or wood tone; the
+light's direction, strength and colour change per scene, the exposure per view.
 """
 from __future__ import annotations
 
@@ -19,6 +19,10 @@ from real2sim.synth.config import MATERIALS, SynthConfig
 
 TEXEL_M = 0.0015  # table texture resolution (~1 px at 0.9 m)
 TABLE_TEXTURES = ("wood", "stripes", "checker", "print", "plain")
+# table-top base tones (linear 0-1): white / grey / black laminate, beige, oak, walnut, blue-grey
+TABLE_TONES = np.array([[0.85, 0.85, 0.82], [0.55, 0.56, 0.57], [0.12, 0.12, 0.13],
+                        [0.78, 0.7, 0.55], [0.66, 0.5, 0.33], [0.36, 0.25, 0.17],
+                        [0.42, 0.48, 0.55]], np.float32)
 # YCB-like base colours (8-bit RGB): red, yellow, blue, green, white, brown, orange, ...
 PALETTE = np.array([[200, 40, 35], [235, 200, 40], [40, 80, 180], [50, 150, 70],
                     [225, 225, 215], [130, 85, 50], [235, 120, 30], [120, 50, 140],
@@ -112,8 +116,9 @@ def make_table_texture(rng: np.random.Generator, size_m: tuple[float, float]) ->
     y = np.arange(int(np.ceil(sy / TEXEL_M)), dtype=np.float32) * TEXEL_M
     xx, yy = np.meshgrid(x, y)
     kind = TABLE_TEXTURES[int(rng.integers(len(TABLE_TEXTURES)))]
-    base = rng.uniform(0.15, 0.9, 3).astype(np.float32)
-    other = rng.uniform(0.15, 0.9, 3).astype(np.float32)
+    base = np.clip(TABLE_TONES[int(rng.integers(len(TABLE_TONES)))]
+                   * rng.uniform(0.9, 1.1, 3), 0, 1).astype(np.float32)
+    other = rng.uniform(0.15, 0.9, 3).astype(np.float32)  # prints and stripes: any colour
     if kind == "wood":
         return _wood(rng, xx, yy)
     if kind == "stripes":

@@ -168,3 +168,17 @@ def test_library_split_is_seeded_recorded_and_balanced(tmp_path, shared_data_dir
     info = json.loads((out / "dataset.json").read_text())
     assert info["library"]["heldout"] == build_library(extra_only).split_names()["heldout"]
     assert set(info["library"]["heldout"]) <= set(split["heldout"])  # one split per name
+
+
+def test_thin_objects_in_every_layout_at_the_documented_rate():
+    from real2sim.synth.layouts import plan_layout
+    from real2sim.synth.library import build_library
+    cfg = dataclasses.replace(CLEAN, shape_families=("box", "cylinder", "sphere"))
+    library = build_library(cfg)
+    rng = np.random.default_rng(0)
+    for layout in ("sparse", "clutter", "stack", "bin", "edge"):
+        shapes = [s for _ in range(12) for s in
+                  plan_layout(layout, rng, library, "train", cfg, 0.0).shapes]
+        thin = [s for s in shapes if s.thin]
+        assert all(0.004 <= s.mesh.extents.min() <= 0.016 for s in thin)
+        assert 0.08 < len(thin) / len(shapes) < 0.45, layout  # 0.2 (stack bases 0.35)

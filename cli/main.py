@@ -89,6 +89,8 @@ def build(
     depth_scale: Optional[float] = typer.Option(None, help="metres per depth unit [default 0.001]"),
     density: Optional[float] = typer.Option(None, help="object density, kg/m^3 [default 500]"),
     friction: Optional[float] = typer.Option(None, help="sliding friction [default 0.8]"),
+    collision: Optional[str] = typer.Option(
+        None, help="auto (a primitive where it fits, else hulls) | primitive | mesh [default auto]"),
     seed: Optional[int] = typer.Option(None, help="seed of every random choice [default 0]"),
     settle: bool = typer.Option(False, help="write the settled poses instead of the raw ones"),
     fast: bool = typer.Option(False, help="coarser decomposition, no preview: ~3x faster"),
@@ -103,7 +105,7 @@ def build(
     from real2sim.pipeline import build_scene
     cfg = _build_config(config, fast=fast, backend=backend, seed=seed,
                         **{"scene.density_kg_m3": density, "scene.friction": friction,
-                           "validation.settle": settle or None})
+                           "collision.mode": collision, "validation.settle": settle or None})
     target = out_dir if out_dir is not None else Path.cwd() / color.stem
     show = not (quiet or as_json)
     with out.status("loading", spinner="dots") if show else nullcontext() as status:

@@ -1,7 +1,9 @@
 """Terminal output of `real2sim build` and `real2sim validate`, readable at 80 columns.
 
 The build table has one line per object: name (never cut), position and box extents in mm,
-mass, convex parts and settle drift; each object's flags follow the table, one line each,
+mass, collision geometry (a primitive's kind or the hull count) and how far the object was
+moved from its photographed pose (overlap resolution and repair); each object's flags follow
+the table, one line each,
 so a long flag list never wraps a row.
 """
 from __future__ import annotations
@@ -23,15 +25,32 @@ def build_summary_table(scene: dict, title: str) -> Table:
     """One line per object of scene.json's "objects" (see the module docstring)."""
     table = Table(title=title, title_justify="left", box=box.SIMPLE_HEAD, show_edge=False)
     table.add_column("object", no_wrap=True)
-    for header in ("position mm", "extents mm", "mass kg", "parts", "drift mm/deg"):
+    for header in ("position mm", "extents mm", "mass kg", "collision", "moved mm/deg"):
         table.add_column(header, no_wrap=True, justify="right")
     for obj in scene["objects"]:
-        st = obj["stability"]
+        kind = obj.get("collision", {}).get("type", "mesh")
+        moved = obj.get("displacement_from_photo", {})
         table.add_row(obj["name"], _mm(obj["position"], ",", signed=True),
                       _mm(obj["box_extents"], "x"), f"{obj['mass_kg']:.3f}",
-                      str(obj["convex_parts"]),
-                      f"{1000 * (st['translation_m'] or 0):.1f}/{st['rotation_deg'] or 0:.1f}")
+                      f"{obj['convex_parts']} hulls" if kind == "mesh" else kind,
+                      f"{1000 * moved.get('translation_m', 0):.1f}/"
+                      f"{moved.get('rotation_deg', 0):.1f}")
     return table
+
+
+def validation_line(val: dict, n_objects: int) -> str:
+    """The verdict line: passed / repaired / FAILED, the worst settle drift and the objects
+    that moved, and the push test when it failed."""
+    verdict = "[green]passed[/]" if val["passed"] else "[yellow]FAILED[/]"
+    if val["passed"] and val.get("repaired"):
+        verdict += f" after repair ({', '.join(val.get('moved', []))} settled)"
+    elif not val["passed"] and val.get("moved"):
+        verdict += f" ({', '.join(val['moved'])} moved)"
+    push = val.get("push")
+    if push and not push["passed"]:
+        verdict += " [yellow]push test FAILED[/]"
+    return (f"validation {verdict}; drift {1000 * val['max_translation_m']:.1f} mm / "
+            f"{val['max_rotation_deg']:.1f} deg; {n_objects} objects")
 
 
 def print_build_summary(result, target: Path, out: Console, err: Console) -> None:
@@ -42,10 +61,8 @@ def print_build_summary(result, target: Path, out: Console, err: Console) -> Non
     for obj in scene["objects"]:
         if obj["flags"]:
             out.print(f"{obj['name']}: {', '.join(obj['flags'])}", highlight=False)
-    val = scene["validation"]
-    verdict = "[green]passed[/]" if val["passed"] else "[yellow]FAILED[/]"
     total = sum(v for k, v in result.timings_s.items() if "." not in k)
-    out.print(f"validation {verdict}; {len(scene['objects'])} objects; {total:.1f} s")
+    out.print(f"{validation_line(scene['validation'], len(scene['objects']))}; {total:.1f} s")
     for warning in result.warnings:
         err.print(f"[yellow]warning:[/] {warning}")
 

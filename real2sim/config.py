@@ -80,6 +80,13 @@ class DecompositionConfig:
 
 
 @dataclass(frozen=True)
+class CollisionConfig:
+    mode: str = "auto"  # "auto": a primitive where it fits, else hulls | "primitive" | "mesh"
+    max_rms_m: float = 0.003  # a primitive fits when the mesh surface is this close (RMS), m
+    max_volume_rtol: float = 0.15  # and its volume is within this fraction of the mesh's
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     density_kg_m3: float = 500.0  # mass = density x watertight volume; household objects 200-1200
     friction: float = 0.8  # sliding friction of objects and table; wood/cardboard
@@ -90,6 +97,21 @@ class SceneConfig:
     impratio: float = 10.0  # with elliptic cones, makes friction harder (less slip)
     noslip_iterations: int = 0  # 0: noslip off; its post-pass costs time and is not needed here
     overlap_tolerance_m: float = 0.001  # remaining interpenetration allowed after resolution
+    # Per object, by MJCF name ("object_01") or index ("1"): {"density_kg_m3", "friction"};
+    # TOML: [scene.objects.object_01] density_kg_m3 = 900. Unset values use the two above.
+    objects: dict = field(default_factory=dict)
+
+    def object_params(self, name: str, index: int) -> tuple[float, float]:
+        """(density kg/m^3, friction) of object `name` (scene index `index`); a name entry
+        wins over an index entry, both over the scene-wide defaults."""
+        params = {"density_kg_m3": self.density_kg_m3, "friction": self.friction}
+        for key in (str(index), name):
+            entry = self.objects.get(key, {})
+            if not isinstance(entry, dict) or set(entry) - set(params):
+                raise ConfigError(f"scene.objects.{key} = {entry!r}: expected a table with "
+                                  "density_kg_m3 and/or friction")
+            params.update({k: float(v) for k, v in entry.items()})
+        return params["density_kg_m3"], params["friction"]
 
 
 @dataclass(frozen=True)
@@ -98,6 +120,13 @@ class ValidationConfig:
     max_translation_m: float = 0.01  # an object moving more fails the scene
     max_rotation_deg: float = 5.0  # an object turning more fails the scene
     settle: bool = False  # write the settled poses instead of the raw ones
+    repair: bool = True  # a scene that moves gets a bounded damped settle and is re-validated
+    repair_seconds: float = 1.0  # simulated duration of that settle
+    repair_max_translation_m: float = 0.01  # the repair may move an object at most this far
+    repair_max_rotation_deg: float = 5.0  # and turn it at most this much
+    push_test: bool = True  # give every object a small horizontal push; it must not explode
+    push_speed_m_s: float = 0.05  # the push: this velocity along the scene's +x
+    push_seconds: float = 0.5  # simulated duration after the push
 
 
 @dataclass(frozen=True)
@@ -120,6 +149,7 @@ class BuildConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     mesh: MeshConfig = field(default_factory=MeshConfig)
     decomposition: DecompositionConfig = field(default_factory=DecompositionConfig)
+    collision: CollisionConfig = field(default_factory=CollisionConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     validation: ValidationConfig = field(default_factory=ValidationConfig)
     render: RenderConfig = field(default_factory=RenderConfig)

@@ -116,6 +116,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     from real2sim.geometry.object import build_objects_geometry
     from real2sim.sim.scene import SceneObject
     from real2sim.sim.stability import check_stability
+    from real2sim.sim.support import add_footprint_bases, infer_supports
     from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
 
@@ -132,41 +133,90 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
             "perception.min_object_points, or pass --allow-empty to write the empty table scene")
 
     names = object_names(len(perception.objects))
+    params = [cfg.scene.object_params(name, i) for i, name in enumerate(names)]
     with timer.stage("geometry"):
         geometries = build_objects_geometry(
             [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
-            cfg.scene.density_kg_m3)
+            [density for density, _ in params], cfg.collision)
     objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
-                           geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)))
-               for name, obj, geom in zip(names, perception.objects, geometries)]
+                           geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)),
+                           friction=None if friction == cfg.scene.friction else friction)
+               for name, obj, geom, (_, friction) in zip(names, perception.objects, geometries,
+                                                         params)]
 
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
     scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
+    points_table = [o.points_table for o in perception.objects]
+
+    def supports_and_bases(placed: list) -> list:
+        return add_footprint_bases(infer_supports(placed, perception.table, cfg.scene),
+                                   points_table)
+
+    write = functools.partial(place_and_write_scene, perception.table,
+                              intrinsics=frame.intrinsics,
+                              table_from_cam=perception.table.table_from_cam, cfg=cfg.scene,
+                              out_dir=out_dir, scene_from_table=scene_from_table,
+                              prepare=supports_and_bases)
     with timer.stage("mjcf"):
-        xml_path, objects = place_and_write_scene(
-            perception.table, objects, frame.intrinsics, perception.table.table_from_cam,
-            cfg.scene, out_dir, scene_from_table=scene_from_table)
+        xml_path, objects = write(objects=objects)
     with timer.stage("validation"):
         stability = check_stability(xml_path, cfg.validation)
+    checks: dict = {"repaired": False}
     if cfg.validation.settle:
         from real2sim.sim.stability import apply_settled_poses
         with timer.stage("settle"):
             objects = apply_settled_poses(objects, stability, scene_from_table)
-            xml_path, objects = place_and_write_scene(
-                perception.table, objects, frame.intrinsics, perception.table.table_from_cam,
-                cfg.scene, out_dir, scene_from_table=scene_from_table)
+            xml_path, objects = write(objects=objects)
             stability = check_stability(xml_path, cfg.validation)
+    elif cfg.validation.repair and not stability.passed:
+        with timer.stage("repair"):
+            xml_path, objects, stability, checks = _repair(xml_path, objects, stability, write,
+                                                           cfg, scene_from_table)
+    if cfg.validation.push_test:
+        from real2sim.sim.repair import push_test
+        with timer.stage("push_test"):
+            checks["push"] = push_test(xml_path, cfg.validation)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
 
     timings = {**{f"perception.{k}": v for k, v in perception.timings_s.items()}, **timer.timings}
-    scene = scene_summary(frame, perception, objects, stability, fidelity, cfg)
+    scene = scene_summary(frame, perception, objects, stability, fidelity, cfg, checks)
     _write_json(out_dir / "scene.json", scene)
     _write_json(out_dir / "timings.json", {"timings_s": timings})
     warnings = [] if stability.passed else ["scene did not pass validation (see scene.json)"]
+    if not checks.get("push", {}).get("passed", True):
+        warnings.append("scene did not pass the push test (see scene.json 'validation.push')")
     return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
+
+
+def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Callable,
+            cfg: BuildConfig, scene_from_table) -> tuple[Path, list, StabilityReport, dict]:
+    """Bounded repair of a scene that moved in validation (sim/repair.py): a damped settle
+    whose moves stay within the bounds is written and re-validated; otherwise, or when the
+    re-validation fails too, the written scene stays as it was and the objects that moved
+    are named in the returned checks ({"repaired", "repair_failed", "moved"})."""
+    import dataclasses
+
+    from real2sim.sim.repair import settle_bounded
+    from real2sim.sim.stability import apply_settled_poses, check_stability
+
+    moving = sorted(name for name in stability.translation_m
+                    if not (stability.translation_m[name] < cfg.validation.max_translation_m
+                            and stability.rotation_deg[name] < cfg.validation.max_rotation_deg))
+    settled = settle_bounded(xml_path, cfg.validation)
+    if settled.within_bounds:
+        repaired = [dataclasses.replace(o, repair_table=(settled.translation_m.get(o.name, 0.0),
+                                                         settled.rotation_deg.get(o.name, 0.0)))
+                    for o in apply_settled_poses(objects, settled, scene_from_table)]
+        new_xml, repaired = write(objects=repaired)
+        again = check_stability(new_xml, cfg.validation)
+        if again.passed:
+            return new_xml, repaired, again, {"repaired": True, "moved": moving}
+        xml_path, objects = write(objects=objects)  # keep the photographed poses
+    return xml_path, objects, stability, {"repaired": False, "repair_failed": True,
+                                          "moved": sorted(set(moving) | set(settled.moved))}
 
 
 def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -> dict:
@@ -206,7 +256,9 @@ def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildCon
     from real2sim.io.frame import load_frame
 
     from real2sim.errors import OutputError
-    resolve_backend(cfg.backend)  # fail on a bad name before any work
+    from real2sim.geometry.primitives import check_collision_config
+    resolve_backend(cfg.backend)  # fail on a bad name or collision mode before any work
+    check_collision_config(cfg.collision)
     if Path(out_dir).exists() and not overwrite:
         raise OutputError(f"{out_dir} exists; pass --overwrite to replace it or choose another --out")
     timer = _Timer(progress)

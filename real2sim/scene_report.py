@@ -26,6 +26,17 @@ def object_names(count: int) -> list[str]:
     return [f"object_{i:02d}" for i in range(count)]
 
 
+def collision_record(geometry) -> dict:
+    """scene.json "collision": what was written ("mesh" or the primitive's kind) and the fit
+    of the best primitive tried (kind, RMS surface distance m, relative volume error)."""
+    fit = geometry.primitive_fit
+    record = {"type": geometry.primitive.kind if geometry.primitive else "mesh"}
+    if fit is not None:
+        record["fit"] = {"kind": fit.kind, "rms_m": fit.rms_m, "volume_error": fit.volume_error,
+                         "accepted": bool(fit.accepted)}
+    return record
+
+
 def _versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
     out = {}
@@ -37,11 +48,23 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def displacement_from_photo(table_from_box: np.ndarray, table_from_body: np.ndarray) -> dict:
+    """{"translation_m", "rotation_deg"} between the photographed box pose and the written
+    body pose (both (4, 4), table frame): overlap resolution plus any repair."""
+    from real2sim.sim.quaternions import quat_angle_deg, quat_from_matrix
+    return {"translation_m": float(np.linalg.norm(table_from_body[:3, 3] - table_from_box[:3, 3])),
+            "rotation_deg": quat_angle_deg(quat_from_matrix(table_from_box[:3, :3]),
+                                           quat_from_matrix(table_from_body[:3, :3]))}
+
+
 def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
-                  stability: StabilityReport, fidelity: dict, cfg: BuildConfig) -> dict:
+                  stability: StabilityReport, fidelity: dict, cfg: BuildConfig,
+                  checks: dict | None = None) -> dict:
     """scene.json as a dict. Poses are in the scene frame (the MJCF world: the table frame, or
     the --extrinsics frame when given); "world_from_camera" is scene_from_cam, named as in the
-    --extrinsics file; "extent_table_frame" is TablePlane.extent_table."""
+    --extrinsics file; "extent_table_frame" is TablePlane.extent_table. checks: the repair and
+    push-test results ({"repaired", "repair_failed", "moved", "push"}), merged into
+    "validation"."""
     from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
 
     table = perception.table
@@ -58,9 +81,17 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "volume_m3": obj.geometry.mass.volume_m3,
             "mass_kg": obj.geometry.mass.mass,
             "observed_points": int(len(est.points_table)),
-            "convex_parts": len(obj.geometry.collision_parts),
+            "convex_parts": 0 if obj.geometry.primitive else len(obj.geometry.collision_parts),
+            "collision": collision_record(obj.geometry),
             "mean_color": np.asarray(est.mean_color).tolist(),
             "flags": list(obj.flags),
+            "support": list(obj.support),
+            "touching": list(obj.touching),
+            "footprint_base": obj.base_part is not None,
+            "repair": dict(zip(("translation_m", "rotation_deg"),
+                               (float(v) for v in obj.repair_table))),
+            "displacement_from_photo": displacement_from_photo(est.box.table_from_box(),
+                                                               obj.table_from_body),
             "backend": cfg.backend,
             "stability": {
                 "translation_m": stability.translation_m.get(obj.name),
@@ -84,6 +115,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "scene_from_table": scene_from_table.tolist(),
         },
         "objects": entries,
+        # clusters above the support that are background, and why (perception/support.py)
         "validation": {
             "passed": bool(stability.passed),
             "seconds": stability.seconds,
@@ -92,6 +124,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "max_penetration_m": stability.max_penetration_m,
             "warnings": list(stability.warnings),
             "has_nan": bool(stability.has_nan),
+            **(checks or {}),
         },
         "fidelity": fidelity,
         "versions": _versions(),

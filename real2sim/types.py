@@ -157,13 +157,46 @@ class MassProperties:
 
 
 @dataclass
+class CollisionPrimitive:
+    """A MuJoCo primitive fitted to an object's mesh (geometry/primitives.py), body frame.
+
+    kind: "box" | "cylinder" | "sphere" | "capsule".
+    size: (3,) MuJoCo geom size, metres: box half extents; cylinder/capsule radius and half
+        length of the axis (capsule: of its cylinder part); sphere radius (unused entries 0).
+    pos_body: (3,) geom centre, body frame, metres.
+    rotation_body: (3, 3) geom axes in the body frame (cylinder/capsule axis: third column).
+    rms_m: RMS distance of the mesh surface to the primitive surface, metres.
+    volume_error: |primitive volume - mesh volume| / mesh volume.
+    accepted: within CollisionConfig's tolerances.
+    """
+
+    kind: str
+    size: np.ndarray
+    pos_body: np.ndarray
+    rotation_body: np.ndarray
+    rms_m: float
+    volume_error: float
+    accepted: bool
+
+
+@dataclass
 class ObjectGeometry:
-    """Meshes of one object in its body (box) frame; meshes are trimesh.Trimesh."""
+    """Meshes of one object in its body (box) frame; meshes are trimesh.Trimesh.
+
+    collision_parts: the convex hulls written as collision geoms, or, when `primitive` is the
+        collision geometry, one convex mesh of that primitive (for vertex bounds only).
+    primitive: the primitive written instead of the hulls, or None.
+    primitive_fit: the best primitive tried (accepted or not), for scene.json; None with
+        --collision mesh.
+    mass: from the collision geometry actually written (primitive, or the union of hulls).
+    """
 
     visual: object
     collision_parts: list
     mass: MassProperties
     flags: list[str] = field(default_factory=list)
+    primitive: CollisionPrimitive | None = None
+    primitive_fit: CollisionPrimitive | None = None
 
 
 @dataclass

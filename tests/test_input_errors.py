@@ -337,8 +337,10 @@ def test_coacd_failure_falls_back_to_the_hull_and_flags_it(build_config, tmp_pat
         raise RuntimeError("CoACD assertion failed")  # what its C++ asserts surface as
 
     monkeypatch.setattr(decompose, "run_coacd", broken_coacd)
-    config = tmp_path / "nocache.toml"  # a cache hit would never call CoACD
-    config.write_text("[render]\npreview = false\nfidelity = false\n[decomposition]\n"
+    config = tmp_path / "nocache.toml"  # a cache hit would never call CoACD; the box would
+    # get a box primitive (no CoACD) with the default --collision auto
+    config.write_text("[render]\npreview = false\nfidelity = false\n[collision]\n"
+                      "mode = \"mesh\"\n[decomposition]\n"
                       f"workers = 1\ncache_dir = \"{tmp_path / 'cache'}\"\n")
     capture = write_capture(tmp_path / "in")
     out = tmp_path / "o"

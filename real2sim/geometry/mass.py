@@ -36,3 +36,30 @@ def compute_mass_properties(mesh: trimesh.Trimesh, density_kg_m3: float,
     inertia = 0.5 * (inertia_unit + inertia_unit.T) * density_kg_m3
     return MassProperties(mass=volume * density_kg_m3, volume_m3=volume,
                           com=np.asarray(props["center_mass"], float), inertia=inertia)
+
+
+def combine_mass_properties(parts: list[MassProperties]) -> MassProperties:
+    """Mass properties of a body made of `parts` (each about its own com, same body frame):
+    masses and volumes add, the com is the mass-weighted mean, inertias move to it by the
+    parallel-axis theorem."""
+    mass = sum(p.mass for p in parts)
+    com = sum(p.mass * np.asarray(p.com, float) for p in parts) / mass
+    inertia = np.zeros((3, 3))
+    for p in parts:
+        d = np.asarray(p.com, float) - com
+        inertia += p.inertia + p.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    return MassProperties(mass=mass, volume_m3=sum(p.volume_m3 for p in parts), com=com,
+                          inertia=inertia)
+
+
+def hulls_mass_properties(hulls: list[trimesh.Trimesh], density_kg_m3: float,
+                          name: str = "object") -> MassProperties:
+    """Mass properties of the union of convex collision hulls (body frame) at one density, as
+    MuJoCo would integrate each mesh geom; CoACD's parts barely overlap (docs/decomposition.md:
+    total volume within 1-3 % of the mesh's), so the sum is the solid they describe."""
+    if not hulls:
+        raise GeometryError(f"{name}: no collision hulls to compute mass from; check the "
+                            "object's convex decomposition")
+    # .convex_hull: a part is a hull already; re-hulling makes it watertight by construction
+    return combine_mass_properties([compute_mass_properties(h.convex_hull, density_kg_m3, name)
+                                    for h in hulls])

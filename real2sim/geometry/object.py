@@ -1,4 +1,5 @@
-"""One object's occupancy grid -> visual mesh, convex collision parts and mass properties.
+"""One object's occupancy grid -> visual mesh, collision geometry (a primitive or convex parts)
+and mass properties.
 
 Flags an ObjectGeometry can carry:
   "visual_hull_fallback": no watertight mesh could be made; visual is the convex hull.
@@ -8,10 +9,11 @@ from __future__ import annotations
 
 import trimesh
 
-from real2sim.config import DecompositionConfig, MeshConfig
+from real2sim.config import CollisionConfig, DecompositionConfig, MeshConfig
 from real2sim.geometry.decompose import decompose_many
 from real2sim.geometry.marching import extract_mesh
-from real2sim.geometry.mass import compute_mass_properties
+from real2sim.geometry.mass import compute_mass_properties, hulls_mass_properties
+from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
 from real2sim.geometry.repair import make_watertight
 from real2sim.errors import GeometryError
 from real2sim.types import ObjectGeometry, OccupancyGrid
@@ -25,23 +27,44 @@ def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
 
 
 def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cfg: MeshConfig,
-                           dec_cfg: DecompositionConfig, density: float) -> list[ObjectGeometry]:
-    """Geometry of each object: watertight visual mesh, CoACD collision parts (decomposed in
-    parallel, dec_cfg.workers processes) and mass at `density` kg/m^3; results in input order.
+                           dec_cfg: DecompositionConfig, densities: float | list[float],
+                           collision_cfg: CollisionConfig | None = None) -> list[ObjectGeometry]:
+    """Geometry of each object: watertight visual mesh, collision geometry and mass at its
+    density (kg/m^3; one value for all, or one per grid); results in input order.
 
+    Collision geometry (collision_cfg.mode): a fitted MuJoCo primitive when it fits ("auto") or
+    always ("primitive"), else CoACD convex parts (decomposed in parallel, dec_cfg.workers
+    processes). Mass and inertia come from what is written: the primitive, or the hulls.
     grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
     errors. Raises GeometryError naming the object when its grid holds no solid.
     """
+    collision_cfg = CollisionConfig() if collision_cfg is None else collision_cfg
     if len(grids) != len(names):
         raise GeometryError(f"build_objects_geometry: {len(grids)} grids but {len(names)} names; "
                             "pass one name per grid")
+    if not isinstance(densities, (list, tuple)):
+        densities = [densities] * len(grids)
     visuals, flags = [], []
     for grid, name in zip(grids, names):
         visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
         visuals.append(visual)
         flags.append(repair_flags)
-    masses = [compute_mass_properties(v, density, n) for v, n in zip(visuals, names)]
-    decomposed = decompose_many(visuals, dec_cfg, names)
-    return [ObjectGeometry(visual=v, collision_parts=parts, mass=m,
-                           flags=sorted(set(f + part_flags)))
-            for v, m, f, (parts, part_flags) in zip(visuals, masses, flags, decomposed)]
+    fits = [fit_primitive(v, collision_cfg) for v in visuals]
+    chosen = [fit if fit is not None and (fit.accepted or collision_cfg.mode == "primitive")
+              else None for fit in fits]
+    to_decompose = [i for i, c in enumerate(chosen) if c is None]
+    decomposed = dict(zip(to_decompose, decompose_many(
+        [visuals[i] for i in to_decompose], dec_cfg, [names[i] for i in to_decompose])))
+    geometries = []
+    for i, (visual, name, density) in enumerate(zip(visuals, names, densities)):
+        if chosen[i] is not None:
+            parts, part_flags = [primitive_mesh(chosen[i])], []
+            mass = primitive_mass_properties(chosen[i], density)
+        else:
+            compute_mass_properties(visual, density, name)  # the visual must be a solid
+            parts, part_flags = decomposed[i]
+            mass = hulls_mass_properties(parts, density, name)
+        geometries.append(ObjectGeometry(visual=visual, collision_parts=parts, mass=mass,
+                                         flags=sorted(set(flags[i] + part_flags)),
+                                         primitive=chosen[i], primitive_fit=fits[i]))
+    return geometries

@@ -11,18 +11,23 @@ import numpy as np
 import trimesh
 
 from real2sim.errors import SimulationError
+from real2sim.geometry.primitives import primitive_mesh
 from real2sim.sim.render import render_camera
 from real2sim.sim.write import load_model
-from real2sim.types import CameraIntrinsics
+from real2sim.types import CameraIntrinsics, CollisionPrimitive
 
 COLLISION_GROUP = 3
 FAR_FRACTION = 0.999  # rendered depth beyond this share of the far clip saw nothing
+_PRIMITIVE_KINDS = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+                    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+                    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule"}
 MAX_POINTS_PER_OBJECT = 4000  # larger clouds are strided down: proximity queries cost O(N F)
 
 
 def collision_mesh_scene(model: mujoco.MjModel, data: mujoco.MjData,
                          body_name: str) -> list[trimesh.Trimesh]:
-    """The body's collision mesh geoms (group 3) as trimeshes in the scene frame (MJCF world).
+    """The body's collision geoms (group 3: meshes and primitives) as trimeshes in the scene
+    frame (MJCF world).
 
     Uses the compiled meshes and geom poses (MuJoCo re-centres mesh vertices and compensates
     in the geom pose, so both are needed).
@@ -34,13 +39,19 @@ def collision_mesh_scene(model: mujoco.MjModel, data: mujoco.MjData,
     parts = []
     for g in np.flatnonzero(model.geom_bodyid == body):
         mesh_id = int(model.geom_dataid[g])
-        if model.geom_group[g] != COLLISION_GROUP or model.geom_type[g] != \
-                mujoco.mjtGeom.mjGEOM_MESH or mesh_id < 0:
+        kind = _PRIMITIVE_KINDS.get(int(model.geom_type[g]))
+        if model.geom_group[g] != COLLISION_GROUP or (kind is None and (
+                model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or mesh_id < 0)):
             continue
-        v0, nv = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
-        f0, nf = model.mesh_faceadr[mesh_id], model.mesh_facenum[mesh_id]
-        verts_geom = model.mesh_vert[v0:v0 + nv].astype(float)  # (V, 3)
-        faces = model.mesh_face[f0:f0 + nf].astype(np.int64)  # (F, 3)
+        if kind is not None:  # a primitive: its triangle mesh in the geom frame
+            local = primitive_mesh(CollisionPrimitive(kind, model.geom_size[g].copy(), np.zeros(3),
+                                                      np.eye(3), 0.0, 0.0, True))
+            verts_geom, faces = np.asarray(local.vertices), np.asarray(local.faces)
+        else:
+            v0, nv = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
+            f0, nf = model.mesh_faceadr[mesh_id], model.mesh_facenum[mesh_id]
+            verts_geom = model.mesh_vert[v0:v0 + nv].astype(float)  # (V, 3)
+            faces = model.mesh_face[f0:f0 + nf].astype(np.int64)  # (F, 3)
         rotation = data.geom_xmat[g].reshape(3, 3)
         verts_scene = verts_geom @ rotation.T + data.geom_xpos[g]
         parts.append(trimesh.Trimesh(verts_scene, faces, process=False))

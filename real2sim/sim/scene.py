@@ -25,6 +25,13 @@ class SceneObject:
     rgba: visual colour, each channel in [0, 1].
     flags: documented strings carried from earlier stages plus the FLAG_* above.
     overlap_shift_table: (3,) how far overlap resolution moved the body, table frame, metres.
+    friction: sliding friction of its collision geoms, or None for SceneConfig.friction.
+    base_part: a thin convex prism (body frame) on the table at the observed footprint
+        (sim/support.py), or None.
+    support: what it rests on: ["table"], object names, static part names; [] when unknown.
+    touching: bodies it touches sideways (it may lean on them), sim/support.py.
+    repair_table: (translation m, rotation deg) of the bounded repair from the photographed
+        pose (sim/repair.py); (0, 0) when not repaired.
     """
 
     name: str
@@ -33,10 +40,18 @@ class SceneObject:
     rgba: tuple[float, float, float, float]
     flags: list[str] = field(default_factory=list)
     overlap_shift_table: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    friction: float | None = None
+    base_part: object | None = None
+    support: list[str] = field(default_factory=list)
+    touching: list[str] = field(default_factory=list)
+    repair_table: tuple[float, float] = (0.0, 0.0)
 
-    def collision_vertices_table(self) -> np.ndarray:
-        """(V, 3) vertices of all collision parts in the table frame, metres."""
+    def collision_vertices_table(self, with_base: bool = True) -> np.ndarray:
+        """(V, 3) vertices of all collision parts (and the footprint base unless with_base is
+        False) in the table frame, metres."""
         parts = [np.asarray(p.vertices, dtype=float) for p in self.geometry.collision_parts]
+        if with_base and self.base_part is not None:
+            parts.append(np.asarray(self.base_part.vertices, dtype=float))
         if not parts:
             return np.zeros((0, 3))
         verts_body = np.concatenate(parts, axis=0)

@@ -36,6 +36,8 @@ _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
                 "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+_PRIMITIVE_TYPES = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}
 _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
 
 
@@ -125,7 +127,8 @@ def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject]
 
 def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.ndarray,
                     with_visual: bool = True) -> mujoco.MjsBody:
-    """A free body `obj.name` with visual/collision mesh geoms and its explicit inertial."""
+    """A free body `obj.name` with its visual mesh geom, collision geoms (a primitive or convex
+    hulls, and a footprint base) and its explicit inertial."""
     scene_from_body = scene_from_table @ obj.table_from_body
     body = spec.worldbody.add_body(name=obj.name, pos=scene_from_body[:3, 3],
                                    quat=quat_from_matrix(scene_from_body[:3, :3]))
@@ -141,19 +144,42 @@ def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.
     body.ipos = np.round(np.asarray(mass.com, dtype=float), 9) + 0.0
     body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
                         inertia[0, 1], inertia[0, 2], inertia[1, 2]]
-    mesh_type = mujoco.mjtGeom.mjGEOM_MESH
     if with_visual:
         _add_mesh(spec, f"{obj.name}_visual", obj.geometry.visual)
-        body.add_geom(spec.find_default("visual"), name=f"{obj.name}_visual", type=mesh_type,
+        body.add_geom(spec.find_default("visual"), name=f"{obj.name}_visual",
+                      type=mujoco.mjtGeom.mjGEOM_MESH,
                       meshname=f"{obj.name}_visual", rgba=list(obj.rgba))
-    if not obj.geometry.collision_parts:
+    _add_collision_geoms(spec, body, obj)
+    return body
+
+
+def _add_collision_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: SceneObject) -> None:
+    """The object's primitive (`<name>_collision`) or its hulls (`<name>_collision_NN`), plus
+    its footprint base (`<name>_base`) when it has one; per-object friction when set."""
+    collision = spec.find_default("collision")
+    friction = {} if obj.friction is None else {
+        "friction": [obj.friction, *collision.geom.friction[1:]]}
+    primitive = obj.geometry.primitive
+    if primitive is not None:
+        body.add_geom(collision, name=f"{obj.name}_collision", type=_PRIMITIVE_TYPES[primitive.kind],
+                      size=np.asarray(primitive.size, dtype=float),
+                      pos=np.asarray(primitive.pos_body, dtype=float),
+                      quat=quat_from_matrix(np.asarray(primitive.rotation_body, dtype=float)),
+                      **friction)
+    elif not obj.geometry.collision_parts:
         raise SimulationError(f"{obj.name}: no collision parts; the convex decomposition "
                               "produced nothing, check the object's mesh")
-    for k, part in enumerate(obj.geometry.collision_parts):
-        name = f"{obj.name}_collision_{k:02d}"
-        _add_mesh(spec, name, part)
-        body.add_geom(spec.find_default("collision"), name=name, type=mesh_type, meshname=name)
-    return body
+    else:
+        for k, part in enumerate(obj.geometry.collision_parts):
+            name = f"{obj.name}_collision_{k:02d}"
+            _add_mesh(spec, name, part)
+            body.add_geom(collision, name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
+                          **friction)
+    if obj.base_part is not None:
+        _add_mesh(spec, f"{obj.name}_base", obj.base_part)
+        # The base carries no mass: the inertial comes from the collision geometry above.
+        body.add_geom(collision, name=f"{obj.name}_base", type=mujoco.mjtGeom.mjGEOM_MESH,
+                      meshname=f"{obj.name}_base", density=0.0, **friction)
 
 
 def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,
@@ -202,6 +228,7 @@ def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: Camera
                scene_from_table: np.ndarray | None = None,
                meshdir: str = "meshes") -> mujoco.MjSpec:
     """The full scene as an MjSpec (compiles in memory; write it with write_scene).
+
 
     table_from_cam: (4, 4) camera pose in the table frame (TablePlane.table_from_cam).
     scene_from_table: (4, 4) pose of the table frame in the scene frame, the MJCF world (e.g. a

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 
 from pathlib import Path
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -76,10 +77,14 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
                           intrinsics: CameraIntrinsics, table_from_cam: np.ndarray,
                           cfg: SceneConfig, out_dir: str | Path,
                           scene_from_table: np.ndarray | None = None,
+                          prepare: Callable[[list[SceneObject]], list[SceneObject]] | None = None,
                           ) -> tuple[Path, list[SceneObject]]:
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
-    carrying their overlap_shift_table and flags)."""
+    carrying their overlap_shift_table and flags). prepare: applied to the placed objects
+    before the spec is built (the pipeline infers supports and adds footprint bases there)."""
     placed = resolve_overlaps(objects, table, cfg)
+    if prepare is not None:
+        placed = prepare(placed)
     spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table)
     return write_scene(spec, out_dir), placed
 

@@ -110,3 +110,10 @@ def test_view_without_display_says_so(tmp_path, monkeypatch):
 def test_missing_dataset_is_a_data_error(tmp_path):
     result = invoke("eval", tmp_path / "nodata", "--quiet")
     assert_one_line_error(result, 13, "nodata")
+
+
+def test_unknown_collision_mode_lists_choices(tmp_path):
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", "--collision", "hull",
+                    "--out", tmp_path / "o")
+    assert_one_line_error(result, 6, "hull", "auto, primitive, mesh")
+    assert not (tmp_path / "o").exists()

@@ -34,3 +34,18 @@ def test_build_summary_fits_80_columns_with_whole_names_and_flags():
     flags = ", ".join(scene["objects"][0]["flags"])
     assert f"{scene['objects'][0]['name']}: {flags}" in " ".join(lines)
     assert "3.0 s" in lines[-1] and "a warning" in err.export_text()
+
+
+def test_summary_names_the_collision_geometry_and_a_repair():
+    from real2sim_cli.render_build import build_summary_table, validation_line
+    scene = json.loads(GOLDEN.read_text())
+    out = Console(record=True, width=80, color_system=None)
+    out.print(build_summary_table(scene, "scene.xml"))
+    text = out.export_text()
+    assert "cylinder" in text and "hulls" in text
+    val = {"passed": True, "repaired": True, "moved": ["object_03"], "max_translation_m": 0.002,
+           "max_rotation_deg": 0.5, "push": {"passed": False}}
+    line = validation_line(val, 5)
+    assert "after repair (object_03 settled)" in line and "push test FAILED" in line
+    failed = validation_line({**val, "passed": False, "repaired": False, "push": None}, 5)
+    assert "FAILED" in failed and "object_03 moved" in failed

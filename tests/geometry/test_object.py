@@ -3,7 +3,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from real2sim.config import MeshConfig
+from real2sim.config import CollisionConfig, MeshConfig
 from real2sim.errors import GeometryError
 from real2sim.geometry.object import build_objects_geometry
 from real2sim.geometry.repair import is_solid
@@ -11,10 +11,11 @@ from real2sim.geometry.repair import is_solid
 
 def test_sphere_object_has_consistent_geometry(grids, dec_cfg):
     geom, = build_objects_geometry([grids.sphere(16, 5.0)], ["object_00"], MeshConfig(), dec_cfg,
-                                   500.0)
+                                   500.0, CollisionConfig(mode="mesh"))
     assert is_solid(geom.visual)
-    assert geom.flags == []
-    assert geom.mass.mass == pytest.approx(500.0 * geom.visual.volume)
+    assert geom.flags == [] and geom.primitive is None
+    # Mass comes from the hulls written; they hold the mesh's volume within a few per cent.
+    assert geom.mass.mass == pytest.approx(500.0 * geom.visual.volume, rel=0.05)
     np.testing.assert_allclose(geom.mass.com, 0.0, atol=2e-4)  # centred sphere
     assert geom.collision_parts and all(p.is_convex for p in geom.collision_parts)
 
@@ -41,15 +42,28 @@ def test_many_objects_keep_order_and_names(grids, dec_cfg, monkeypatch):
     names = ["object_02", "object_00", "object_01"]  # not sorted: order must come from input
     shapes = [grids.box((4, 4, 4)), grids.l_shape(), grids.box((8, 4, 3))]
     geoms = build_objects_geometry(shapes, names, MeshConfig(),
-                                   dataclasses.replace(dec_cfg, workers=1), 800.0)
-    volumes = [g.mass.volume_m3 for g in geoms]
+                                   dataclasses.replace(dec_cfg, workers=1), 800.0,
+                                   CollisionConfig(mode="mesh"))
+    volumes = [g.visual.volume for g in geoms]
     v = grids.voxel_m ** 3
     assert volumes[0] == pytest.approx(64 * v, rel=0.15)
     assert volumes[2] == pytest.approx(96 * v, rel=0.15)
     assert len(geoms[1].collision_parts) >= 2
-    assert mass_calls == list(zip(names, volumes))
+    assert [n for n, _ in mass_calls] == names
+    np.testing.assert_allclose([v for _, v in mass_calls], volumes, rtol=1e-9)
     assert len(decompose_calls) == 1 and decompose_calls[0][0] == names
     np.testing.assert_allclose(decompose_calls[0][1], volumes, rtol=1e-9)
+
+
+def test_auto_collision_writes_a_primitive_only_where_it_fits(grids, dec_cfg):
+    box, l_shape = build_objects_geometry(
+        [grids.box((20, 14, 10)), grids.l_shape()], ["object_00", "object_01"], MeshConfig(),
+        dataclasses.replace(dec_cfg, workers=1), [500.0, 900.0])
+    assert box.primitive is not None and box.primitive.kind == "box"
+    assert box.mass.mass == pytest.approx(500.0 * 8 * np.prod(box.primitive.size))
+    assert l_shape.primitive is None and l_shape.primitive_fit is not None
+    assert not l_shape.primitive_fit.accepted and len(l_shape.collision_parts) >= 2
+    assert l_shape.mass.mass == pytest.approx(900.0 * l_shape.visual.volume, rel=0.05)
 
 
 

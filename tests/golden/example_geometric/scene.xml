@@ -18,23 +18,25 @@
 
   <asset>
     <mesh name="object_00_visual" content_type="model/obj" file="object_00_visual.obj"/>
-    <mesh name="object_00_collision_00" content_type="model/obj" file="object_00_collision_00.obj"/>
+    <mesh name="object_00_base" content_type="model/obj" file="object_00_base.obj"/>
     <mesh name="object_01_visual" content_type="model/obj" file="object_01_visual.obj"/>
     <mesh name="object_01_collision_00" content_type="model/obj" file="object_01_collision_00.obj"/>
     <mesh name="object_01_collision_01" content_type="model/obj" file="object_01_collision_01.obj"/>
     <mesh name="object_01_collision_02" content_type="model/obj" file="object_01_collision_02.obj"/>
     <mesh name="object_01_collision_03" content_type="model/obj" file="object_01_collision_03.obj"/>
     <mesh name="object_01_collision_04" content_type="model/obj" file="object_01_collision_04.obj"/>
+    <mesh name="object_01_base" content_type="model/obj" file="object_01_base.obj"/>
     <mesh name="object_02_visual" content_type="model/obj" file="object_02_visual.obj"/>
     <mesh name="object_02_collision_00" content_type="model/obj" file="object_02_collision_00.obj"/>
     <mesh name="object_02_collision_01" content_type="model/obj" file="object_02_collision_01.obj"/>
     <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
+    <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
-    <mesh name="object_03_collision_00" content_type="model/obj" file="object_03_collision_00.obj"/>
-    <mesh name="object_03_collision_01" content_type="model/obj" file="object_03_collision_01.obj"/>
+    <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
     <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
     <mesh name="object_04_collision_01" content_type="model/obj" file="object_04_collision_01.obj"/>
+    <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
   </asset>
 
   <worldbody>
@@ -45,13 +47,14 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
-      <inertial pos="0.000184661 0.00121368 -0.00132885" quat="0.419215 0.571309 0.399747 0.581436" mass="0.0833906" diaginertia="6.63763e-05 6.34148e-05 2.49142e-05"/>
+      <inertial pos="-1.016e-05 -3.02e-06 -3.442e-06" quat="0.5 0.5 0.5 0.5" mass="0.0856789" diaginertia="7.96632e-05 7.96632e-05 2.40034e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.759 0.6067 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_00_collision_00"/>
+      <geom name="object_00_collision" class="collision" size="0.0236709 0.0486737" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="cylinder"/>
+      <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0902103 -0.0398949 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00182013 0.00920044 -0.00863278" quat="0.617576 -0.255667 0.248816 0.700946" mass="0.0921693" diaginertia="5.98731e-05 5.52127e-05 4.35843e-05"/>
+      <inertial pos="0.0018564 0.00879403 -0.00895122" quat="0.627914 -0.256206 0.254517 0.689422" mass="0.0950008" diaginertia="6.29879e-05 5.74655e-05 4.54439e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
@@ -59,28 +62,31 @@
       <geom name="object_01_collision_02" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
       <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
+      <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0370679 0.0123502 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0104983 0.00130265 -0.0104471" quat="-0.0473212 0.621411 -0.0255089 0.781639" mass="0.268319" diaginertia="0.000610067 0.000605504 0.000183178"/>
+      <inertial pos="0.0101164 0.0011124 -0.0102107" quat="-0.0467427 0.624393 -0.0239094 0.779344" mass="0.273935" diaginertia="0.000619196 0.000614684 0.000187763"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4695 0.5054 0.4813 1" mesh="object_02_visual"/>
       <geom name="object_02_collision_00" class="collision" pos="2.35922e-16 -3.93023e-19 1.35308e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-3.60822e-16 -1.45283e-17 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
+      <geom name="object_02_base" class="collision" pos="5.96311e-18 -3.79471e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.029107" quat="0.994526 0 0 0.104494">
-      <inertial pos="0.000525373 0.00203387 -0.00243406" quat="0.71822 0.0193292 -0.091972 0.68944" mass="0.0454551" diaginertia="1.64138e-05 1.51429e-05 1.2761e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
+      <inertial pos="-2.116e-06 -3.12e-07 -0.000241962" mass="0.0511874" diaginertia="2.12584e-05 2.12584e-05 1.45726e-05"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_00"/>
-      <geom name="object_03_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_01"/>
+      <geom name="object_03_collision" class="collision" size="0.0238617 0.0286161" pos="-2.11555e-06 -3.12319e-07 -0.000241962" type="cylinder"/>
+      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736073 0.047063" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00178933 0.00503688 -0.00391042" quat="0.714081 0.00508354 -0.145716 0.684711" mass="0.237687" diaginertia="0.000254823 0.000230807 0.000210995"/>
+      <inertial pos="0.00168807 0.00501217 -0.0042317" quat="0.719901 0.00905989 -0.133752 0.681007" mass="0.235171" diaginertia="0.000250205 0.000226288 0.000207188"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
       <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
       <geom name="object_04_collision_01" class="collision" pos="-2.64545e-17 -7.45931e-17 3.67761e-16" quat="1 0 0 0" type="mesh" mesh="object_04_collision_01"/>
+      <geom name="object_04_base" class="collision" pos="-2.12504e-17 -5.81132e-17 3.88578e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

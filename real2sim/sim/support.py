@@ -1,0 +1,173 @@
+"""What holds each object up, and a contact base where it stands on the table.
+
+Footprint base (add_footprint_bases): an object standing on the table touches it where the photo
+shows its lowest observed points, but its completed bottom is often a bulge it would rock on.
+Each such object gets a thin convex prism (BASE_THICKNESS_M, collision only, no mass) whose
+bottom lies at the object's lowest collision point and whose outline is the 2D convex hull of
+its collision vertices near that bottom plus its observed points near the table (the observed
+footprint). An object photographed standing is statically stable, so when its centre of mass
+projects outside that outline (a completed base narrower than the real one) the outline is
+widened by a disc of COM_MARGIN_M around the projection (flag `footprint_extended`).
+
+Support graph (infer_supports): after placement, one mj_collision with every geom's margin
+raised to CONTACT_GAP_M lists what touches what. An object whose lowest point is within
+TABLE_GAP_M of the table stands on it; a contact whose normal is mostly vertical
+(|n_z| >= VERTICAL_NORMAL_Z) with the other body below is a support; a mostly horizontal one
+is leaning (the object leans on a neighbour or a static part). Recorded in scene.json.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull, QhullError
+
+from real2sim.config import SceneConfig
+from real2sim.sim.scene import SceneObject
+from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.transforms import transform_points
+from real2sim.types import TablePlane
+
+BASE_THICKNESS_M = 0.002  # the prism's height
+BOTTOM_BAND_M = 0.004  # collision vertices this close to the lowest one belong to the bottom
+OBSERVED_BAND_M = 0.015  # observed points this close to the table show the footprint
+ON_TABLE_MAX_M = 0.01  # an object whose lowest collision point is below this stands on the table
+COM_MARGIN_M = 0.005  # radius of the disc added around an outside centre of mass
+FLAG_FOOTPRINT_EXTENDED = "footprint_extended"
+CONTACT_GAP_M = 0.003  # bodies closer than this touch
+TABLE_GAP_M = 0.003  # an object this close to the table top rests on it
+VERTICAL_NORMAL_Z = 0.7  # as sim/overlap.py: |n_z| above this is resting on, below it leaning
+
+
+def _outline(points_xy: np.ndarray) -> np.ndarray | None:
+    """(P, 2) convex hull vertices of 2D points, or None when they span no area."""
+    if len(points_xy) < 3:
+        return None
+    try:
+        hull = ConvexHull(points_xy)
+    except QhullError:
+        return None
+    return points_xy[hull.vertices]
+
+
+def _inside(outline: np.ndarray, point: np.ndarray, margin: float) -> bool:
+    """Whether `point` (2,) lies inside the convex `outline` (P, 2) by at least `margin`."""
+    hull = ConvexHull(outline)
+    # equations: (F, 3) with n . x + d <= 0 inside, n unit
+    return bool(np.all(hull.equations[:, :2] @ point + hull.equations[:, 2] <= -margin))
+
+
+def footprint_base(obj: SceneObject, points_table: np.ndarray,
+                   may_extend: bool = True) -> tuple[object | None, bool]:
+    """(prism trimesh in the body frame, whether the outline was widened to the centre of mass),
+    or (None, False) when the object does not stand on the table or has no outline.
+
+    points_table: (N, 3) the object's observed points, table frame, metres.
+    may_extend: widen the outline to an outside centre of mass (not for an object that touches
+        another: it may lean on it, and a base under its centre would prop it up instead).
+    """
+    verts = obj.collision_vertices_table(with_base=False)
+    if not len(verts) or verts[:, 2].min() > ON_TABLE_MAX_M:
+        return None, False
+    bottom = verts[:, 2].min()
+    near = [verts[verts[:, 2] <= bottom + BOTTOM_BAND_M, :2]]
+    if len(points_table):
+        near.append(points_table[points_table[:, 2] <= OBSERVED_BAND_M, :2])
+    outline = _outline(np.concatenate(near, axis=0))
+    if outline is None:
+        return None, False
+    com_xy = transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))[:2]
+    extended = may_extend and not _inside(outline, com_xy, COM_MARGIN_M)
+    if extended:
+        angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+        disc = com_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        outline = _outline(np.concatenate([outline, disc], axis=0))
+    prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
+                                  for z in (bottom, bottom + BASE_THICKNESS_M)], axis=0)
+    prism_body = transform_points(np.linalg.inv(obj.table_from_body), prism_table)
+    return trimesh.convex.convex_hull(np.round(prism_body, 7)), extended
+
+
+def add_footprint_bases(objects: list[SceneObject],
+                        points_table: list[np.ndarray]) -> list[SceneObject]:
+    """Copies of `objects` with a footprint base (base_part) for each object standing on the
+    table whose collision geometry is not a box (a box already stands on a flat face); run
+    infer_supports first (an object touching another gets no centre-of-mass widening).
+
+    points_table: one (N, 3) observed point array per object, table frame, metres."""
+    based = []
+    for obj, points in zip(objects, points_table):
+        primitive = obj.geometry.primitive
+        if primitive is not None and primitive.kind == "box":
+            based.append(dataclasses.replace(obj, base_part=None))
+            continue
+        base, extended = footprint_base(obj, np.asarray(points, dtype=float).reshape(-1, 3),
+                                        may_extend=not obj.touching)
+        flags = list(obj.flags) + ([FLAG_FOOTPRINT_EXTENDED] if extended else [])
+        based.append(dataclasses.replace(obj, base_part=base, flags=sorted(set(flags))))
+    return based
+
+
+def _contacts(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig):
+    """(model, data) after one mj_collision of the objects as placed, margins CONTACT_GAP_M."""
+    spec = new_scene_spec(cfg)
+    add_table(spec, table, objects, cfg, np.eye(4))
+    for obj in objects:
+        add_object_body(spec, obj, np.eye(4), with_visual=False)
+    model = compile_spec(spec, where="support graph")
+    model.geom_margin[:] = CONTACT_GAP_M
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    return model, data
+
+
+def infer_supports(objects: list[SceneObject], table: TablePlane,
+                   cfg: SceneConfig) -> list[SceneObject]:
+    """Copies of `objects` whose `support` lists what holds each up: "table", the names of the
+    objects it rests on (contact normal mostly vertical, the other body below), else of those it
+    leans on (mostly horizontal contact); [] when nothing touches it (it would fall); and whose
+    `touching` lists the other bodies it touches sideways."""
+    if not objects:
+        return []
+    model, data = _contacts(objects, table, cfg)
+    body_names = {model.body(obj.name).id: obj.name for obj in objects}
+    below: dict[str, set[str]] = {obj.name: set() for obj in objects}
+    beside: dict[str, set[str]] = {obj.name: set() for obj in objects}
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        if contact.dist > CONTACT_GAP_M:
+            continue
+        b1, b2 = (int(model.geom_bodyid[g]) for g in (contact.geom1, contact.geom2))
+        normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 to geom2
+        for me, other, up in ((b2, b1, normal[2]), (b1, b2, -normal[2])):
+            if me not in body_names:
+                continue
+            other_name = body_names.get(other, "table")
+            if abs(up) >= VERTICAL_NORMAL_Z and up > 0:
+                below[body_names[me]].add(other_name)
+            elif abs(up) < VERTICAL_NORMAL_Z:
+                beside[body_names[me]].add(other_name)
+    placed = []
+    for obj in objects:
+        lowest = obj.collision_vertices_table()[:, 2].min()
+        support = below[obj.name] | ({"table"} if lowest <= TABLE_GAP_M else set())
+        touching = beside[obj.name] - support
+        placed.append(dataclasses.replace(obj, support=sorted(support or touching),
+                                          touching=sorted(touching)))
+    return placed
+
+
+def support_order(objects: list[SceneObject]) -> list[str]:
+    """Object names bottom-up along the support graph (what an object rests on comes first;
+    ties and cycles in scene order)."""
+    names = [obj.name for obj in objects]
+    depth = {name: 0 for name in names}
+    support = {obj.name: [s for s in obj.support if s in depth] for obj in objects}
+    for _ in names:  # longest-path depth, at most N relaxations
+        for name in names:
+            depth[name] = max([depth[name]] + [depth[s] + 1 for s in support[name]
+                                                if depth[s] + 1 <= len(names)])
+    return sorted(names, key=lambda n: (depth[n], names.index(n)))

@@ -1,0 +1,150 @@
+"""The stability table of docs/results.md: per synthetic layout and on the real captures.
+
+    .venv/bin/python scripts/stability_eval.py DATA [--real ../shared/data/real] [--limit N]
+        [--out build/stability.json] [--config configs/eval.toml]
+
+Builds every scene of DATA (a `real2sim synth` data set) from its first view through
+`real2sim.eval` (geometric backend), then every real capture through `build_scene`, and prints
+one markdown row per layout: scenes, share passing validation, worst drift in the settle check,
+largest repair displacement from the photographed pose, scenes repaired, median matched-centre
+error, and the primitive-choice rate and collision volume IoU of the gt boxes and cylinders.
+Works on any checkout (fields a checkout does not write are shown as "-"), so the same script
+measures before and after.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PRIMITIVE_FAMILIES = {"box": "box", "cylinder": "cylinder"}  # gt family/kind -> its primitive
+
+
+def _scene_stats(scene: dict) -> dict:
+    """What one scene.json says about stability, repair and collision geometry."""
+    val = scene["validation"]
+    moved = [o.get("repair", {}).get("translation_m", 0.0) for o in scene["objects"]]
+    turned = [o.get("repair", {}).get("rotation_deg", 0.0) for o in scene["objects"]]
+    return {"passed": bool(val["passed"]), "drift_m": val["max_translation_m"],
+            "drift_deg": val["max_rotation_deg"],
+            "repaired": bool(val.get("repaired", False)),
+            "repair_m": max(moved, default=0.0), "repair_deg": max(turned, default=0.0),
+            "collision": {o["name"]: o.get("collision", {}).get("type", "mesh")
+                          for o in scene["objects"]}}
+
+
+def _gt_kinds(data: Path) -> dict[str, dict[str, str]]:
+    """scene id -> gt object name -> 'box' / 'cylinder' / '' (the primitive that fits it)."""
+    kinds = {}
+    for path in sorted(data.glob("scene_*/scene.json")):
+        objects = json.loads(path.read_text())["objects"]
+        kinds[path.parent.name] = {
+            o["name"]: PRIMITIVE_FAMILIES.get(o.get("family"), PRIMITIVE_FAMILIES.get(o["kind"], ""))
+            for o in objects}
+    return kinds
+
+
+def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None) -> list[dict]:
+    from real2sim.eval.runner import evaluate_dataset
+    from real2sim.pipeline import build_scene_from_frame
+
+    builds: list[dict] = []
+    stream = open(Path(out).with_suffix(".jsonl"), "w") if out else None
+
+    def build_fn(frame, build_cfg):
+        result = build_scene_from_frame(frame, build_cfg, out_dir=None)
+        builds.append(_scene_stats(result.scene))
+        if stream:  # one line per build, so a long run can be read before it ends
+            stream.write(json.dumps(builds[-1]) + "\n")
+            stream.flush()
+        return result
+
+    result = evaluate_dataset(data, ["geometric"], cfg=cfg, limit=limit, build_fn=build_fn)
+    records = result["backends"]["geometric"]["scenes"]
+    kinds = _gt_kinds(data)
+    rows, b = [], 0
+    for record in records:
+        stats = {"passed": False, "drift_m": float("nan"), "drift_deg": float("nan"),
+                 "repaired": False, "repair_m": 0.0, "repair_deg": 0.0, "collision": {}}
+        if record["error"] is None:
+            stats, b = builds[b], b + 1
+        stats.update(layout=record["layout"], split=record["split"], scene=record["scene"],
+                     center_errors=[o["center_error_m"] for o in record["objects"]
+                                    if o["center_error_m"] is not None],
+                     primitive_gt=[(kinds[record["scene"]][o["gt"]],
+                                    stats["collision"].get(o["pred"], "missed"),
+                                    o["volumetric_iou"])
+                                   for o in record["objects"] if kinds[record["scene"]][o["gt"]]])
+        rows.append(stats)
+    return rows
+
+
+def run_real(real: Path, cfg) -> list[dict]:
+    from real2sim.pipeline import build_scene
+
+    rows = []
+    for capture in sorted(p for p in real.iterdir() if (p / "color.png").is_file()):
+        result = build_scene(capture / "color.png", capture / "depth.png",
+                             ROOT / "build" / "stability_real" / capture.name, cfg,
+                             camera=str(capture / "intrinsics.json"), overwrite=True)
+        stats = _scene_stats(result.scene)
+        stats.update(layout=f"real: {capture.name}", split="real", center_errors=[],
+                     primitive_gt=[])
+        rows.append(stats)
+    return rows
+
+
+def _fmt(values: list[float], scale: float, fmt: str = "{:.1f}") -> str:
+    values = [v for v in values if v == v]
+    return fmt.format(scale * max(values)) if values else "-"
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| group | scenes | pass | worst drift mm / deg | worst repair mm / deg | repaired "
+             "| centre err median mm | primitive (box+cyl) | vol IoU of those |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    groups = sorted({r["layout"] for r in rows}, key=lambda g: (g.startswith("real"), g))
+    for group in groups + ["all synthetic"]:
+        sel = [r for r in rows if r["layout"] == group or
+               (group == "all synthetic" and r["split"] != "real")]
+        errors = [e for r in sel for e in r["center_errors"]]
+        prim = [p for r in sel for p in r["primitive_gt"]]
+        chosen = [p for p in prim if p[1] == p[0]]
+        ious = [p[2] for p in chosen if p[2] is not None]
+        centre = f"{1000 * statistics.median(errors):.1f}" if errors else "-"
+        iou = f"{statistics.mean(ious):.2f}" if ious else "-"
+        lines.append(
+            f"| {group} | {len(sel)} | {sum(r['passed'] for r in sel)}/{len(sel)} | "
+            f"{_fmt([r['drift_m'] for r in sel], 1000)} / {_fmt([r['drift_deg'] for r in sel], 1)} | "
+            f"{_fmt([r['repair_m'] for r in sel], 1000)} / {_fmt([r['repair_deg'] for r in sel], 1)} | "
+            f"{sum(r['repaired'] for r in sel)} | {centre} | {len(chosen)}/{len(prim)} | {iou} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("data", type=Path)
+    parser.add_argument("--real", type=Path, default=ROOT.parent / "shared" / "data" / "real")
+    parser.add_argument("--limit", type=int, default=None)
+    parser.add_argument("--config", type=Path, default=ROOT / "configs" / "eval.toml")
+    parser.add_argument("--out", type=Path, default=ROOT / "build" / "stability.json")
+    parser.add_argument("--no-real", action="store_true")
+    args = parser.parse_args()
+
+    from real2sim.config import load_config
+    cfg = load_config(args.config)
+    start = time.perf_counter()
+    rows = run_synthetic(args.data, cfg, args.limit, args.out)
+    if not args.no_real:
+        rows += run_real(args.real, load_config(None))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=1, default=str))
+    print(table(rows))
+    print(f"\n{len(rows)} builds in {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

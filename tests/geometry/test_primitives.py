@@ -1,0 +1,64 @@
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from real2sim.config import CollisionConfig
+from real2sim.errors import ConfigError
+from real2sim.geometry.primitives import (fit_primitive, primitive_mass_properties,
+                                          primitive_mesh, primitive_volume)
+from real2sim.sim.quaternions import quat_from_matrix
+
+AUTO = CollisionConfig()
+
+
+def _mug() -> trimesh.Trimesh:
+    """A 40 mm radius cup with a 6 mm wall, an open top and a handle (a box on its side)."""
+    outer = trimesh.creation.cylinder(radius=0.04, height=0.09, sections=48)
+    inner = trimesh.creation.cylinder(radius=0.034, height=0.09, sections=48)
+    inner.apply_translation([0, 0, 0.008])
+    handle = trimesh.creation.box([0.03, 0.012, 0.06])
+    handle.apply_translation([0.052, 0, 0])
+    return trimesh.boolean.union([outer.difference(inner, engine="manifold"), handle],
+                                 engine="manifold")
+
+
+def test_box_and_can_get_their_primitive_and_a_mug_does_not():
+    box = fit_primitive(trimesh.creation.box([0.12, 0.08, 0.05]), AUTO)
+    assert box.accepted and box.kind == "box" and box.rms_m < 1e-6
+    np.testing.assert_allclose(box.size, [0.06, 0.04, 0.025], atol=1e-6)
+    can = trimesh.creation.cylinder(radius=0.033, height=0.12, sections=64)
+    can.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))  # lying
+    fit = fit_primitive(can, AUTO)
+    assert fit.accepted and fit.kind == "cylinder" and fit.rms_m < 1e-3
+    np.testing.assert_allclose(fit.rotation_body[:, 2], [1, 0, 0], atol=1e-9)  # axis along x
+    assert not fit_primitive(_mug(), AUTO).accepted
+
+
+def test_mesh_mode_fits_nothing_and_bad_mode_is_refused():
+    assert fit_primitive(trimesh.creation.box([0.1] * 3), CollisionConfig(mode="mesh")) is None
+    with pytest.raises(ConfigError, match="auto, primitive, mesh"):
+        fit_primitive(trimesh.creation.box([0.1] * 3), CollisionConfig(mode="hull"))
+
+
+@pytest.mark.parametrize("kind, size", [("box", [0.03, 0.02, 0.01]), ("cylinder", [0.02, 0.05, 0]),
+                                        ("sphere", [0.03, 0, 0]), ("capsule", [0.015, 0.04, 0])])
+def test_primitive_mass_and_inertia_equal_mujocos(kind, size):
+    fit = fit_primitive(trimesh.creation.box([0.06, 0.04, 0.1]), AUTO)
+    fit.kind, fit.size = kind, np.array(size, float)
+    fit.pos_body = np.array([0.01, -0.02, 0.005])
+    density = 730.0
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="b")
+    body.add_freejoint()
+    body.add_geom(type=getattr(mujoco.mjtGeom, f"mjGEOM_{kind.upper()}"), size=size,
+                  pos=fit.pos_body, quat=quat_from_matrix(fit.rotation_body), density=density)
+    model = spec.compile()
+    ours = primitive_mass_properties(fit, density)
+    assert ours.mass == pytest.approx(model.body_mass[1], rel=1e-9)
+    np.testing.assert_allclose(ours.com, model.body_ipos[1], atol=1e-12)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(ours.inertia)),
+                               np.sort(model.body_inertia[1]), rtol=1e-6)
+    mesh = primitive_mesh(fit)
+    assert mesh.is_convex and mesh.volume == pytest.approx(primitive_volume(kind, fit.size),
+                                                           rel=0.05)

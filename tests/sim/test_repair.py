@@ -1,0 +1,66 @@
+"""Bounded repair (a damped settle within 1 cm / 5 deg, then re-validation) and the push test."""
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import pytest
+
+from real2sim.config import BuildConfig, SceneConfig, ValidationConfig
+from real2sim.pipeline import _repair
+from real2sim.sim.repair import push_test, settle_bounded
+from real2sim.sim.stability import check_stability
+from real2sim.sim.write import place_and_write_scene
+
+from sim_scenes import example_scene
+
+CFG = ValidationConfig(seconds=1.0)
+
+
+def _lifted(dz_m: float, index: int = 1):
+    table, objects, intrinsics, cam = example_scene()
+    pose = objects[index].table_from_body.copy()
+    pose[2, 3] += dz_m
+    objects[index] = dataclasses.replace(objects[index], table_from_body=pose)
+    write = functools.partial(place_and_write_scene, table, intrinsics=intrinsics,
+                              table_from_cam=cam, cfg=SceneConfig())
+    return objects, write
+
+
+def test_settle_is_bounded_and_names_what_moved_too_far(tmp_path):
+    objects, write = _lifted(0.004)
+    small = settle_bounded(write(objects=objects, out_dir=tmp_path / "a")[0], CFG)
+    assert small.within_bounds and small.moved == []
+    assert small.translation_m["object_01"] == pytest.approx(0.004, abs=1e-3)
+    objects, write = _lifted(0.2)
+    big = settle_bounded(write(objects=objects, out_dir=tmp_path / "b")[0], CFG)
+    assert not big.within_bounds and big.moved == ["object_01"]
+
+
+def test_pipeline_repair_rewrites_and_revalidates(tmp_path):
+    # A 4 mm drop fails a 2 mm drift limit; the repair settles it and the scene passes.
+    cfg = dataclasses.replace(BuildConfig(), validation=dataclasses.replace(
+        CFG, max_translation_m=0.002))
+    objects, write = _lifted(0.004)
+    write = functools.partial(write, out_dir=tmp_path)
+    xml, placed = write(objects=objects)
+    first = check_stability(xml, cfg.validation)
+    assert not first.passed
+    xml, repaired, again, checks = _repair(xml, placed, first, write, cfg, None)
+    assert again.passed and checks == {"repaired": True, "moved": ["object_01"]}
+    assert repaired[1].repair_table[0] == pytest.approx(0.004, abs=1e-3)
+    objects, write = _lifted(0.2)
+    write = functools.partial(write, out_dir=tmp_path / "far")
+    xml, placed = write(objects=objects)
+    *_, checks = _repair(xml, placed, check_stability(xml, cfg.validation), write, cfg, None)
+    assert checks["repair_failed"] and checks["moved"] == ["object_01"]
+
+
+def test_push_keeps_a_resting_scene_and_catches_a_falling_object(tmp_path):
+    objects, write = _lifted(0.0)
+    pushed = push_test(write(objects=objects, out_dir=tmp_path / "a")[0], CFG)
+    assert pushed["passed"] and pushed["fell"] == [] and not pushed["has_nan"]
+    assert pushed["max_speed_m_s"] < 0.2
+    objects, write = _lifted(0.2)  # the table box always reaches under every object: drop it
+    assert push_test(write(objects=objects, out_dir=tmp_path / "b")[0], CFG)["fell"] == [
+        "object_01"]

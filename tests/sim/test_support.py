@@ -1,0 +1,95 @@
+"""Stable by construction: support graph, footprint bases, and the scenes issue 13 names (a box
+leaning on a mug, a box on a box, a cylinder lying on its side, a drill-like narrow base)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import trimesh
+
+from real2sim.config import CollisionConfig, SceneConfig, ValidationConfig
+from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
+from real2sim.sim.stability import check_stability
+from real2sim.sim.support import (FLAG_FOOTPRINT_EXTENDED, add_footprint_bases, infer_supports,
+                                  support_order)
+from real2sim.sim.write import place_and_write_scene
+
+from sim_scenes import example_scene, object_from_mesh
+
+CFG = ValidationConfig(seconds=1.0)
+RGBA = (0.5, 0.5, 0.5, 1.0)
+
+
+def _pose(x=0.0, y=0.0, z=0.0, about_y_rad=0.0, about_own_z_rad=0.0) -> np.ndarray:
+    """Translation, then a turn about the table y, then one about the body's own z."""
+    pose = (trimesh.transformations.rotation_matrix(about_y_rad, [0, 1, 0])
+            @ trimesh.transformations.rotation_matrix(about_own_z_rad, [0, 0, 1]))
+    pose[:3, 3] = [x, y, z]
+    return pose
+
+
+def _build(tmp_path, objects, points=None):
+    """Place, infer supports, add bases, write and validate, as the pipeline does."""
+    table, _, intrinsics, cam = example_scene()
+    points = points or [np.zeros((0, 3))] * len(objects)
+
+    def prepare(placed):
+        return add_footprint_bases(infer_supports(placed, table, SceneConfig()), points)
+
+    xml, placed = place_and_write_scene(table, objects, intrinsics, cam, SceneConfig(), tmp_path,
+                                        prepare=prepare)
+    return check_stability(xml, CFG), placed
+
+
+def test_box_on_box_stays_stacked_and_the_graph_says_so(tmp_path):
+    # The upper box comes first in scene order: the order below comes from the graph.
+    upper = object_from_mesh("object_00", trimesh.creation.box((0.06, 0.05, 0.05)),
+                             _pose(0.01, 0.0, 0.0655), 500.0, RGBA)
+    lower = object_from_mesh("object_01", trimesh.creation.box((0.1, 0.08, 0.04)),
+                             _pose(z=0.02), 500.0, RGBA)
+    report, placed = _build(tmp_path, [upper, lower])
+    assert report.passed, report
+    assert [o.support for o in placed] == [["object_01"], ["table"]]
+    assert support_order(placed) == ["object_01", "object_00"]
+
+
+def test_box_leaning_on_a_mug_stays_leaning(tmp_path):
+    mug = object_from_mesh("object_01", trimesh.creation.cylinder(0.04, 0.12, sections=32),
+                           _pose(0.0, 0.0, 0.06), 500.0, RGBA)
+    half_x, half_z, tilt = 0.01, 0.05, np.radians(15.0)
+    centre_z = half_z * np.cos(tilt) + half_x * np.sin(tilt)
+    centre_x = -0.04 - half_x * np.cos(tilt) - half_z * np.sin(tilt) + 0.0005  # just touching
+    box = object_from_mesh("object_00", trimesh.creation.box((2 * half_x, 0.06, 2 * half_z)),
+                           _pose(centre_x, 0.0, centre_z, about_y_rad=tilt), 500.0, RGBA)
+    report, placed = _build(tmp_path, [box, mug])
+    assert report.passed, report
+    assert placed[0].touching == ["object_01"] and "table" in placed[0].support
+    assert FLAG_FOOTPRINT_EXTENDED not in placed[0].flags  # no base propping it upright
+
+
+def test_cylinder_lying_on_its_side_does_not_roll(tmp_path):
+    # As --collision auto writes a can: a MuJoCo cylinder primitive, here lying along x.
+    mesh = trimesh.creation.cylinder(0.03, 0.12, sections=64)
+    fit = fit_primitive(mesh, CollisionConfig())
+    assert fit.accepted and fit.kind == "cylinder"
+    can = object_from_mesh("object_00", mesh, _pose(0.0, 0.0, 0.03, about_y_rad=np.pi / 2),
+                           500.0, RGBA, collision_parts=[primitive_mesh(fit)])
+    can.geometry = dataclasses.replace(can.geometry, primitive=fit,
+                                       mass=primitive_mass_properties(fit, 500.0))
+    report, placed = _build(tmp_path, [can])
+    assert placed[0].support == ["table"] and placed[0].base_part is not None
+    assert report.passed and report.rotation_deg["object_00"] < 0.5, report
+    assert report.translation_m["object_00"] < 1e-3
+
+
+def test_drill_like_narrow_completed_base_stands(tmp_path):
+    post = trimesh.creation.box((0.02, 0.02, 0.12))
+    post.apply_translation([0.0, 0.0, 0.06])
+    head = trimesh.creation.box((0.14, 0.04, 0.04))
+    head.apply_translation([0.06, 0.0, 0.14])  # heavy head far past the narrow post
+    drill = trimesh.boolean.union([post, head], engine="manifold")
+    obj = object_from_mesh("object_00", drill, _pose(), 500.0, RGBA,
+                           collision_parts=[post.convex_hull, head.convex_hull])
+    report, placed = _build(tmp_path, [obj])
+    assert FLAG_FOOTPRINT_EXTENDED in placed[0].flags
+    assert report.passed, report

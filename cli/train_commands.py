@@ -12,7 +12,8 @@ import typer
 
 from real2sim_cli.main import app, handles_errors, out
 
-SHOWN_TERMS = ("total", "obs", "empty", "shape", "att", "sparsity", "mask", "kl")
+SHOWN_TERMS = ("total", "obs", "empty", "shape", "att", "sparsity", "mask", "kl", "occ_shape",
+               "occ_object", "iou", "carved_iou", "val_iou", "val_carved_iou", "val_iso")
 
 
 def format_record(record: dict) -> str:
@@ -39,10 +40,17 @@ def train(
     resume: bool = typer.Option(True, help="continue from the last complete checkpoint"),
     quiet: bool = typer.Option(False, help="no progress display"),
 ) -> None:
-    """Train DreamUp3D on a synthetic data set (CUDA when present)."""
-    from real2sim.train.config import TrainConfig, load_train_config
-    from real2sim.train.loop import train as train_model
-    cfg = TrainConfig() if config is None else load_train_config(config)
+    """Train DreamUp3D (or, with `task = "completion"` in the TOML, the per-object completion
+    net) on a synthetic data set (CUDA when present)."""
+    from real2sim.train.completion_loop import config_task
+    if config is not None and config_task(config) == "completion":
+        from real2sim.train.completion_loop import load_completion_config, train_completion
+        cfg = load_completion_config(config)
+        train_model = train_completion
+    else:
+        from real2sim.train.config import TrainConfig, load_train_config
+        from real2sim.train.loop import train as train_model
+        cfg = TrainConfig() if config is None else load_train_config(config)
 
     def progress(record: dict) -> None:
         if not quiet and is_shown(record, cfg.log_every):

@@ -35,3 +35,11 @@ def perceive_dreamup3d_fraction(frame: RGBDFrame, cfg: BuildConfig,
     from real2sim.model.backend import perceive_dreamup3d
     return perceive_dreamup3d(frame, cfg.model, cfg.perception, cfg.mesh, seed=cfg.seed,
                               observed_fraction=observed_fraction)
+
+
+def perceive_dreamup3d_completion(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    """The geometric backend's result (its segmentation, boxes, carving), then the learned
+    per-object completion and box refit."""
+    from real2sim.model.completion_backend import complete_perception
+    return complete_perception(perceive_geometric_completed(frame, cfg), cfg.model,
+                               cfg.perception, cfg.mesh, seed=cfg.seed)

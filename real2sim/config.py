@@ -138,6 +138,8 @@ class RenderConfig:
 @dataclass(frozen=True)
 class ModelConfig:
     checkpoint: str = "assets/models/dreamup3d_small.pt"  # relative to the repo or absolute
+    # the per-object completion net of the dreamup3d_completion backend (model/completion.py)
+    completion_checkpoint: str = "assets/models/dreamup3d_completion.pt"
     device: str = "auto"  # "auto" | "cpu" | "cuda"
 
 

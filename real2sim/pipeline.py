@@ -38,6 +38,9 @@ BACKENDS: dict[str, tuple[str, str, str]] = {
                   "the learned DreamUp3D model: segmentation, completion and poses"),
     "dreamup3d_shape": ("real2sim.backends", "perceive_dreamup3d_shape",
                         "geometric segmentation, learned DreamUp3D shape completion"),
+    "dreamup3d_completion": ("real2sim.backends", "perceive_dreamup3d_completion",
+                             "geometric segmentation and carving, then DreamUp3D's per-object "
+                             "carving-conditioned GRAF completion and box refit"),
 }
 
 Progress = Callable[[str], None]

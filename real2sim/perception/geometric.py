@@ -8,6 +8,7 @@ border), "small" (largest box extent < SMALL_OBJECT_M).
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from real2sim.perception.denoise import remove_outliers
 from real2sim.perception.plane import fit_support_plane
 from real2sim.perception.segment import segment_objects
 from real2sim.transforms import transform_points
-from real2sim.types import ObjectEstimate, PerceptionResult, RGBDFrame
+from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
+                            RGBDFrame, TablePlane)
 
 SMALL_OBJECT_M = 0.03
 
@@ -42,6 +44,23 @@ def flag_object(pixel_indices: np.ndarray, extents: np.ndarray, frame: RGBDFrame
 def sort_key(obj: ObjectEstimate) -> tuple[float, float]:
     """Box centre x then y in the table frame, rounded to millimetres (stable under float noise)."""
     return (round(float(obj.box.center[0]), 3), round(float(obj.box.center[1]), 3))
+
+
+def carve_object(points_table: np.ndarray, table: TablePlane, frame: RGBDFrame,
+                 cfg: PerceptionConfig, lap: Callable[[str], None] = lambda name: None
+                 ) -> tuple[OrientedBox, OccupancyGrid]:
+    """Box and carved occupancy of one object from its (N, 3) observed table-frame points:
+    box, free-space carving, box refit over completed + observed points (the paper's
+    refinement), carving again in the refit box. The learned completion starts from this.
+    lap(stage name) is called after each step (timings)."""
+    box = fit_min_volume_box(points_table, upright=True)
+    lap("boxes")
+    grid = complete_geometric(points_table, box, table, frame, cfg)
+    completed = occupied_points_table(grid, box)
+    lap("completion")
+    box = fit_min_volume_box(np.vstack([points_table, completed]), upright=True)
+    lap("boxes")
+    return box, complete_geometric(points_table, box, table, frame, cfg)
 
 
 def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool = True
@@ -74,16 +93,11 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     objects = []
     for idx in members:
         obj_points = points_table[idx]
-        box = fit_min_volume_box(obj_points, upright=True)
-        lap("boxes")
         if complete:
-            grid = complete_geometric(obj_points, box, table, frame, cfg)
-            completed = occupied_points_table(grid, box)
-            lap("completion")
-            box = fit_min_volume_box(np.vstack([obj_points, completed]), upright=True)
-            lap("boxes")
-            grid = complete_geometric(obj_points, box, table, frame, cfg)
+            box, grid = carve_object(obj_points, table, frame, cfg, lap)
         else:
+            box = fit_min_volume_box(obj_points, upright=True)
+            lap("boxes")
             grid = complete_observed_only(obj_points, box, cfg)
         lap("completion")
         objects.append(ObjectEstimate(points_table=obj_points, colors=colors[idx],

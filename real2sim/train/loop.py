@@ -38,6 +38,27 @@ def batch_indices(step: int, batch_size: int, n_samples: int, seed: int) -> list
     return out
 
 
+def start_run(out_dir: str | Path, seed: int, threads: int, device: str
+              ) -> tuple[Path, torch.device]:
+    """Common start of a training run: out_dir created, torch seeded, CPU threads set (0 =
+    torch's default), the device chosen. Returns (out_dir as a Path, device)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return out_dir, choose_device(device)
+
+
+def optimiser_step(model: torch.nn.Module, optimizer: torch.optim.Optimizer,
+                   total: torch.Tensor, grad_clip: float) -> None:
+    """Backward of the total loss, global gradient-norm clip, one optimiser step."""
+    optimizer.zero_grad(set_to_none=True)
+    total.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+    optimizer.step()
+
+
 def run_step(model: DreamUp3D, batch: LossBatch, cfg: TrainConfig, step: int,
              device: torch.device) -> dict[str, torch.Tensor]:
     """Forward + losses of one batch (no optimiser step)."""
@@ -54,12 +75,7 @@ def train(data_dir: str | Path, cfg: TrainConfig, out_dir: str | Path, resume: b
     out_dir gets checkpoint.pt (latest, written atomically), log.jsonl (one line per
     `log_every` steps with every loss term) and cache/ (pre-processed samples).
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(cfg.seed)
-    if cfg.threads > 0:
-        torch.set_num_threads(cfg.threads)
-    device = choose_device(cfg.device)
+    out_dir, device = start_run(out_dir, cfg.seed, cfg.threads, cfg.device)
     dataset = SceneSamples(build_cache(data_dir, cfg, out_dir / "cache", progress), cfg)
     model = DreamUp3D(cfg.model).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -82,10 +98,7 @@ def train(data_dir: str | Path, cfg: TrainConfig, out_dir: str | Path, resume: b
         idx = batch_indices(step, cfg.batch_size, len(dataset), cfg.seed)
         batch = collate_batch([dataset[i] for i in idx]).to(device)
         terms = run_step(model, batch, cfg, step, device)
-        optimizer.zero_grad(set_to_none=True)
-        terms["total"].backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-        optimizer.step()
+        optimiser_step(model, optimizer, terms["total"], cfg.grad_clip)
         step += 1
         record = {"step": step, **{k: round(float(v.detach()), 6) for k, v in terms.items()},
                   "elapsed_s": round(time.monotonic() - start, 2)}

@@ -1,10 +1,7 @@
-import json
-
 import numpy as np
 import pytest
 import torch
-from PIL import Image
-from tiny_dataset import write_tiny_dataset
+from tiny_dataset import read_view_frame, write_tiny_dataset
 
 from real2sim.config import BuildConfig, ModelConfig
 from real2sim.errors import ConfigError, ModelError
@@ -13,7 +10,7 @@ from real2sim.model.config import tiny_model_config
 from real2sim.model.dreamup3d import DreamUp3D
 from real2sim.train.checkpoint import save_checkpoint
 from real2sim.train.config import TrainConfig
-from real2sim.types import CameraIntrinsics, RGBDFrame
+from real2sim.types import RGBDFrame
 
 
 def perceive(frame: RGBDFrame, cfg: BuildConfig, **kwargs):
@@ -25,12 +22,7 @@ def perceive(frame: RGBDFrame, cfg: BuildConfig, **kwargs):
 def tiny_setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("backend")
     data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
-    view = data / "scene_00000" / "view_00"
-    cam = json.loads((view / "camera.json").read_text())
-    frame = RGBDFrame(color=np.asarray(Image.open(view / "color.png")),
-                      depth_m=np.asarray(Image.open(view / "depth.png")).astype(np.float32) / 1000,
-                      intrinsics=CameraIntrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"],
-                                                  cam["width"], cam["height"]))
+    frame = read_view_frame(data / "scene_00000" / "view_00")
     torch.manual_seed(0)
     cfg = TrainConfig(model=tiny_model_config(num_points=256, num_slots=3))
     ckpt = save_checkpoint(root / "tiny.pt", DreamUp3D(cfg.model), None, 0, cfg)

@@ -77,3 +77,13 @@ def write_tiny_dataset(root: Path, n_scenes: int = 1, n_views: int = 2, width: i
         {"format": "real2sim-synth", "version": 2, "seed": seed, "scenes": n_scenes,
          "views": n_views, "config": {}}))
     return root
+
+
+def read_view_frame(view_dir: Path):
+    """The RGBDFrame (no extrinsics) of one view folder written by write_tiny_dataset."""
+    from real2sim.types import CameraIntrinsics, RGBDFrame
+    cam = json.loads((view_dir / "camera.json").read_text())
+    depth = np.asarray(Image.open(view_dir / "depth.png")).astype(np.float32) / 1000
+    return RGBDFrame(color=np.asarray(Image.open(view_dir / "color.png")), depth_m=depth,
+                     intrinsics=CameraIntrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"],
+                                                 cam["width"], cam["height"]))

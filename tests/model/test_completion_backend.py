@@ -1,0 +1,65 @@
+"""The dreamup3d_completion backend (real2sim/model/completion_backend.py)."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from tiny_dataset import read_view_frame, write_tiny_dataset
+
+from real2sim.config import BuildConfig, ModelConfig
+from real2sim.errors import ModelError
+from real2sim.model.completion import CompletionNet, tiny_completion_config
+from real2sim.model.completion_backend import (LEARNED, load_completion_model,
+                                               perceive_dreamup3d_completion, remap_iso)
+from real2sim.model.weights import save_weights
+from real2sim.perception.geometric import perceive_geometric
+from real2sim.train.completion_loop import CompletionTrainConfig, config_to_json
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("completion_backend")
+    data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
+    frame = read_view_frame(data / "scene_00000" / "view_00")
+    torch.manual_seed(0)
+    cfg = CompletionTrainConfig(model=tiny_completion_config())
+    ckpt = save_weights(root / "tiny.pt", CompletionNet(cfg.model), 0, config_to_json(cfg))
+    return frame, BuildConfig(model=ModelConfig(completion_checkpoint=str(ckpt), device="cpu"))
+
+
+def test_untrained_net_keeps_segmentation_and_the_carved_volume(setup):
+    frame, cfg = setup
+    geo = perceive_geometric(frame, cfg.perception)
+    out = perceive_dreamup3d_completion(frame, cfg.model, cfg.perception, cfg.mesh)
+    assert len(out.objects) == len(geo.objects) == 2
+    assert np.array_equal(out.labels, geo.labels)
+    for learned, carved in zip(out.objects, geo.objects):
+        assert LEARNED in learned.flags
+        assert 48 <= learned.grid.occupancy.shape[0] <= 64
+        v_learned = (learned.grid.occupancy > 0.5).sum() * learned.grid.voxel_size ** 3
+        v_carved = (carved.grid.occupancy > 0.5).sum() * carved.grid.voxel_size ** 3
+        assert v_learned == pytest.approx(v_carved, rel=0.25)  # residual 0: the carving
+        assert np.allclose(learned.box.center, carved.box.center, atol=0.01)
+    assert "learned_completion" in out.timings_s
+
+
+def test_iso_level_is_remapped_to_one_half():
+    phi = np.array([0.0, 0.15, 0.3, 0.65, 1.0])
+    assert np.allclose(remap_iso(phi, 0.3), [0.0, 0.25, 0.5, 0.75, 1.0])
+
+
+def test_a_scene_checkpoint_is_refused(setup, tmp_path):
+    from real2sim.model.config import tiny_model_config
+    from real2sim.model.dreamup3d import DreamUp3D
+    from real2sim.train.checkpoint import save_checkpoint
+    from real2sim.train.config import TrainConfig
+    scene_cfg = TrainConfig(model=tiny_model_config())
+    path = save_checkpoint(tmp_path / "scene.pt", DreamUp3D(scene_cfg.model), None, 0, scene_cfg)
+    with pytest.raises(ModelError, match="not match this version|completion"):
+        load_completion_model(path)
+    frame, cfg = setup
+    missing = replace(cfg.model, completion_checkpoint=str(tmp_path / "none.pt"))
+    with pytest.raises(ModelError, match="not found"):
+        perceive_dreamup3d_completion(frame, missing, cfg.perception, cfg.mesh)

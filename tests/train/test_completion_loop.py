@@ -1,0 +1,106 @@
+"""Labels, cache and training loop of the completion net (train/completion_*.py), tiny sizes."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from tiny_dataset import write_tiny_dataset
+
+from real2sim.model.completion import tiny_completion_config
+from real2sim.train.completion_data import LabelConfig, label_queries
+from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
+                                            split_samples, train_completion)
+from real2sim.train.completion_data import build_completion_cache
+from real2sim.types import OrientedBox
+
+
+@pytest.fixture(scope="module")
+def object_data(tmp_path_factory):
+    return write_tiny_dataset(tmp_path_factory.mktemp("completion") / "data", n_scenes=2,
+                              n_views=2, width=160, height=120)
+
+
+def tiny_train_cfg(**overrides) -> CompletionTrainConfig:
+    values = dict(model=tiny_completion_config(), steps=120, batch_size=8, queries=256,
+                  lr=1e-2, val_fraction=0.0, val_every=1000, checkpoint_every=60,
+                  log_every=1, labels=LabelConfig(uniform_queries=512, surface_queries=512,
+                                                  surface_noise=0.05))
+    values.update(overrides)
+    return CompletionTrainConfig(**values)
+
+
+def test_labels_of_a_cube_are_right_inside_and_outside():
+    mesh = trimesh.creation.box(extents=[0.1, 0.1, 0.1])  # |x|, |y|, |z| <= 0.05
+    box = OrientedBox(center=np.zeros(3), rotation=np.eye(3), extents=np.full(3, 0.1))
+    cfg = tiny_completion_config()
+    queries, inside = label_queries(mesh, box, cfg, LabelConfig(512, 512),
+                                    np.random.default_rng(0))
+    table = queries.astype(np.float64) * (0.1 * cfg.box_margin / 2)  # canonical -> metres
+    margin = np.abs(np.abs(table).max(1) - 0.05)
+    clear = margin > 1e-4  # float16 rounding near the faces
+    assert clear.sum() > 900
+    assert np.array_equal(inside[clear], (np.abs(table).max(1) < 0.05)[clear])
+    assert 0.2 < inside[512:].mean() < 0.8  # near-surface queries straddle the surface
+
+
+def test_cache_holds_the_visible_objects_with_consistent_labels(object_data, tmp_path):
+    cfg = tiny_train_cfg()
+    samples = build_completion_cache(object_data, cfg.model, cfg.perception, cfg.labels,
+                                     tmp_path / "cache")
+    assert 4 <= len(samples) <= 8  # 2 scenes x 2 views x 2 boxes, minus hidden ones
+    assert samples.carved.shape[1] == cfg.model.carve_res ** 3
+    for labels in samples.labels:  # a box fills part of its cube, never all of it
+        assert 0.0 < labels[:512].mean() < 0.6
+    again = build_completion_cache(object_data, cfg.model, cfg.perception, cfg.labels,
+                                   tmp_path / "cache")
+    assert np.array_equal(again.labels, samples.labels)
+    train, val = split_samples(samples, 0.5)
+    assert len(train) + len(val) == len(samples) and set(val.scene) == {1}
+
+
+def test_training_halves_the_occupancy_loss_and_raises_volume_iou(object_data, tmp_path):
+    cfg = tiny_train_cfg()
+    records = []
+    train_completion(object_data, cfg, tmp_path / "run", progress=records.append)
+    steps = [r for r in records if "step" in r]
+    first = np.mean([r["occ_object"] for r in steps[:5]])
+    last = np.mean([r["occ_object"] for r in steps[-5:]])
+    assert last < 0.5 * first
+    first_s = np.mean([r["occ_shape"] for r in steps[:5]])
+    last_s = np.mean([r["occ_shape"] for r in steps[-5:]])
+    assert last_s < 0.5 * first_s
+    iou_first = np.mean([r["iou"] for r in steps[:5]])
+    iou_last = np.mean([r["iou"] for r in steps[-5:]])
+    assert iou_last > iou_first + 0.1
+    assert np.mean([r["shape"] for r in steps[-5:]]) < 0.1  # the distillation stays tight
+    log = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert log[-1]["step"] == cfg.steps
+
+
+def test_resume_continues_and_validation_sets_the_iso_level(object_data, tmp_path):
+    cfg = tiny_train_cfg(steps=4, checkpoint_every=2, val_fraction=0.5, val_every=4)
+    records = []
+    ckpt = train_completion(object_data, cfg, tmp_path / "run", progress=records.append)
+    data = torch.load(ckpt, weights_only=True)
+    assert data["step"] == 4 and data["optimizer"]["adamw"]
+    val = [r for r in records if "val_iou" in r][-1]
+    assert float(data["state_dict"]["iso_level"]) == pytest.approx(val["val_iso"])
+    more = tiny_train_cfg(steps=6, checkpoint_every=2, val_fraction=0.5, val_every=4)
+    records = []
+    train_completion(object_data, more, tmp_path / "run", progress=records.append)
+    assert [r["step"] for r in records if "step" in r] == [5, 6]
+
+
+def test_collate_shapes_and_the_config_task(object_data, tmp_path):
+    cfg = tiny_train_cfg()
+    samples = build_completion_cache(object_data, cfg.model, cfg.perception, cfg.labels,
+                                     tmp_path / "cache")
+    batch = collate(samples, [0, 1], cfg, np.random.default_rng(0), torch.device("cpu"))
+    assert batch.points_table.shape == (2, cfg.model.input_points, 3)
+    assert batch.queries.shape == (2, cfg.queries, 3) and batch.labels.shape == (2, cfg.queries)
+    assert int(batch.uniform.sum()) == cfg.queries
+    assert config_task("configs/completion_cpu.toml") == "completion"
+    assert config_task("configs/small_cpu.toml") == ""

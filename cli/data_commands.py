@@ -108,3 +108,4 @@ def evaluate(
 
 
 from real2sim_cli import train_commands  # noqa: E402,F401  registers train, export-checkpoint
+from real2sim_cli import segmentation_commands  # noqa: E402,F401  registers train-segmentation

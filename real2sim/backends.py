@@ -9,14 +9,27 @@ from real2sim.config import BuildConfig
 from real2sim.types import PerceptionResult, RGBDFrame
 
 
+def segmentation_cue(cfg: BuildConfig):
+    """None for perception.segmentation = "geometric", else the learned edge cue
+    (model/segment_learned.py) of the configured checkpoint."""
+    if cfg.perception.segmentation == "geometric":
+        return None
+    from real2sim.model.backend import resolve_checkpoint
+    from real2sim.model.segment_learned import LearnedEdgeCue
+    return LearnedEdgeCue(resolve_checkpoint(cfg.perception.segmentation_checkpoint),
+                          cfg.perception.segmentation, seed=cfg.seed)
+
+
 def perceive_geometric_completed(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
     from real2sim.perception.geometric import perceive_geometric
-    return perceive_geometric(frame, cfg.perception, complete=True)
+    return perceive_geometric(frame, cfg.perception, complete=True,
+                              edge_keep=segmentation_cue(cfg))
 
 
 def perceive_observed_only(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
     from real2sim.perception.geometric import perceive_geometric
-    return perceive_geometric(frame, cfg.perception, complete=False)
+    return perceive_geometric(frame, cfg.perception, complete=False,
+                              edge_keep=segmentation_cue(cfg))
 
 
 def perceive_dreamup3d_full(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:

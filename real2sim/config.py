@@ -42,6 +42,10 @@ class PerceptionConfig:
     completion_voxel_m: float = 0.004  # voxel edge of each object's occupancy grid
     mirror_symmetry: bool = False  # also fill the mirror image about the box's vertical planes
     seed: int = 0  # RANSAC and sampling seed
+    # "geometric" | "learned" | "fused": the edge test of the segmentation graph
+    # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)
+    segmentation: str = "geometric"
+    segmentation_checkpoint: str = "assets/models/segmentation_small.pt"  # repo-relative/absolute
 
 
 @dataclass(frozen=True)

@@ -160,7 +160,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                               intrinsics=frame.intrinsics,
                               table_from_cam=perception.table.table_from_cam, cfg=cfg.scene,
                               out_dir=out_dir, scene_from_table=scene_from_table,
-                              prepare=supports_and_bases)
+                              prepare=supports_and_bases, statics=perception.statics)
     with timer.stage("mjcf"):
         xml_path, objects = write(objects=objects)
     with timer.stage("validation"):

@@ -116,6 +116,13 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
         },
         "objects": entries,
         # clusters above the support that are background, and why (perception/support.py)
+        "excluded": [{"reason": e.reason, "pixels": e.pixel_count,
+                      "center_table": np.asarray(e.center_table).tolist(),
+                      "extent_table": np.asarray(e.extent_table).tolist()}
+                     for e in perception.excluded],
+        "static_parts": [{"name": p.name, "reason": p.reason, "convex_parts": len(p.hulls_table)}
+                         for p in perception.statics],
+        # clusters above the support that are background, and why (perception/support.py)
         "validation": {
             "passed": bool(stability.passed),
             "seconds": stability.seconds,

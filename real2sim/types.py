@@ -70,6 +70,7 @@ class TablePlane:
     extent_table: tuple[float, float, float, float]
     plane_cam: np.ndarray
     inlier_count: int
+    support_mask: np.ndarray | None = None  # (H, W) bool: the connected support region
 
 
 @dataclass
@@ -136,6 +137,36 @@ class ObjectEstimate:
 
 
 @dataclass
+class ExcludedCluster:
+    """A cluster above the support that did not become an object (perception/support.py).
+
+    reason: "outside_support" | "container_wall" | "container_floor" | "held_from_border".
+    pixel_count: its image pixels.  center_table, extent_table: (3,) centre and size of its
+    axis-aligned bounds, table frame, metres.
+    """
+
+    reason: str
+    pixel_count: int
+    center_table: np.ndarray
+    extent_table: np.ndarray
+
+
+@dataclass
+class StaticPart:
+    """Background that holds objects up (a bin's walls and floor, a wall objects lean on),
+    written as static collision geometry (no joint): `static_00`, ...
+
+    reason: the ExcludedCluster reason of the cluster it came from.
+    hulls_table: convex parts, each (V, 3) vertices in the table frame, metres: the observed
+        surface thickened behind it (perception/support.static_hulls).
+    """
+
+    name: str
+    reason: str
+    hulls_table: list[np.ndarray]
+
+
+@dataclass
 class PerceptionResult:
     """Output of every backend: the table and the objects in a deterministic order
     (sorted by box centre x, then y, in the table frame, rounded to mm)."""
@@ -144,6 +175,8 @@ class PerceptionResult:
     objects: list[ObjectEstimate]
     labels: np.ndarray  # (H, W) int32; 0 background/table, k+1 for objects[k], -1 invalid depth
     timings_s: dict[str, float] = field(default_factory=dict)
+    excluded: list[ExcludedCluster] = field(default_factory=list)  # clusters not made objects
+    statics: list[StaticPart] = field(default_factory=list)  # background holding objects up
 
 
 @dataclass

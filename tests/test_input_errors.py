@@ -227,8 +227,10 @@ def test_intrinsics_implausible(build_config, tmp_path, change, fragment):
 
 # --- perception --------------------------------------------------------------------------
 
-def test_no_table_plane_a_ceiling(build_config, tmp_path):
-    """A plane seen from below (its normal points down in the image) is never a table."""
+def test_a_bare_ceiling_is_a_bare_table(build_config, tmp_path):
+    """A plane seen from below (its normal points down in the image) looks exactly like a
+    table seen by a camera rolled upside down: since issue 11 the support is found for any
+    roll, so a bare one fails as an empty table (exit 7), not as a missing plane."""
     height, width, focal = 150, 200, 180.0
     rows = np.arange(height, dtype=np.float64)[:, None]
     # z = d / (1 - a y_n): nearer at the top of the image, like a ceiling above the camera
@@ -237,7 +239,7 @@ def test_no_table_plane_a_ceiling(build_config, tmp_path):
     depth_m = np.broadcast_to(0.8 / (1.0 - 1.2 * ray_y), (height, width))
     capture = write_capture(tmp_path / "in", depth_mm=np.round(depth_m * 1000))
     result = build(build_config, capture / "color.png", capture / "depth.png", tmp_path / "o")
-    assert_fails_cleanly(result, 7, tmp_path / "o", "no table plane")
+    assert_fails_cleanly(result, 7, tmp_path / "o", "no object found")
 
 
 def test_no_table_plane_random_noise(build_config, tmp_path):

@@ -19,7 +19,8 @@ from real2sim.perception.completion import (complete_geometric, complete_observe
                                             occupied_points_table)
 from real2sim.perception.denoise import remove_outliers
 from real2sim.perception.plane import fit_support_plane
-from real2sim.perception.segment import segment_objects
+from real2sim.perception.segment import segment_scene
+from real2sim.perception.support import raise_box, stand_on_base
 from real2sim.transforms import transform_points
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             RGBDFrame, TablePlane)
@@ -63,12 +64,15 @@ def carve_object(points_table: np.ndarray, table: TablePlane, frame: RGBDFrame,
     return box, complete_geometric(points_table, box, table, frame, cfg)
 
 
-def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool = True
+def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool = True,
+                       edge_keep=None
                        ) -> PerceptionResult:
     """Perceive the table and the objects on it from one RGB-D frame without learning.
 
     complete=True: geometric completion (free-space carving + fill to the table) and a box
     refit; False: ObPose's observed-only boxes with the extruded convex hull as occupancy.
+    edge_keep: a further segmentation cue (segment.component_labels), e.g. the learned
+    affinity of model/segment_learned.py; None: geometric cues only.
     Objects are sorted by box centre x, then y (table frame, mm). Returns no objects (an empty list)
     rather than failing when the table is bare; raises PerceptionError when no table is found.
     """
@@ -88,26 +92,29 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     table = fit_support_plane(points_cam, colors, frame, cfg)
     points_table = transform_points(table.table_from_cam, points_cam)
     lap("plane")
-    members = segment_objects(points_table, colors, pixel_indices, table, frame, cfg)
+    seg = segment_scene(points_table, colors, pixel_indices, table, frame, cfg, edge_keep)
     lap("segment")
     objects = []
-    for idx in members:
+    for idx, seg_flags in zip(seg.objects, seg.object_flags):
         obj_points = points_table[idx]
+        base_z, base_table, base_points = stand_on_base(table, obj_points, seg_flags)
         if complete:
-            box, grid = carve_object(obj_points, table, frame, cfg, lap)
+            box, grid = carve_object(base_points, base_table, frame, cfg, lap)
         else:
-            box = fit_min_volume_box(obj_points, upright=True)
+            box = fit_min_volume_box(base_points, upright=True)
             lap("boxes")
-            grid = complete_observed_only(obj_points, box, cfg)
+            grid = complete_observed_only(base_points, box, cfg)
+        box = raise_box(box, base_z)
         lap("completion")
         objects.append(ObjectEstimate(points_table=obj_points, colors=colors[idx],
                                       pixel_indices=pixel_indices[idx], box=box, grid=grid,
                                       flags=flag_object(pixel_indices[idx], box.extents,
-                                                        frame, cfg)))
+                                                        frame, cfg) + seg_flags))
     objects.sort(key=sort_key)
     labels = np.where(frame.depth_m.reshape(-1) > 0, 0, -1).astype(np.int32)
     for k, obj in enumerate(objects):
         labels[obj.pixel_indices] = k + 1
     lap("labels")
     return PerceptionResult(table=table, objects=objects,
-                            labels=labels.reshape(frame.depth_m.shape), timings_s=timings)
+                            labels=labels.reshape(frame.depth_m.shape), timings_s=timings,
+                            excluded=seg.excluded, statics=seg.statics)

@@ -17,8 +17,7 @@ from real2sim.transforms import transform_points
 from real2sim.types import RGBDFrame, TablePlane
 
 CENTRE_SIGMA = 0.5  # std of the centrality weight, in half image diagonals
-MIN_UP_DOT = -0.2  # planes facing down (ceilings, undersides) cannot be the table
-MIN_VIEW_DOT = 0.05  # the camera must see the plane's front side
+MIN_VIEW_DOT = 0.05  # the camera must see the plane's front side (not edge-on)
 PARALLEL_AXIS_NZ = 0.05  # optical axis this close to parallel: use the inlier centroid instead
 MAX_AXIS_HIT_M = 10.0  # an axis hit further away than this is not a useful origin
 MAX_RANSAC_POINTS = 20000  # RANSAC sees an even stride of the voxels; refinement sees all
@@ -53,20 +52,26 @@ def fit_plane_ransac(points: np.ndarray, distance_m: float, iterations: int,
     return np.asarray(plane, dtype=np.float64), np.asarray(inlier_ids, np.int64)
 
 
-def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
-                        ) -> np.ndarray:
-    """Restrict an (N,) inlier mask to its largest 8-connected region in the image.
-
-    Coplanar bits elsewhere (a chair seat at table height, a shelf) are not the table.
-    """
+def plane_pixels(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H, W) bool image of the (N,) inlier mask's points, closed by a 3 x 3 square (bridges
+    thin gaps left by noise and object edges), and the row, col of each inlier."""
     k = frame.intrinsics
     u, v = project_points(points_cam[on_plane], frame)
     col = np.clip(np.round(u).astype(np.int64), 0, k.width - 1)
     row = np.clip(np.round(v).astype(np.int64), 0, k.height - 1)
     mask = np.zeros((k.height, k.width), bool)
     mask[row, col] = True
-    # closing bridges thin gaps left by noise and object edges
-    mask = ndimage.binary_closing(mask, np.ones((3, 3), bool))
+    return ndimage.binary_closing(mask, np.ones((3, 3), bool)), row, col
+
+
+def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
+                        ) -> np.ndarray:
+    """Restrict an (N,) inlier mask to its largest 8-connected region in the image.
+
+    Coplanar bits elsewhere (a chair seat at table height, a shelf) are not the table.
+    """
+    mask, row, col = plane_pixels(on_plane, points_cam, frame)
     regions, n_regions = ndimage.label(mask, np.ones((3, 3), bool))
     if n_regions <= 1:
         return on_plane
@@ -81,21 +86,23 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
                     ) -> float:
     """How table-like a candidate plane is (larger is better); 0 when it cannot be the table.
 
-    Tabletop cameras look down at the table, so its normal points up in the image (-y) and
-    back at the camera (-z); the table fills the image centre, walls and floors the rim.
+    Pure geometry, no image direction (any camera roll, any elevation down to straight down):
+    the camera must see the plane's front side (the normal, oriented towards the camera,
+    makes more than MIN_VIEW_DOT with the view ray to the plane's centroid), and the score
+    is the plane's connected region weighted by centrality, a radial weight (so
+    invariant to roll): the table fills the image centre, walls and floors the rim.
     """
     normal = plane_cam[:3]
-    up = float(-normal[1])
     centroid = inlier_points.mean(axis=0)
     view = float(-normal @ centroid / np.linalg.norm(centroid))
-    if up < MIN_UP_DOT or view < MIN_VIEW_DOT:
+    if view < MIN_VIEW_DOT:
         return 0.0
     u, v = project_points(inlier_points, frame)
     k = frame.intrinsics
     half_diag = 0.5 * np.hypot(k.width, k.height)
     r = np.hypot(u - 0.5 * (k.width - 1), v - 0.5 * (k.height - 1)) / half_diag
     centrality = np.exp(-0.5 * (np.nan_to_num(r, nan=10.0) / CENTRE_SIGMA) ** 2)
-    return float(centrality.sum() * (0.5 + 0.5 * max(up, 0.0)))
+    return float(centrality.sum())
 
 
 def build_table_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray) -> np.ndarray:
@@ -171,5 +178,6 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     hi = np.percentile(inliers_table[:, :2], 99, axis=0)
     return TablePlane(table_from_cam=table_from_cam,
                       extent_table=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
-                      plane_cam=plane_cam, inlier_count=int(on_plane.sum()))
+                      plane_cam=plane_cam, inlier_count=int(on_plane.sum()),
+                      support_mask=plane_pixels(on_plane, points_cam, frame)[0])
 

@@ -8,31 +8,51 @@ which bridge single missing depth pixels). An edge is cut when
     drgb > 0.83, e.g. red against blue), or
   * the normals differ by more than normal_break_deg at a concave crease (where one object
     meets another or the table; convex creases are box edges and stay joined, as in LCCP).
+Concave creases (perception/creases.py, LCCP-like on a wider baseline) split the graph
+further where one object stands on another or meets a bin's floor; splits between parts that
+both stand on the support, or where one part does not rest on top of the other, are undone.
 Connected components follow. Over-segmentation guard: a tiny component joined to a large one by
 colour-only cuts (geometrically continuous) is a decal or highlight and is merged into the
 neighbour closest in mean colour.
+Thin objects: a point also counts as above the table when the mean height of its
+THIN_WINDOW_PX x THIN_WINDOW_PX image window (heights clipped to +-z_min, so a tall neighbour
+cannot lift the table next to it) is at least THIN_MIN_M: averaging 49 pixels lowers the
+depth noise 7-fold, so a 5 mm object is seen even where single pixels are noisier than that.
+A component lower than FLAT_HEIGHT_M is kept only when it steps up from the support: its
+mean height exceeds that of a THIN_RING_PX ring of support pixels around it by THIN_STEP_M
+(sensor ripple of the table rises gradually, an object's edge is a step).
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
 its largest extent is below min_object_size_m (both after trimming the skirt, see
-trim_skirt), when it rises less than FLAT_HEIGHT_M above the table (sensor ripple of the table
-itself), or when its median xy lies outside the convex hull of the table inliers.
+trim_skirt), or when it is a low component without that step. What remains is classified
+against the support region by perception/support.py (objects, and excluded clusters with
+their reason).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 import open3d as o3d
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.denoise import voxelize_points
-from real2sim.types import RGBDFrame, TablePlane
+from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
+                                         crease_points, graph_components,
+                                         hand_band_to_stacked, merge_grounded_parts)
+from real2sim.perception.support import (STACK_GAP_M, classify_clusters, excluded_record,
+                                         make_static_parts, support_outline)
+from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
 
 RGB_UNIT = 0.5  # RGB distance that weighs like colour_weight x cluster_distance_m
-GRID_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1), (0, 2), (2, 0), (2, 2), (2, -2))
 EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this much
-FLAT_HEIGHT_M = 0.012  # components lower than this above the table are table ripple
+FLAT_HEIGHT_M = 0.012  # components lower than this must step up from the support
+THIN_MIN_M = 0.004  # window-mean height that makes a point part of a thin object
+THIN_WINDOW_PX = 7  # the averaging window, pixels
+THIN_RING_PX = 4  # width of the support ring a low component is compared with
+THIN_STEP_M = 0.003  # a low component rises this much above its ring
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
 NORMAL_NEIGHBOURS = 10  # open3d normal estimation neighbours (small keeps creases sharp)
 SKIRT_BAND_M = 0.025  # base band where table ripple and depth-edge bleeding join objects
@@ -48,38 +68,57 @@ def estimate_table_noise(points_table: np.ndarray, cfg: PerceptionConfig) -> flo
     return float(1.4826 * np.median(np.abs(z - np.median(z))))
 
 
-def select_above_table(points_table: np.ndarray, table: TablePlane, cfg: PerceptionConfig
-                       ) -> np.ndarray:
+def window_mean_heights(points_table: np.ndarray, pixel_indices: np.ndarray,
+                        shape: tuple[int, int], clip_m: float) -> np.ndarray:
+    """(N,) mean height (clipped to +-clip_m) over each point's THIN_WINDOW_PX image window,
+    over the valid pixels in it."""
+    height = np.zeros(shape[0] * shape[1], np.float32)
+    count = np.zeros_like(height)
+    height[pixel_indices] = np.clip(points_table[:, 2], -clip_m, clip_m)
+    count[pixel_indices] = 1.0
+    size = THIN_WINDOW_PX
+    total = ndimage.uniform_filter(height.reshape(shape), size, mode="constant")
+    valid = ndimage.uniform_filter(count.reshape(shape), size, mode="constant")
+    return (total / np.maximum(valid, 1e-6)).reshape(-1)[pixel_indices]
+
+
+def select_above_table(points_table: np.ndarray, table: TablePlane, cfg: PerceptionConfig,
+                       pixel_indices: np.ndarray | None = None,
+                       shape: tuple[int, int] | None = None) -> np.ndarray:
     """Indices (ascending) of points between the height limits and over the table's extent.
 
     The lower limit is above_table_min_m, raised to TABLE_NOISE_SIGMAS table-noise sigmas on
-    noisy sensors (dark tables on RealSense ripple by several millimetres).
+    noisy sensors (dark tables on RealSense ripple by several millimetres). With
+    pixel_indices and the image shape, points of thin objects (module docstring) join.
     """
     xmin, xmax, ymin, ymax = table.extent_table
     z = points_table[:, 2]
     x, y = points_table[:, 0], points_table[:, 1]
     noise_m = estimate_table_noise(points_table, cfg)
     z_min = max(cfg.above_table_min_m, TABLE_NOISE_SIGMAS * noise_m)
-    keep = (z >= z_min) & (z <= cfg.above_table_max_m)
+    high = z >= z_min
+    if pixel_indices is not None and shape is not None:
+        high |= window_mean_heights(points_table, pixel_indices, shape, z_min) >= THIN_MIN_M
+    keep = high & (z <= cfg.above_table_max_m)
     keep &= (x >= xmin - EXTENT_MARGIN_M) & (x <= xmax + EXTENT_MARGIN_M)
     keep &= (y >= ymin - EXTENT_MARGIN_M) & (y <= ymax + EXTENT_MARGIN_M)
     return np.flatnonzero(keep)
 
 
-def build_grid_edges(pixel_indices: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """(E, 2) int64 pairs of positions into pixel_indices that are image-grid neighbours."""
-    h, w = shape
-    position = np.full(h * w, -1, np.int64)
-    position[pixel_indices] = np.arange(len(pixel_indices))
-    position = position.reshape(h, w)
-    edges = []
-    for dr, dc in GRID_OFFSETS:  # pixel (r, c) links to (r + dr, c + dc)
-        c0, c1 = max(0, -dc), w - max(0, dc)
-        a = position[0:h - dr, c0:c1]
-        b = position[dr:h, c0 + dc:c1 + dc]
-        both = (a >= 0) & (b >= 0)
-        edges.append(np.stack([a[both], b[both]], axis=1))
-    return np.concatenate(edges, axis=0) if edges else np.zeros((0, 2), np.int64)
+def steps_up_from_support(members_pixels: np.ndarray, mean_height: float,
+                          support_height: np.ndarray, shape: tuple[int, int]) -> bool:
+    """True when a low component (pixels members_pixels, mean height mean_height) rises
+    THIN_STEP_M above the support pixels of a THIN_RING_PX ring around it; support_height:
+    (H*W,) float heights of support pixels, NaN elsewhere."""
+    rows, cols = np.divmod(members_pixels, shape[1])
+    r0, r1 = max(rows.min() - THIN_RING_PX, 0), min(rows.max() + THIN_RING_PX + 1, shape[0])
+    c0, c1 = max(cols.min() - THIN_RING_PX, 0), min(cols.max() + THIN_RING_PX + 1, shape[1])
+    inside = np.zeros((r1 - r0, c1 - c0), bool)
+    inside[rows - r0, cols - c0] = True
+    ring = ndimage.binary_dilation(inside, np.ones((3, 3), bool), THIN_RING_PX) & ~inside
+    ring_h = support_height.reshape(shape)[r0:r1, c0:c1][ring]
+    ring_h = ring_h[np.isfinite(ring_h)]
+    return len(ring_h) == 0 or mean_height - float(np.median(ring_h)) >= THIN_STEP_M
 
 
 def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.ndarray:
@@ -180,58 +219,128 @@ def trim_skirt(points_table: np.ndarray) -> np.ndarray:
     return keep
 
 
-def table_footprint_hull(points_table: np.ndarray, cfg: PerceptionConfig) -> ConvexHull | None:
-    """Convex hull of the xy of the table inliers (points within plane_distance_m of z = 0)."""
-    on_table = points_table[np.abs(points_table[:, 2]) < cfg.plane_distance_m, :2]
-    if len(on_table) < 3:
-        return None
-    on_table, _ = voxelize_points(np.c_[on_table, np.zeros(len(on_table))], 0.01)
-    try:
-        return ConvexHull(on_table[:, :2])
-    except QhullError:
-        return None
+@dataclass
+class Segmentation:
+    """segment_scene's result. objects: one int64 index array (ascending) into the inputs
+    per object, ordered by first index; object_flags: per object (perception/support.py);
+    excluded: the clusters that are background, with their reason; statics: the background
+    that holds objects up."""
+
+    objects: list[np.ndarray]
+    object_flags: list[list[str]] = field(default_factory=list)
+    excluded: list[ExcludedCluster] = field(default_factory=list)
+    statics: list[StaticPart] = field(default_factory=list)
 
 
-def is_over_table(points_table: np.ndarray, hull: ConvexHull | None) -> bool:
-    """True when the median xy of the points lies inside the table hull (+ margin)."""
-    if hull is None:
-        return True
-    centre = np.median(points_table[:, :2], axis=0)
-    return bool(np.all(hull.equations[:, :2] @ centre + hull.equations[:, 2] <= EXTENT_MARGIN_M))
+def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
+                     shape: tuple[int, int], cfg: PerceptionConfig,
+                     edge_keep=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(labels (N,), normals (N, 3), grid edges (E, 2)) of the points above the table.
+    edge_keep: optional further cue (model/segment_learned.LearnedEdgeCue):
+    callable(pts, cols, normals, edges, geometric keep (E,), colour-only cut (E,),
+    cluster_distance_m) -> (keep (E,) bool, use_creases); it replaces or amends the
+    geometric edge test."""
+    edges = build_grid_edges(pixels, shape)
+    normals = estimate_normals(pts, camera_table)
+    keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
+    use_creases = True
+    if edge_keep is not None:
+        keep, use_creases = edge_keep(pts, cols, normals, edges, keep, colour_only,
+                                      cfg.cluster_distance_m)
+    crease = crease_points(pts, normals, pixels, shape, cfg) if use_creases else \
+        np.zeros(len(pts), bool)
+    parts = graph_components(edges[keep & ~crease[edges[:, 0]] & ~crease[edges[:, 1]]],
+                             len(pts))
+    parts = attach_crease_points(parts, crease, normals, edges[keep])
+    labels = merge_grounded_parts(parts, pts, edges[keep])
+    return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges
+
+
+def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarray,
+                  edges: np.ndarray, gap_m: float) -> np.ndarray:
+    """(C, C) bool: components joined by a grid edge shorter than gap_m in 3D."""
+    n = len(comps)
+    a, b = labels_of[edges[:, 0]], labels_of[edges[:, 1]]
+    close = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1) < gap_m
+    pick = (a >= 0) & (b >= 0) & (a != b) & close
+    touch = np.zeros((n, n), bool)
+    touch[a[pick], b[pick]] = True
+    return touch | touch.T
+
+
+def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
+                  table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
+                  edge_keep=None) -> Segmentation:
+    """Instance segmentation of the points above the support and their classification.
+
+    points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
+    pixel_indices (N,) flat indices into the (H, W) image. edge_keep: see component_labels.
+    """
+    shape = frame.depth_m.shape
+    selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
+    if len(selected) == 0:
+        return Segmentation([])
+    pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
+    labels, normals, edges = component_labels(pts, cols, pixels, table.table_from_cam[:3, 3],
+                                              shape, cfg, edge_keep)
+    on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
+    if table.support_mask is not None:
+        on_support &= table.support_mask.reshape(-1)[pixel_indices]
+    support_height = np.full(shape[0] * shape[1], np.nan)
+    support_height[pixel_indices[on_support]] = points_table[on_support, 2]
+    comps = []
+    for comp in np.unique(labels):
+        members = np.flatnonzero(labels == comp)
+        members = members[trim_skirt(pts[members])]
+        if not is_object_sized(pts[members], cfg):
+            continue
+        z = pts[members, 2]
+        if np.percentile(z, 90) < FLAT_HEIGHT_M and not steps_up_from_support(
+                pixels[members], float(z.mean()), support_height, shape):
+            continue
+        comps.append(members)
+    labels_of = np.full(len(pts), -1, np.int64)
+    for k, members in enumerate(comps):
+        labels_of[members] = k
+    at_border = [reaches_in_from_border(pixels[c], pts[c, 2], shape, cfg.border_margin_px)
+                 for c in comps]
+    touch = _touch_matrix(comps, labels_of, pts, edges, STACK_GAP_M)
+    reasons, flags = classify_clusters(comps, pts, touch, at_border,
+                                       support_outline(points_table, on_support))
+    comps = hand_band_to_stacked(comps, flags, touch, pts)
+    return _assemble(comps, reasons, flags, selected, pts, normals, touch)
+
+
+def reaches_in_from_border(pixels: np.ndarray, z: np.ndarray, shape: tuple[int, int],
+                           margin_px: int) -> bool:
+    """True when a cluster (flat pixel indices (n,), heights (n,)) is cut by the image border
+    and rises towards it: its points within margin_px of the border lie higher than its
+    median (an arm reaching in; an object cut by the border shows its lower part there)."""
+    rows, cols = np.divmod(pixels, shape[1])
+    edge = ((rows < margin_px) | (rows >= shape[0] - margin_px) | (cols < margin_px)
+            | (cols >= shape[1] - margin_px))
+    return bool(edge.any() and z[edge].mean() > np.median(z))
+
+
+def _assemble(comps, reasons, flags, selected, pts, normals, touch) -> Segmentation:
+    """Segmentation from classified components: objects ordered by first index; excluded
+    records in component order; statics from containers and from excluded clusters that an
+    object touches."""
+    objects = [k for k, r in enumerate(reasons) if r is None]
+    holding = [k for k, r in enumerate(reasons) if r is not None and r != "held_from_border"
+               and (r.startswith("container") or touch[k, objects].any())]
+    order = sorted(objects, key=lambda k: int(selected[comps[k]][0]))
+    return Segmentation(
+        objects=[selected[comps[k]] for k in order], object_flags=[flags[k] for k in order],
+        excluded=[excluded_record(pts[c], r, len(c)) for c, r in zip(comps, reasons)
+                  if r is not None],
+        statics=make_static_parts([(reasons[k], pts[comps[k]], normals[comps[k]])
+                                   for k in holding]))
 
 
 def segment_objects(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                     table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig
                     ) -> list[np.ndarray]:
-    """Instance segmentation of the points above the table.
-
-    points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
-    pixel_indices (N,) flat indices into the (H, W) image.
-    Returns one int64 index array (ascending) into the inputs per object, ordered by their
-    first index (deterministic).
-    """
-    selected = select_above_table(points_table, table, cfg)
-    if len(selected) == 0:
-        return []
-    pts, cols = points_table[selected], colors[selected]
-    edges = build_grid_edges(pixel_indices[selected], frame.depth_m.shape)
-    normals = estimate_normals(pts, table.table_from_cam[:3, 3])
-    keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
-    kept = edges[keep]
-    graph = coo_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])),
-                       shape=(len(pts), len(pts)))
-    _, labels = connected_components(graph, directed=False)
-    labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
-    hull = table_footprint_hull(points_table, cfg)
-    objects = []
-    for comp in np.unique(labels):
-        members = np.flatnonzero(labels == comp)
-        members = members[trim_skirt(pts[members])]
-        comp_points = pts[members]
-        if not is_object_sized(comp_points, cfg):
-            continue
-        if comp_points[:, 2].max() < FLAT_HEIGHT_M or not is_over_table(comp_points, hull):
-            continue
-        objects.append(selected[members])
-    objects.sort(key=lambda idx: int(idx[0]))
-    return objects
+    """The objects of segment_scene: one int64 index array (ascending) into the inputs per
+    object, ordered by their first index (deterministic)."""
+    return segment_scene(points_table, colors, pixel_indices, table, frame, cfg).objects

@@ -11,21 +11,25 @@ from __future__ import annotations
 
 import math
 
+from typing import Sequence
+
 import mujoco
 import numpy as np
+import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.errors import ConfigError, SimulationError
 from real2sim.sim.quaternions import quat_from_matrix
 from real2sim.sim.scene import SceneObject
 from real2sim.transforms import transform_points
-from real2sim.types import CameraIntrinsics, TablePlane
+from real2sim.types import CameraIntrinsics, StaticPart, TablePlane
 
 TABLE_MARGIN_M = 0.05  # the table box reaches this far past the observed table and objects
 DEFAULT_TABLE_HALF_M = 0.5  # half size of the table when the observed extent is unusable
 FLOOR_Z_M = -0.75  # floor plane height in the table frame: a typical table is 0.75 m tall
 TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)  # light wood; fixed so renders are reproducible
 FLOOR_RGBA = (0.35, 0.35, 0.38, 1.0)
+STATIC_RGBA = (0.55, 0.55, 0.58, 1.0)  # static background parts (bin walls ...)
 PIXEL_PITCH_M = 1e-5  # nominal sensor pixel size: MuJoCo needs a sensor size for intrinsics
 MIN_OFFSCREEN_PX = 640  # offscreen framebuffer is at least MuJoCo's default size
 # Rotation taking OpenCV camera axes (x right, y down, z forward) to MuJoCo camera axes
@@ -123,6 +127,22 @@ def add_table(spec: mujoco.MjSpec, table: TablePlane, objects: list[SceneObject]
                             size=half, pos=pos, quat=quat, rgba=TABLE_RGBA)
     spec.worldbody.add_geom(spec.find_default("collision"), name="table_collision", type=box,
                             size=half, pos=pos, quat=quat)
+
+
+def add_static_parts(spec: mujoco.MjSpec, statics: Sequence[StaticPart],
+                     scene_from_table: np.ndarray) -> None:
+    """Each StaticPart as worldbody geoms (no body, no joint: fixed like the table): per
+    convex part `<name>_collision_NN` (class collision) and `<name>_visual_NN` (class
+    visual), meshes of the part's convex hull in the scene frame."""
+    for part in statics:
+        for k, hull_table in enumerate(part.hulls_table):
+            hull = trimesh.convex.convex_hull(transform_points(scene_from_table, hull_table))
+            for kind in ("collision", "visual"):
+                name = f"{part.name}_{kind}_{k:02d}"
+                _add_mesh(spec, name, hull)
+                extra = {"rgba": list(STATIC_RGBA)} if kind == "visual" else {}
+                spec.worldbody.add_geom(spec.find_default(kind), name=name,
+                                        type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **extra)
 
 
 def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.ndarray,
@@ -226,8 +246,11 @@ def add_floor_and_lights(spec: mujoco.MjSpec, scene_from_table: np.ndarray) -> N
 def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: CameraIntrinsics,
                table_from_cam: np.ndarray, cfg: SceneConfig,
                scene_from_table: np.ndarray | None = None,
-               meshdir: str = "meshes") -> mujoco.MjSpec:
+               meshdir: str = "meshes", statics: Sequence[StaticPart] = ()) -> mujoco.MjSpec:
     """The full scene as an MjSpec (compiles in memory; write it with write_scene).
+
+    statics: background that holds objects up (bin walls, a wall), written as static
+    collision geometry (add_static_parts).
 
 
     table_from_cam: (4, 4) camera pose in the table frame (TablePlane.table_from_cam).
@@ -245,6 +268,7 @@ def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: Camera
     add_floor_and_lights(spec, scene_from_table)
     add_table(spec, table, objects, cfg, scene_from_table)
     add_input_camera(spec, intrinsics, scene_from_table @ np.asarray(table_from_cam, dtype=float))
+    add_static_parts(spec, statics, scene_from_table)
     for obj in objects:
         add_object_body(spec, obj, scene_from_table)
     return spec

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -18,7 +18,7 @@ from real2sim.errors import OutputError, SimulationError
 from real2sim.sim.overlap import resolve_overlaps
 from real2sim.sim.scene import SceneObject
 from real2sim.sim.spec import build_spec
-from real2sim.types import CameraIntrinsics, TablePlane
+from real2sim.types import CameraIntrinsics, StaticPart, TablePlane
 
 SCENE_FILE = "scene.xml"
 
@@ -78,6 +78,7 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
                           cfg: SceneConfig, out_dir: str | Path,
                           scene_from_table: np.ndarray | None = None,
                           prepare: Callable[[list[SceneObject]], list[SceneObject]] | None = None,
+                          statics: Sequence[StaticPart] = (),
                           ) -> tuple[Path, list[SceneObject]]:
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
     carrying their overlap_shift_table and flags). prepare: applied to the placed objects
@@ -85,6 +86,7 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
     placed = resolve_overlaps(objects, table, cfg)
     if prepare is not None:
         placed = prepare(placed)
-    spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table)
+    spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table,
+                      statics=statics)
     return write_scene(spec, out_dir), placed
 

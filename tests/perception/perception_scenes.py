@@ -27,6 +27,7 @@ class Box:
     extents: tuple[float, float, float]
     yaw_deg: float
     rgb: tuple[float, float, float]
+    base_z: float = 0.0  # height of its bottom face (> 0: on another box, or floating)
 
 
 @dataclass
@@ -46,13 +47,14 @@ class Scene:
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)
     size: tuple[int, int] = (200, 150)  # W, H
     focal_px: float = 180.0
+    roll_deg: float = 0.0  # image rotation about the optical axis (180: upside down)
 
 
 def hit_box(o: np.ndarray, d: np.ndarray, box: Box) -> np.ndarray:
     """(P,) ray parameter of the first hit of rays o + t d with a yawed box on z = 0 (inf)."""
     a = np.deg2rad(box.yaw_deg)
     rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
-    centre = np.array([*box.center_xy, box.extents[2] / 2])
+    centre = np.array([*box.center_xy, box.base_z + box.extents[2] / 2])
     ol, dl = (o - centre) @ rot, d @ rot
     half = np.array(box.extents) / 2
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -88,6 +90,10 @@ def render_scene(scene: Scene, noise_m: float = 0.0, seed: int = 0
     w, h = scene.size
     intr = CameraIntrinsics(scene.focal_px, scene.focal_px, (w - 1) / 2, (h - 1) / 2, w, h)
     table_from_cam = look_at(np.array(scene.eye, float), np.array(scene.target, float))
+    a = np.deg2rad(scene.roll_deg)
+    roll = np.eye(4)
+    roll[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+    table_from_cam = table_from_cam @ roll
     v, u = np.mgrid[0:h, 0:w]
     rays_cam = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u, float)],
                         axis=-1).reshape(-1, 3)

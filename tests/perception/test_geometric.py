@@ -62,7 +62,8 @@ def test_bare_table_gives_no_objects():
     assert result.objects == [] and set(np.unique(result.labels)) == {-1, 0}
 
 
-REAL_COUNTS = {"sixdofgn_mustard": 1, "sixdofgn_cheezit": 1, "ucn_demo_000004": 4,
+# ucn_demo_000004: 5 since issue 11 (thin objects): the flat red toy (13 mm) is found too
+REAL_COUNTS = {"sixdofgn_mustard": 1, "sixdofgn_cheezit": 1, "ucn_demo_000004": 5,
                "deepim_demo_000001": 5}
 
 

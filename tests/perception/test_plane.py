@@ -65,8 +65,11 @@ def test_table_preferred_over_wall_behind():
 
 
 def test_no_table_raises_perception_error():
-    # a ceiling seen from below: its normal points down in the image
-    frame, _, _ = render_scene(Scene(eye=(0.0, -0.45, -0.42)))
+    # no plane at all: scattered depths (a plane seen from any side could be a table, since
+    # the support is found for any camera roll: a ceiling from below is not refused any more)
+    frame, _, _ = render_scene(Scene())
+    frame.depth_m = np.random.default_rng(0).uniform(0.3, 2.0, frame.depth_m.shape).astype(
+        np.float32)
     points, colors, _ = backproject_depth(frame)
     with pytest.raises(PerceptionError, match="no table plane found"):
         fit_support_plane(points, colors, frame, CFG)
@@ -78,3 +81,15 @@ def test_deterministic():
     a, _, _ = fit(Scene(shapes=[Box((0.0, 0.0), (0.1, 0.1, 0.1), 0.0, (1, 0, 0))]), 0.002)
     b, _, _ = fit(Scene(shapes=[Box((0.0, 0.0), (0.1, 0.1, 0.1), 0.0, (1, 0, 0))]), 0.002)
     np.testing.assert_array_equal(a.table_from_cam, b.table_from_cam)
+
+
+@pytest.mark.parametrize("roll_deg", [0.0, 90.0, 180.0])
+def test_top_down_camera_at_any_roll_finds_the_table(roll_deg):
+    # straight down (5 mm off the vertical), the image rotated about the optical axis;
+    # roll 180 is the upside-down view the old "normal points up in the image" test refused
+    scene = Scene(shapes=[Box((0.05, 0.02), (0.08, 0.06, 0.05), 10.0, (0.8, 0.2, 0.2))],
+                  eye=(0.0, -0.005, 0.6), roll_deg=roll_deg)
+    table, gt_from_cam, _ = fit(scene, 0.001)
+    gt_up_cam = gt_from_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    assert angle_deg(table.plane_cam[:3], gt_up_cam) < 1.0
+    assert table.table_from_cam[2, 3] == pytest.approx(0.6, abs=5e-3)

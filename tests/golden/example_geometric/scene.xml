@@ -49,7 +49,7 @@
     <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
       <inertial pos="-1.016e-05 -3.02e-06 -3.442e-06" quat="0.5 0.5 0.5 0.5" mass="0.0856789" diaginertia="7.96632e-05 7.96632e-05 2.40034e-05"/>
       <joint name="object_00_free" type="free"/>
-      <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.759 0.6067 0.1494 1" mesh="object_00_visual"/>
+      <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
       <geom name="object_00_collision" class="collision" size="0.0236709 0.0486737" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
@@ -65,13 +65,13 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0370679 0.0123502 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0101164 0.0011124 -0.0102107" quat="-0.0467427 0.624393 -0.0239094 0.779344" mass="0.273935" diaginertia="0.000619196 0.000614684 0.000187763"/>
+      <inertial pos="0.0101295 0.00110651 -0.0102139" quat="-0.0505302 0.62434 -0.0270889 0.779046" mass="0.274007" diaginertia="0.000619446 0.000614915 0.000187868"/>
       <joint name="object_02_free" type="free"/>
-      <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4695 0.5054 0.4813 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.35922e-16 -3.93023e-19 1.35308e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
-      <geom name="object_02_collision_01" class="collision" pos="-3.60822e-16 -1.45283e-17 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
+      <geom name="object_02_collision_00" class="collision" pos="3.19189e-16 -6.36969e-19 1.8735e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="5.96311e-18 -3.79471e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="6.61363e-18 -4.2826e-18 3.53884e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
       <inertial pos="-2.116e-06 -3.12e-07 -0.000241962" mass="0.0511874" diaginertia="2.12584e-05 2.12584e-05 1.45726e-05"/>

@@ -1,0 +1,52 @@
+"""`real2sim train-segmentation`: training of the learned segmentation head (docs/model.md)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from real2sim_cli.main import app, handles_errors, out
+
+
+@app.command("train-segmentation")
+@handles_errors
+def train_segmentation(
+    data: Path = typer.Argument(..., help="a data set made by `real2sim synth` (train split)"),
+    config: Optional[Path] = typer.Option(None, help="TOML (configs/segmentation_cpu.toml)"),
+    out_dir: Path = typer.Option(Path("runs/segmentation_cpu"), "--out",
+                                 help="checkpoint folder (last.pt, log.jsonl, cache/)"),
+    resume: bool = typer.Option(True, help="continue from out/last.pt when present"),
+    quiet: bool = typer.Option(False, help="no progress lines"),
+) -> None:
+    """Train the segmentation head (embedding + foreground) on synth masks; CPU or CUDA."""
+    from real2sim.train.segmentation import load_seg_train_config
+    from real2sim.train.segmentation import train_segmentation as run
+    cfg = load_seg_train_config(config)
+
+    def progress(record: dict) -> None:
+        if quiet:
+            return
+        if "cache_scene" in record:
+            if record["cache_scene"] % 25 == 0 or record["cache_scene"] == record["of"]:
+                out.print(f"caching scene {record['cache_scene']}/{record['of']}")
+        elif record["step"] % cfg.log_every == 0:
+            terms = " ".join(f"{k}={v:.4f}" for k, v in record.items()
+                             if k not in ("step", "elapsed_s"))
+            out.print(f"step {record['step']} {terms} ({record['elapsed_s']:.0f} s)",
+                      highlight=False)
+
+    path = run(data, cfg, out_dir, resume=resume, progress=progress)
+    if not quiet:
+        out.print(f"checkpoint: {path}", highlight=False)
+
+
+@app.command("export-segmentation")
+@handles_errors
+def export_segmentation(
+    src: Path = typer.Argument(..., help="a segmentation checkpoint (runs/.../last.pt)"),
+    dst: Path = typer.Argument(..., help="where to write the shipped asset"),
+) -> None:
+    """Write a segmentation checkpoint without its optimiser state (assets/models/...)."""
+    from real2sim.train.segmentation import export_segmentation as export
+    out.print(f"wrote {export(src, dst)}", highlight=False)

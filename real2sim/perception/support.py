@@ -1,0 +1,261 @@
+"""What stands on the support surface: which clusters become objects, which are background,
+and the static collision parts of the background that holds objects up.
+
+Support region: the connected image region of the support plane (TablePlane.support_mask,
+perception/plane.py); its outline is the convex hull of the region's xy in the table frame.
+A cluster (perception/segment.py) is classified in this order (first rule that applies):
+  * "outside_support": its median xy lies outside the outline (+ EXTENT_MARGIN_M): far
+    furniture, a wall behind the table, a box on the floor;
+  * "container_wall": it stands on the support and is a container's wall: a hollow ring
+    (footprint fill < RING_FILL of its convex hull, hull longer than CONTAINER_MIN_M) or a
+    thin, long, upright wall piece (thinner than WALL_MAX_THICK_M, longer than
+    CONTAINER_MIN_M, taller than WALL_MIN_HEIGHT_M);
+  * "container_floor": flat (lower than FLOOR_MAX_HEIGHT_M) and inside a container wall's hull;
+  * object, "grounded": its lowest points (LOW_PERCENTILE) are within CONTACT_M of the support;
+  * object, flag "stacked": it touches (image neighbours within STACK_GAP_M in 3D) an object
+    cluster and its lowest points are not below that cluster's; repeated to a fixed point.
+    Its box and completion then stand on its own lowest points (stand_on_base), not on
+    the table;
+  * "held_from_border": not grounded nor stacked, cut by the image border and rising towards
+    it (segment.reaches_in_from_border: a gripper or an arm entering the image);
+  * otherwise an object whose contact is hidden (e.g. a tall box seen straight down), flag
+    "contact_hidden".
+Background clusters that hold objects up (container walls and floors, and excluded clusters
+that an object touches) become StaticParts: convex parts of the observed surface thickened
+STATIC_THICKNESS_M behind it (away from the camera), upright faces extended down to z = 0.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
+
+from real2sim.types import ExcludedCluster, OrientedBox, StaticPart, TablePlane
+
+EXTENT_MARGIN_M = 0.03  # a cluster may overhang the support outline this much
+CONTACT_M = 0.02  # lowest points this close to the support: the cluster stands on it
+LOW_PERCENTILE = 2.0  # percentile of heights taken as the cluster's lowest point
+STACK_GAP_M = 0.015  # 3D gap across which two clusters touch
+CONTAINER_MIN_M = 0.18  # container walls are longer than this (horizontal hull extent)
+RING_FILL = 0.35  # a footprint filling less of its hull than this is a ring (bin walls)
+FOOTPRINT_CELL_M = 0.01  # cell of the footprint raster used for the fill ratio
+WALL_MAX_THICK_M = 0.03  # an upright wall piece is thinner than this (its rim and one face)
+WALL_MIN_HEIGHT_M = 0.03  # and taller than this
+FLOOR_MAX_HEIGHT_M = 0.02  # a container floor is lower than this
+STATIC_THICKNESS_M = 0.01  # static parts are the observed surface thickened this much
+STATIC_MIN_POINTS = 30  # normal groups with fewer points make no static part
+UPRIGHT_NZ = 0.7  # normals with |n_z| below this face sideways (walls)
+PIECE_CELL_M = 0.02  # static parts are split into pieces connected at this voxel size
+
+
+def occupied_cells(xy: np.ndarray, cell_m: float) -> np.ndarray:
+    """(M, 2) int64 distinct cell_m-cells holding the (N, 2) points, sorted (a 1-D key:
+    np.unique over rows is several times slower on a whole table)."""
+    keys = np.floor(xy / cell_m).astype(np.int64)
+    lo = keys.min(axis=0)
+    keys -= lo
+    span = int(keys[:, 1].max()) + 1
+    flat = np.unique(keys[:, 0] * span + keys[:, 1])
+    return np.stack([flat // span, flat % span], axis=1) + lo
+
+
+def support_outline(points_table: np.ndarray, on_support: np.ndarray) -> ConvexHull | None:
+    """Convex hull of the xy of the support region's points ((N,) bool on_support)."""
+    xy = points_table[on_support, :2]
+    if len(xy) < 3:
+        return None
+    keys = occupied_cells(xy, 0.01)  # 1 cm cells, fast hull
+    try:
+        return ConvexHull((keys + 0.5) * 0.01)
+    except QhullError:
+        return None
+
+
+def inside_outline(xy: np.ndarray, hull: ConvexHull | None, margin: float) -> bool:
+    if hull is None:
+        return True
+    return bool(np.all(hull.equations[:, :2] @ xy + hull.equations[:, 2] <= margin))
+
+
+def footprint_fill(points_table: np.ndarray) -> tuple[float, float, float]:
+    """(fill ratio of the xy footprint in its convex hull, largest and smallest horizontal
+    extent of the footprint along its principal axes), metres."""
+    xy = points_table[:, :2]
+    centred = xy - xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    along = centred @ vt.T
+    extent = np.ptp(along, axis=0)
+    cells = occupied_cells(xy, FOOTPRINT_CELL_M)
+    try:
+        area = ConvexHull(xy).volume
+    except QhullError:
+        return 1.0, float(extent.max()), float(extent.min())
+    return min(1.0, len(cells) * FOOTPRINT_CELL_M ** 2 / max(area, 1e-9)), \
+        float(extent.max()), float(extent.min())
+
+
+def is_container_floor(points_table: np.ndarray) -> bool:
+    """A large flat part: 90 % of it lower than FLOOR_MAX_HEIGHT_M (a crease band of wall
+    points may cling to it), longer than CONTAINER_MIN_M."""
+    if len(points_table) < 10 or np.percentile(points_table[:, 2], 90) >= FLOOR_MAX_HEIGHT_M:
+        return False
+    return float(np.max(np.ptp(points_table[:, :2], axis=0))) > CONTAINER_MIN_M
+
+
+def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
+    """"container_wall" when a grounded cluster is a ring of walls or an upright wall
+    piece (module docstring), else None."""
+    if low_m > CONTACT_M or len(points_table) < 10:
+        return None
+    fill, longest, thinnest = footprint_fill(points_table)
+    height = float(np.percentile(points_table[:, 2], 98))
+    if longest < CONTAINER_MIN_M or height < WALL_MIN_HEIGHT_M:
+        return None
+    if fill < RING_FILL or thinnest < WALL_MAX_THICK_M:
+        return "container_wall"
+    return None
+
+
+def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: np.ndarray,
+                      at_border: list[bool], outline: ConvexHull | None
+                      ) -> tuple[list[str | None], list[list[str]]]:
+    """Reason per cluster (None: an object) and flags per cluster (module docstring).
+
+    clusters: index arrays into points (N, 3) table frame; touching: (C, C) bool symmetric;
+    at_border: per cluster, cut by the image border.
+    """
+    n = len(clusters)
+    low = [float(np.percentile(points[c, 2], LOW_PERCENTILE)) for c in clusters]
+    reasons: list[str | None] = [None] * n
+    flags: list[list[str]] = [[] for _ in range(n)]
+    walls = []
+    for k, c in enumerate(clusters):
+        if not inside_outline(np.median(points[c, :2], axis=0), outline, EXTENT_MARGIN_M):
+            reasons[k] = "outside_support"
+        elif container_kind(points[c], low[k]) is not None:
+            reasons[k] = "container_wall"
+            walls.append(k)
+    for k, c in enumerate(clusters):
+        if reasons[k] is None and is_container_floor(points[c]) and any(
+                inside_outline(np.median(points[c, :2], axis=0), _hull_xy(points[clusters[w]]),
+                               0.0) for w in walls):
+            reasons[k] = "container_floor"
+    standing = [reasons[k] is None and low[k] <= CONTACT_M for k in range(n)]
+    changed = True
+    while changed:  # resting on something that stands: a fixed point over the touch graph
+        changed = False
+        for k in range(n):
+            if reasons[k] is None and not standing[k] and any(
+                    standing[j] and reasons[j] is None and low[k] >= low[j] - STACK_GAP_M
+                    for j in np.flatnonzero(touching[k])):
+                standing[k] = changed = True
+                flags[k].append("stacked")
+    for k in range(n):
+        if reasons[k] is None and not standing[k]:
+            if at_border[k]:
+                reasons[k] = "held_from_border"
+            else:
+                flags[k].append("contact_hidden")
+    return reasons, flags
+
+
+def _hull_xy(points_table: np.ndarray) -> ConvexHull | None:
+    try:
+        return ConvexHull(points_table[:, :2])
+    except QhullError:
+        return None
+
+
+def excluded_record(points_table: np.ndarray, reason: str, pixel_count: int) -> ExcludedCluster:
+    lo, hi = points_table.min(axis=0), points_table.max(axis=0)
+    return ExcludedCluster(reason=reason, pixel_count=int(pixel_count),
+                           center_table=np.round((lo + hi) / 2, 4),
+                           extent_table=np.round(hi - lo, 4))
+
+
+def static_hulls(points_table: np.ndarray, normals_table: np.ndarray) -> list[np.ndarray]:
+    """Convex parts (each (V, 3) vertices, table frame) of one background cluster: its points
+    grouped by normal direction (facing up, or one of 8 horizontal directions) and split into
+    spatially connected pieces (PIECE_CELL_M voxels); each piece with copies moved
+    STATIC_THICKNESS_M against its mean normal, upright pieces also copies at z = 0 (walls
+    stand on the support). Upward pieces that are rings (a bin's rim) make no part."""
+    nz = normals_table[:, 2]
+    upright = np.abs(nz) < UPRIGHT_NZ
+    sector = np.floor((np.arctan2(normals_table[:, 1], normals_table[:, 0]) + np.pi)
+                      / (np.pi / 4)).astype(np.int64) % 8
+    group = np.where(upright, sector, 8)
+    hulls = []
+    for g in range(9):
+        for piece in _pieces(np.flatnonzero(group == g), points_table):
+            pts = points_table[piece]
+            if len(pts) < STATIC_MIN_POINTS or (g == 8 and footprint_fill(pts)[0] < RING_FILL):
+                continue
+            normal = normals_table[piece].mean(axis=0)
+            normal /= max(np.linalg.norm(normal), 1e-9)
+            pts = _thin_out(pts)
+            cloud = [pts, pts - STATIC_THICKNESS_M * normal]
+            if g < 8:
+                cloud += [np.c_[p[:, :2], np.zeros(len(p))] for p in cloud]
+            cloud = np.vstack(cloud)
+            try:
+                hull = ConvexHull(cloud)
+            except QhullError:
+                continue
+            hulls.append(np.round(cloud[hull.vertices], 5))
+    return hulls
+
+
+def _pieces(idx: np.ndarray, points_table: np.ndarray) -> list[np.ndarray]:
+    """Split point indices idx into 26-connected groups of PIECE_CELL_M voxels, largest first
+    (ties: first index)."""
+    if len(idx) == 0:
+        return []
+    keys = np.floor(points_table[idx] / PIECE_CELL_M).astype(np.int64)
+    keys -= keys.min(axis=0)
+    grid = np.zeros(keys.max(axis=0) + 1, bool)
+    grid[tuple(keys.T)] = True
+    labels, n = ndimage.label(grid, np.ones((3, 3, 3), bool))
+    of_point = labels[tuple(keys.T)]
+    pieces = [idx[of_point == k] for k in range(1, n + 1)]
+    return sorted(pieces, key=lambda p: (-len(p), int(p[0])))
+
+
+def _thin_out(points: np.ndarray, cell_m: float = 0.01) -> np.ndarray:
+    """One point per cell_m voxel (the first in point order), for small hulls."""
+    keys = np.floor(points / cell_m).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def make_static_parts(groups: list[tuple[str, np.ndarray, np.ndarray]]) -> list[StaticPart]:
+    """StaticParts named static_00, ... from (reason, points (N, 3), normals (N, 3)) groups in
+    order; groups without a usable hull are skipped."""
+    parts = []
+    for reason, pts, nrm in groups:
+        hulls = static_hulls(pts, nrm)
+        if hulls:
+            parts.append(StaticPart(name=f"static_{len(parts):02d}", reason=reason,
+                                    hulls_table=hulls))
+    return parts
+
+
+def stand_on_base(table: TablePlane, points_table: np.ndarray, flags: list[str]
+                  ) -> tuple[float, TablePlane, np.ndarray]:
+    """(base_z, the support plane raised to base_z, the points in that raised frame) for an
+    object: base_z = its lowest points (LOW_PERCENTILE) when it is "stacked", else 0, so the
+    box fitter and completion, which extend objects down to z = 0, stop at what it rests on."""
+    if "stacked" not in flags:
+        return 0.0, table, points_table
+    base_z = float(np.percentile(points_table[:, 2], LOW_PERCENTILE))
+    shift = np.eye(4)
+    shift[2, 3] = -base_z
+    return base_z, dataclasses.replace(table, table_from_cam=shift @ table.table_from_cam), \
+        points_table - np.array([0.0, 0.0, base_z])
+
+
+def raise_box(box: OrientedBox, base_z: float) -> OrientedBox:
+    """A box fitted in stand_on_base's raised frame, back in the table frame."""
+    return OrientedBox(center=box.center + np.array([0.0, 0.0, base_z]), rotation=box.rotation,
+                       extents=box.extents)

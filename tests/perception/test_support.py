@@ -1,0 +1,79 @@
+"""What stands on the support (perception/support.py): bins, grippers, stacks, thin objects."""
+import numpy as np
+
+from perception_scenes import Box, Scene, render_scene
+from real2sim.config import PerceptionConfig
+from real2sim.perception.geometric import perceive_geometric
+from real2sim.perception.support import footprint_fill, static_hulls
+
+CFG = PerceptionConfig()
+GREY = (0.6, 0.6, 0.62)
+
+
+def perceive(scene: Scene, noise_m: float = 0.001):
+    frame, gt, _ = render_scene(scene, noise_m=noise_m)
+    return perceive_geometric(frame, CFG, complete=False), gt
+
+
+def bin_walls(half_x: float, half_y: float, height: float, t: float = 0.006) -> list[Box]:
+    return [Box((sx * (half_x + t / 2), 0.0), (t, 2 * half_y + 2 * t, height), 0.0, GREY)
+            for sx in (-1, 1)] + [Box((0.0, sy * (half_y + t / 2)), (2 * half_x, t, height), 0.0,
+                                      GREY) for sy in (-1, 1)]
+
+
+def test_bin_walls_are_background_and_static():
+    inside = [Box((-0.05, 0.0), (0.06, 0.06, 0.05), 15.0, (0.9, 0.2, 0.1)),
+              Box((0.06, 0.02), (0.05, 0.07, 0.04), -10.0, (0.1, 0.3, 0.9))]
+    scene = Scene(shapes=bin_walls(0.15, 0.11, 0.07) + inside, size=(320, 240), focal_px=280)
+    result, _ = perceive(scene)
+    assert len(result.objects) == 2
+    assert all(o.box.extents.max() < 0.1 for o in result.objects)  # no wall joined an object
+    assert any(e.reason == "container_wall" for e in result.excluded)
+    assert result.statics and result.statics[0].name == "static_00"
+    assert result.statics[0].reason == "container_wall"
+
+
+def test_gripper_at_the_border_is_excluded_and_listed():
+    frame, _, table_from_cam = render_scene(Scene())
+    k = frame.intrinsics
+    ray = table_from_cam[:3, :3] @ np.array([(0 - k.cx) / k.fx, 0.0, 1.0])
+    eye = table_from_cam[:3, 3]
+    tip = eye + ray * (0.15 - eye[2]) / ray[2]  # where the left image border is 15 cm up
+    gripper = Box((tip[0], tip[1]), (0.10, 0.05, 0.2), 0.0, (0.2, 0.2, 0.2), base_z=0.12)
+    scene = Scene(shapes=[Box((0.02, 0.03), (0.08, 0.06, 0.07), 20.0, (0.2, 0.7, 0.3)),
+                          gripper])
+    result, _ = perceive(scene)
+    assert len(result.objects) == 1
+    assert [e.reason for e in result.excluded] == ["held_from_border"]
+    assert result.excluded[0].pixel_count > 100
+    assert not result.statics  # a gripper moves: not static geometry
+
+
+def test_stack_of_two_boxes_gives_two_objects():
+    scene = Scene(shapes=[Box((0.0, 0.0), (0.14, 0.10, 0.05), 0.0, (0.7, 0.6, 0.3)),
+                          Box((0.0, 0.0), (0.07, 0.06, 0.05), 20.0, (0.7, 0.6, 0.3), base_z=0.05)])
+    result, gt = perceive(scene)
+    assert len(result.objects) == 2
+    tops = sorted(float(o.box.center[2] + o.box.extents[2] / 2) for o in result.objects)
+    assert abs(tops[0] - 0.05) < 0.008 and abs(tops[1] - 0.10) < 0.008
+
+
+def test_six_millimetre_flat_box_is_found():
+    scene = Scene(shapes=[Box((0.0, 0.02), (0.10, 0.07, 0.006), 30.0, (0.45, 0.4, 0.3))])
+    result, gt = perceive(scene, noise_m=0.0015)
+    assert len(result.objects) == 1
+    mask = np.zeros(gt.size, bool)
+    mask[result.objects[0].pixel_indices] = True
+    iou = (mask & (gt.reshape(-1) == 1)).sum() / (mask | (gt.reshape(-1) == 1)).sum()
+    assert iou > 0.7 and (gt == 1).sum() >= 150
+
+
+def test_ring_footprint_and_static_hulls():
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ring = np.c_[0.15 * np.cos(t), 0.12 * np.sin(t), np.full(400, 0.03)]
+    fill, longest, _ = footprint_fill(ring)
+    assert fill < 0.35 and longest > 0.28
+    wall = np.c_[np.zeros(60), np.linspace(0, 0.2, 60), np.tile([0.02, 0.05], 30)]
+    hulls = static_hulls(wall, np.tile([-1.0, 0.0, 0.0], (60, 1)))
+    assert len(hulls) == 1
+    assert hulls[0][:, 2].min() == 0.0 and np.ptp(hulls[0][:, 0]) >= 0.0099  # thickened

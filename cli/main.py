@@ -121,8 +121,10 @@ def build(
         from real2sim_cli.render_build import print_build_summary
         print_build_summary(result, target, out, err)
     if strict and not result.stability.passed:
-        raise ValidationFailed(f"{target / 'scene.xml'} did not pass validation "
-                               "(see scene.json 'validation'); try --settle or a lower --friction")
+        moved = ", ".join(result.scene["validation"].get("moved", [])) or "no object"
+        raise ValidationFailed(f"{target / 'scene.xml'} did not pass validation even after the "
+                               f"bounded repair ({moved} moved; see scene.json 'validation'); "
+                               "check those objects' segmentation, or try a lower --friction")
 
 
 @app.command()

@@ -86,7 +86,8 @@ class DecompositionConfig:
 @dataclass(frozen=True)
 class CollisionConfig:
     mode: str = "auto"  # "auto": a primitive where it fits, else hulls | "primitive" | "mesh"
-    max_rms_m: float = 0.003  # a primitive fits when the mesh surface is this close (RMS), m
+    max_rms_m: float = 0.0035  # a primitive fits when the mesh surface and the observed
+    # points are this close to it (RMS, m); the example's capsule fits at 2.8 / 3.1 mm
     max_volume_rtol: float = 0.15  # and its volume is within this fraction of the mesh's
 
 

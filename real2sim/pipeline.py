@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Callable
 
 
+import numpy as np
+
 from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.io.json_format import format_json
@@ -140,7 +142,9 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     with timer.stage("geometry"):
         geometries = build_objects_geometry(
             [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
-            [density for density, _ in params], cfg.collision)
+            [density for density, _ in params], cfg.collision,
+            [transform_points(np.linalg.inv(o.box.table_from_box()), o.points_table)
+             for o in perception.objects])
     objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
                            geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)),
                            friction=None if friction == cfg.scene.friction else friction)
@@ -153,8 +157,8 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     points_table = [o.points_table for o in perception.objects]
 
     def supports_and_bases(placed: list) -> list:
-        return add_footprint_bases(infer_supports(placed, perception.table, cfg.scene),
-                                   points_table)
+        return add_footprint_bases(
+            infer_supports(placed, perception.table, cfg.scene, perception.statics), points_table)
 
     write = functools.partial(place_and_write_scene, perception.table,
                               intrinsics=frame.intrinsics,

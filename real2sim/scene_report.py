@@ -28,12 +28,14 @@ def object_names(count: int) -> list[str]:
 
 def collision_record(geometry) -> dict:
     """scene.json "collision": what was written ("mesh" or the primitive's kind) and the fit
-    of the best primitive tried (kind, RMS surface distance m, relative volume error)."""
+    of the best primitive tried (kind, RMS distance of the mesh surface and median distance of
+    the observed points to it, m, relative volume error)."""
     fit = geometry.primitive_fit
     record = {"type": geometry.primitive.kind if geometry.primitive else "mesh"}
     if fit is not None:
-        record["fit"] = {"kind": fit.kind, "rms_m": fit.rms_m, "volume_error": fit.volume_error,
-                         "accepted": bool(fit.accepted)}
+        record["fit"] = {"kind": fit.kind, "rms_m": fit.rms_m,
+                         "observed_median_m": fit.observed_median_m,
+                         "volume_error": fit.volume_error, "accepted": bool(fit.accepted)}
     return record
 
 
@@ -66,6 +68,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
     push-test results ({"repaired", "repair_failed", "moved", "push"}), merged into
     "validation"."""
     from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
+    from real2sim.sim.support import support_order
 
     table = perception.table
     scene_from_table = scene_from_table_frame(frame, table)
@@ -115,6 +118,7 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "scene_from_table": scene_from_table.tolist(),
         },
         "objects": entries,
+        "support_order": support_order(objects),  # bottom-up along the support graph
         # clusters above the support that are background, and why (perception/support.py)
         "excluded": [{"reason": e.reason, "pixels": e.pixel_count,
                       "center_table": np.asarray(e.center_table).tolist(),

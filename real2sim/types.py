@@ -199,6 +199,7 @@ class CollisionPrimitive:
     pos_body: (3,) geom centre, body frame, metres.
     rotation_body: (3, 3) geom axes in the body frame (cylinder/capsule axis: third column).
     rms_m: RMS distance of the mesh surface to the primitive surface, metres.
+    observed_median_m: median distance of the observed points to it, metres.
     volume_error: |primitive volume - mesh volume| / mesh volume.
     accepted: within CollisionConfig's tolerances.
     """
@@ -210,6 +211,7 @@ class CollisionPrimitive:
     rms_m: float
     volume_error: float
     accepted: bool
+    observed_median_m: float = 0.0
 
 
 @dataclass

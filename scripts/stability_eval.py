@@ -32,6 +32,8 @@ def _scene_stats(scene: dict) -> dict:
             "drift_deg": val["max_rotation_deg"],
             "repaired": bool(val.get("repaired", False)),
             "repair_m": max(moved, default=0.0), "repair_deg": max(turned, default=0.0),
+            "from_photo_m": max((o.get("displacement_from_photo", {}).get("translation_m", 0.0)
+                                 for o in scene["objects"]), default=0.0),
             "collision": {o["name"]: o.get("collision", {}).get("type", "mesh")
                           for o in scene["objects"]}}
 
@@ -72,6 +74,7 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None) -
         if record["error"] is None:
             stats, b = builds[b], b + 1
         stats.update(layout=record["layout"], split=record["split"], scene=record["scene"],
+                     error=record["error"],
                      center_errors=[o["center_error_m"] for o in record["objects"]
                                     if o["center_error_m"] is not None],
                      primitive_gt=[(kinds[record["scene"]][o["gt"]],

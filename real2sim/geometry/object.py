@@ -7,6 +7,7 @@ Flags an ObjectGeometry can carry:
 """
 from __future__ import annotations
 
+import numpy as np
 import trimesh
 
 from real2sim.config import CollisionConfig, DecompositionConfig, MeshConfig
@@ -28,7 +29,8 @@ def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
 
 def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cfg: MeshConfig,
                            dec_cfg: DecompositionConfig, densities: float | list[float],
-                           collision_cfg: CollisionConfig | None = None) -> list[ObjectGeometry]:
+                           collision_cfg: CollisionConfig | None = None,
+                           observed_body: list[np.ndarray] | None = None) -> list[ObjectGeometry]:
     """Geometry of each object: watertight visual mesh, collision geometry and mass at its
     density (kg/m^3; one value for all, or one per grid); results in input order.
 
@@ -36,7 +38,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     always ("primitive"), else CoACD convex parts (decomposed in parallel, dec_cfg.workers
     processes). Mass and inertia come from what is written: the primitive, or the hulls.
     grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
-    errors. Raises GeometryError naming the object when its grid holds no solid.
+    errors; observed_body: one (N, 3) array of observed points per grid, box frame, metres
+    (a primitive must fit them too). Raises GeometryError naming the object when its grid
+    holds no solid.
     """
     collision_cfg = CollisionConfig() if collision_cfg is None else collision_cfg
     if len(grids) != len(names):
@@ -49,7 +53,8 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
         visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
         visuals.append(visual)
         flags.append(repair_flags)
-    fits = [fit_primitive(v, collision_cfg) for v in visuals]
+    observed_body = observed_body or [None] * len(visuals)
+    fits = [fit_primitive(v, collision_cfg, points) for v, points in zip(visuals, observed_body)]
     chosen = [fit if fit is not None and (fit.accepted or collision_cfg.mode == "primitive")
               else None for fit in fits]
     to_decompose = [i for i, c in enumerate(chosen) if c is None]

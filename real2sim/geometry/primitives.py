@@ -2,8 +2,8 @@
 
 The mesh lives in the object's box frame, whose axes are the axes of its min-volume oriented
 box, so every candidate is axis-aligned in that frame: a box the size of the mesh's bounds, a
-cylinder or capsule along each of the three axes (radius from the two other extents), a sphere.
-The fit error is the RMS distance from the mesh surface (face centroids weighted by face area)
+cylinder or capsule along each of the three axes (radius from the two other extents), a sphere,
+each shrunk uniformly (SHRINK_SCALES) to its lowest error. The fit error is the RMS distance from the mesh surface (face centroids weighted by face area)
 to the candidate's surface, exact for each primitive (signed distance functions below). A
 candidate whose volume differs from the mesh's by more than cfg.max_volume_rtol is rejected.
 
@@ -23,6 +23,7 @@ from real2sim.types import CollisionPrimitive, MassProperties
 
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
+SHRINK_SCALES = np.linspace(0.9, 1.0, 11)  # sizes tried, as fractions of the bounds' size
 # Rotation (3, 3) whose third column (MuJoCo's cylinder/capsule axis, local z) is body axis a.
 _AXIS_ROTATIONS = (np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
                    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),
@@ -44,6 +45,19 @@ def _signed_distance(kind: str, size: np.ndarray, points_local: np.ndarray) -> n
     nearest = np.zeros_like(points_local)
     nearest[:, 2] = np.clip(points_local[:, 2], -size[1], size[1])
     return np.linalg.norm(points_local - nearest, axis=1) - size[0]
+
+
+def _rms(kind: str, size: np.ndarray, points_local: np.ndarray, weights: np.ndarray) -> float:
+    """Weighted RMS distance (m) of points (N, 3), primitive frame, to the surface."""
+    return float(np.sqrt(np.sum(weights * _signed_distance(kind, size, points_local) ** 2)))
+
+
+def _observed_error(kind: str, size: np.ndarray, points_local: np.ndarray | None) -> float:
+    """Median distance (m) of observed points (N, 3), primitive frame, to the surface; robust
+    to sensor noise, flying pixels and points bled from a neighbour. 0 without points."""
+    if points_local is None or len(points_local) == 0:
+        return 0.0
+    return float(np.median(np.abs(_signed_distance(kind, size, points_local))))
 
 
 def primitive_volume(kind: str, size: np.ndarray) -> float:
@@ -71,10 +85,17 @@ def _candidates(lo: np.ndarray, hi: np.ndarray) -> list[tuple[str, np.ndarray, n
     return found
 
 
-def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig) -> CollisionPrimitive | None:
+def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
+                  observed_body: np.ndarray | None = None) -> CollisionPrimitive | None:
     """The best-fitting primitive of a watertight mesh (box frame, metres), or None when
     cfg.mode is "mesh". With mode "auto" the caller keeps it only when `accepted`; with
-    "primitive" it is used whatever its error. Deterministic (no sampling)."""
+    "primitive" it is used whatever its error. Deterministic (no sampling).
+
+    observed_body: (N, 3) the object's observed points in the box frame, metres, or None.
+    The completion guesses the unseen side (often flat, so a ball can complete boxy); the
+    observed surface is real, so the observed points' median distance to a candidate must
+    also be within cfg.max_rms_m, and the candidate with the lowest of the two errors'
+    maximum wins."""
     check_collision_config(cfg)
     if cfg.mode == "mesh" or len(mesh.faces) == 0:
         return None
@@ -85,17 +106,25 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig) -> CollisionPrimi
     weights = areas / areas.sum()
     volume = abs(float(mesh.volume))
     best = None
-    for kind, size, rotation in _candidates(lo, hi):
-        if not np.all(size[:1] > 0):
+    for kind, bounds_size, rotation in _candidates(lo, hi):
+        if not np.all(bounds_size[:1] > 0):
             continue
-        distance = _signed_distance(kind, size, samples @ rotation)  # rows: p_local = R^T p
-        rms = float(np.sqrt(np.sum(weights * distance ** 2)))
+        local = samples @ rotation  # (F, 3) rows: p_local = R^T p
+        observed_local = None if observed_body is None else (observed_body - centre) @ rotation
+        # The bounds are set by the outermost bumps: shrink uniformly to the best RMS.
+        fits = [(_rms(kind, scale * bounds_size, local, weights), scale * bounds_size)
+                for scale in SHRINK_SCALES]
+        rms, size = min(fits, key=lambda fit: fit[0])
+        observed_error = _observed_error(kind, size, observed_local)
         volume_error = abs(primitive_volume(kind, size) - volume) / max(volume, 1e-12)
-        accepted = rms <= cfg.max_rms_m and volume_error <= cfg.max_volume_rtol
+        accepted = bool(max(rms, observed_error) <= cfg.max_rms_m
+                        and volume_error <= cfg.max_volume_rtol)
         candidate = CollisionPrimitive(kind=kind, size=np.round(size, 7), pos_body=centre,
                                        rotation_body=rotation, rms_m=rms,
-                                       volume_error=volume_error, accepted=accepted)
-        if best is None or (candidate.accepted, -rms) > (best.accepted, -best.rms_m):
+                                       volume_error=volume_error, accepted=accepted,
+                                       observed_median_m=observed_error)
+        score = (accepted, -max(rms, observed_error))
+        if best is None or score > (best.accepted, -max(best.rms_m, best.observed_median_m)):
             best = candidate
     return best
 
@@ -107,7 +136,7 @@ def check_collision_config(cfg: CollisionConfig) -> None:
                           "(--collision auto|primitive|mesh)")
     if not (cfg.max_rms_m > 0 and cfg.max_volume_rtol > 0):
         raise ConfigError(f"collision.max_rms_m = {cfg.max_rms_m} and collision.max_volume_rtol "
-                          f"= {cfg.max_volume_rtol} must both be > 0 (defaults 0.003, 0.15)")
+                          f"= {cfg.max_volume_rtol} must both be > 0 (defaults 0.0035, 0.15)")
 
 
 def primitive_mass_properties(primitive: CollisionPrimitive,

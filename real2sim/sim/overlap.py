@@ -14,13 +14,16 @@ from __future__ import annotations
 
 
 import dataclasses
+from typing import Sequence
 
 import mujoco
 import numpy as np
+import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.scene import FLAG_LIFTED, FLAG_PUSHED, FLAG_UNRESOLVED, SceneObject
-from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.sim.spec import (add_object_body, add_table, compile_spec, format_obj,
+                               new_scene_spec)
 from real2sim.types import TablePlane
 
 MAX_ITERATIONS = 100  # each iteration removes the deepest penetration of every pair
@@ -33,10 +36,25 @@ VERTICAL_NORMAL_Z = 0.7  # |n_z| above this (45 deg from horizontal) counts as s
 SLACK_FRACTION = 0.25
 
 
-def _collision_model(objects: list[SceneObject], table: TablePlane,
-                     cfg: SceneConfig) -> mujoco.MjModel:
+def add_static_collision(spec: mujoco.MjSpec, statics: Sequence) -> None:
+    """Collision-only worldbody geoms (table frame) of static background parts, each with
+    `.name` and `.hulls_table` (list of (V, 3) vertex arrays, table frame, metres): named
+    `<name>_collision_NN` like the scene's, so contacts can say which part they touch."""
+    for part in statics:
+        for k, hull_table in enumerate(part.hulls_table):
+            name = f"{part.name}_collision_{k:02d}"
+            hull = trimesh.convex.convex_hull(np.asarray(hull_table, dtype=float))
+            spec.assets[f"{name}.obj"] = format_obj(hull.vertices, hull.faces)
+            spec.add_mesh(name=name, file=f"{name}.obj")
+            spec.worldbody.add_geom(spec.find_default("collision"), name=name,
+                                    type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name)
+
+
+def _collision_model(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+                     statics: Sequence = ()) -> mujoco.MjModel:
     spec = new_scene_spec(cfg)
     add_table(spec, table, objects, cfg, np.eye(4))
+    add_static_collision(spec, statics)  # fixed, like the table
     for obj in objects:
         add_object_body(spec, obj, np.eye(4), with_visual=False)
     return compile_spec(spec, where="overlap resolution")
@@ -92,9 +110,9 @@ class _Placement:
     slack: float  # extra distance each separation adds, metres
 
     @classmethod
-    def build(cls, objects: list[SceneObject], table: TablePlane,
-              cfg: SceneConfig) -> "_Placement":
-        model = _collision_model(objects, table, cfg)
+    def build(cls, objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+              statics: Sequence = ()) -> "_Placement":
+        model = _collision_model(objects, table, cfg, statics)
         body_ids = [model.body(obj.name).id for obj in objects]
         start = np.array([obj.table_from_body[:3, 3] for obj in objects], dtype=float)
         n = len(objects)
@@ -229,18 +247,19 @@ def _placed_objects(objects: list[SceneObject], placement: _Placement,
     return placed
 
 
-def resolve_overlaps(objects: list[SceneObject], table: TablePlane,
-                     cfg: SceneConfig) -> list[SceneObject]:
+def resolve_overlaps(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+                     statics: Sequence = ()) -> list[SceneObject]:
     """Copies of `objects` moved so no collision geoms interpenetrate by more than
     cfg.overlap_tolerance_m (with each other or the table top at z = 0).
 
     Each returned object carries overlap_shift_table (3,) (its total move, metres) and the
     flags lifted_out_of_table / pushed_apart, or overlap_unresolved if MAX_ITERATIONS did not
-    suffice. Poses are in the table frame.
+    suffice. Poses are in the table frame. statics: fixed background parts (bin walls, a
+    wall; see add_static_collision) that objects are moved out of like the table.
     """
     if not objects:
         return []
-    placement = _Placement.build(objects, table, cfg)
+    placement = _Placement.build(objects, table, cfg, statics)
     _lift_out_of_table(placement, objects)
     pairs, unresolved = _separate_along_normals(placement)
     if unresolved:

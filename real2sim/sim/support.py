@@ -13,11 +13,13 @@ Support graph (infer_supports): after placement, one mj_collision with every geo
 raised to CONTACT_GAP_M lists what touches what. An object whose lowest point is within
 TABLE_GAP_M of the table stands on it; a contact whose normal is mostly vertical
 (|n_z| >= VERTICAL_NORMAL_Z) with the other body below is a support; a mostly horizontal one
-is leaning (the object leans on a neighbour or a static part). Recorded in scene.json.
+is leaning (the object leans on a neighbour or a static part: bin walls, a wall, given as
+`statics`, named by their part). Recorded in scene.json.
 """
 from __future__ import annotations
 
 import dataclasses
+from typing import Sequence
 
 import mujoco
 import numpy as np
@@ -26,6 +28,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import SceneConfig
 from real2sim.sim.scene import SceneObject
+from real2sim.sim.overlap import add_static_collision
 from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
 from real2sim.transforms import transform_points
 from real2sim.types import TablePlane
@@ -110,10 +113,12 @@ def add_footprint_bases(objects: list[SceneObject],
     return based
 
 
-def _contacts(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig):
+def _contacts(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+              statics: Sequence):
     """(model, data) after one mj_collision of the objects as placed, margins CONTACT_GAP_M."""
     spec = new_scene_spec(cfg)
     add_table(spec, table, objects, cfg, np.eye(4))
+    add_static_collision(spec, statics)
     for obj in objects:
         add_object_body(spec, obj, np.eye(4), with_visual=False)
     model = compile_spec(spec, where="support graph")
@@ -124,15 +129,21 @@ def _contacts(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig):
     return model, data
 
 
-def infer_supports(objects: list[SceneObject], table: TablePlane,
-                   cfg: SceneConfig) -> list[SceneObject]:
+def _world_part(model: mujoco.MjModel, geom: int) -> str:
+    """What a worldbody geom belongs to: its static part (`static_00`) or the table."""
+    name = model.geom(geom).name
+    return name.split("_collision")[0] if name.startswith("static_") else "table"
+
+
+def infer_supports(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+                   statics: Sequence = ()) -> list[SceneObject]:
     """Copies of `objects` whose `support` lists what holds each up: "table", the names of the
     objects it rests on (contact normal mostly vertical, the other body below), else of those it
     leans on (mostly horizontal contact); [] when nothing touches it (it would fall); and whose
     `touching` lists the other bodies it touches sideways."""
     if not objects:
         return []
-    model, data = _contacts(objects, table, cfg)
+    model, data = _contacts(objects, table, cfg, statics)
     body_names = {model.body(obj.name).id: obj.name for obj in objects}
     below: dict[str, set[str]] = {obj.name: set() for obj in objects}
     beside: dict[str, set[str]] = {obj.name: set() for obj in objects}
@@ -142,10 +153,11 @@ def infer_supports(objects: list[SceneObject], table: TablePlane,
             continue
         b1, b2 = (int(model.geom_bodyid[g]) for g in (contact.geom1, contact.geom2))
         normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 to geom2
-        for me, other, up in ((b2, b1, normal[2]), (b1, b2, -normal[2])):
+        for me, other, other_geom, up in ((b2, b1, contact.geom1, normal[2]),
+                                          (b1, b2, contact.geom2, -normal[2])):
             if me not in body_names:
                 continue
-            other_name = body_names.get(other, "table")
+            other_name = body_names.get(other) or _world_part(model, other_geom)
             if abs(up) >= VERTICAL_NORMAL_Z and up > 0:
                 below[body_names[me]].add(other_name)
             elif abs(up) < VERTICAL_NORMAL_Z:

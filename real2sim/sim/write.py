@@ -83,7 +83,7 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
     carrying their overlap_shift_table and flags). prepare: applied to the placed objects
     before the spec is built (the pipeline infers supports and adds footprint bases there)."""
-    placed = resolve_overlaps(objects, table, cfg)
+    placed = resolve_overlaps(objects, table, cfg, statics)
     if prepare is not None:
         placed = prepare(placed)
     spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table,

@@ -42,7 +42,9 @@ def test_summary_names_the_collision_geometry_and_a_repair():
     out = Console(record=True, width=80, color_system=None)
     out.print(build_summary_table(scene, "scene.xml"))
     text = out.export_text()
-    assert "cylinder" in text and "hulls" in text
+    kinds = {obj["collision"]["type"] for obj in scene["objects"]}
+    assert kinds - {"mesh"} and "mesh" in kinds  # the golden example has both
+    assert all(kind in text for kind in kinds - {"mesh"}) and "hulls" in text
     val = {"passed": True, "repaired": True, "moved": ["object_03"], "max_translation_m": 0.002,
            "max_rotation_deg": 0.5, "push": {"passed": False}}
     line = validation_line(val, 5)

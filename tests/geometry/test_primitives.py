@@ -62,3 +62,16 @@ def test_primitive_mass_and_inertia_equal_mujocos(kind, size):
     mesh = primitive_mesh(fit)
     assert mesh.is_convex and mesh.volume == pytest.approx(primitive_volume(kind, fit.size),
                                                            rel=0.05)
+
+
+def test_observed_points_veto_a_box_for_a_ball_completed_boxy():
+    # The carving completes a ball's unseen half flat: the mesh fits a box, the photo does not.
+    boxy = trimesh.creation.box([0.06, 0.06, 0.06])
+    rng = np.random.default_rng(0)
+    seen = rng.normal(size=(400, 3))
+    seen = 0.03 * seen / np.linalg.norm(seen, axis=1, keepdims=True)
+    seen = seen[seen[:, 2] > 0.01]  # the visible cap of a 30 mm ball
+    alone = fit_primitive(boxy, AUTO)
+    assert alone.accepted and alone.kind == "box"
+    fit = fit_primitive(boxy, AUTO, observed_body=seen)
+    assert not (fit.accepted and fit.kind == "box")

@@ -3,16 +3,19 @@ leaning on a mug, a box on a box, a cylinder lying on its side, a drill-like nar
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import trimesh
 
 from real2sim.config import CollisionConfig, SceneConfig, ValidationConfig
 from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
+from real2sim.sim.overlap import add_static_collision, resolve_overlaps
+from real2sim.sim.spec import add_object_body, add_table, new_scene_spec
 from real2sim.sim.stability import check_stability
 from real2sim.sim.support import (FLAG_FOOTPRINT_EXTENDED, add_footprint_bases, infer_supports,
                                   support_order)
-from real2sim.sim.write import place_and_write_scene
+from real2sim.sim.write import place_and_write_scene, write_scene
 
 from sim_scenes import example_scene, object_from_mesh
 
@@ -93,3 +96,30 @@ def test_drill_like_narrow_completed_base_stands(tmp_path):
     report, placed = _build(tmp_path, [obj])
     assert FLAG_FOOTPRINT_EXTENDED in placed[0].flags
     assert report.passed, report
+
+
+def test_box_leaning_on_a_static_wall_leans_on_it(tmp_path):
+    wall = trimesh.creation.box((0.02, 0.3, 0.2))
+    wall.apply_translation([0.01, 0.0, 0.1])  # its face at x = 0
+    # A static part as perception hands it over (types.StaticPart: name, hulls_table).
+    statics = [SimpleNamespace(name="static_00", reason="wall", hulls_table=[wall.vertices])]
+    half_x, half_z, tilt = 0.01, 0.05, np.radians(15.0)
+    centre_x = -half_x * np.cos(tilt) - half_z * np.sin(tilt) + 0.0005
+    box = object_from_mesh("object_00", trimesh.creation.box((2 * half_x, 0.06, 2 * half_z)),
+                           _pose(centre_x, 0.0, half_z * np.cos(tilt) + half_x * np.sin(tilt),
+                                 about_y_rad=tilt), 500.0, RGBA)
+    table, _, intrinsics, cam = example_scene()
+
+    def prepare(placed):
+        return add_footprint_bases(infer_supports(placed, table, SceneConfig(), statics),
+                                   [np.zeros((0, 3))])
+
+    placed = prepare(resolve_overlaps([box], table, SceneConfig(), statics))
+    assert placed[0].touching == ["static_00"] and "table" in placed[0].support
+    # Settle with the wall in the scene: the box leans on it.
+    spec = new_scene_spec(SceneConfig())
+    add_table(spec, table, placed, SceneConfig(), np.eye(4))
+    add_static_collision(spec, statics)
+    add_object_body(spec, placed[0], np.eye(4))
+    report = check_stability(write_scene(spec, tmp_path), CFG)
+    assert report.passed and report.rotation_deg["object_00"] < 1.0, report

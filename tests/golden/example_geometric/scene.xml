@@ -32,6 +32,8 @@
     <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
     <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
+    <mesh name="object_03_collision_00" content_type="model/obj" file="object_03_collision_00.obj"/>
+    <mesh name="object_03_collision_01" content_type="model/obj" file="object_03_collision_01.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
     <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
@@ -47,10 +49,10 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
-      <inertial pos="-1.016e-05 -3.02e-06 -3.442e-06" quat="0.5 0.5 0.5 0.5" mass="0.0856789" diaginertia="7.96632e-05 7.96632e-05 2.40034e-05"/>
+      <inertial pos="-1.016e-05 -3.02e-06 -3.442e-06" quat="0.5 0.5 0.5 0.5" mass="0.07179" diaginertia="5.12577e-05 5.12577e-05 1.85559e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0236709 0.0486737" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="cylinder"/>
+      <geom name="object_00_collision" class="collision" size="0.0236709 0.0250029" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="capsule"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0902103 -0.0398949 0.0373984" quat="0.96039 0 0 0.278659">
@@ -73,12 +75,13 @@
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="6.61363e-18 -4.2826e-18 3.53884e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
-      <inertial pos="-2.116e-06 -3.12e-07 -0.000241962" mass="0.0511874" diaginertia="2.12584e-05 2.12584e-05 1.45726e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.029107" quat="0.994526 0 0 0.104494">
+      <inertial pos="0.000533197 0.00200329 -0.00266901" quat="0.717461 0.0175871 -0.0894828 0.690604" mass="0.0448404" diaginertia="1.60025e-05 1.47812e-05 1.24772e-05"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0238617 0.0286161" pos="-2.11555e-06 -3.12319e-07 -0.000241962" type="cylinder"/>
-      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+      <geom name="object_03_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_00"/>
+      <geom name="object_03_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_01"/>
+      <geom name="object_03_base" class="collision" pos="-1.4962e-17 -2.21177e-17 2.70617e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736073 0.047063" quat="0.998954 0 0 -0.0457311">
       <inertial pos="0.00168807 0.00501217 -0.0042317" quat="0.719901 0.00905989 -0.133752 0.681007" mass="0.235171" diaginertia="0.000250205 0.000226288 0.000207188"/>

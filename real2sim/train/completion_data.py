@@ -36,6 +36,9 @@ CACHE_VERSION = 1
 CACHED_POINTS = 1024  # P observed points kept per object (sampled each step down to N)
 UNIFORM_EXTENT = 1.25  # uniform queries fill [-1.25, 1.25]^3 of the cube (refit boxes move)
 MIN_OBJECT_POINTS = 60  # objects with fewer clean pixels in a view are skipped there
+# the PerceptionConfig fields a sample depends on (denoising and carving); the cache key
+CACHED_PERCEPTION_FIELDS = ("voxel_size_m", "outlier_neighbours", "outlier_std_ratio",
+                            "above_table_min_m", "completion_voxel_m", "mirror_symmetry")
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,8 @@ def build_completion_cache(data_dir: str | Path, cfg: CompletionConfig,
                       "seed": dataset.seed, "carve_res": cfg.carve_res,
                       "box_margin": cfg.box_margin, "min_box_m": cfg.min_box_m,
                       "labels": dataclasses.asdict(labels),
-                      "perception": dataclasses.asdict(perception)}, sort_keys=True)
+                      "perception": {name: getattr(perception, name)
+                                     for name in CACHED_PERCEPTION_FIELDS}}, sort_keys=True)
     key_path = cache_dir / "key.json"
     if key_path.is_file() and key_path.read_text() != key:
         raise DataError(f"{cache_dir}: cache was built from other data or settings; delete "

@@ -201,8 +201,10 @@ def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: 
         optimiser_step(model, optimizer, terms["total"], cfg.grad_clip)
         step += 1
         record = {"step": step, **{k: round(float(v.detach()), 5) for k, v in terms.items()},
+                  "lr": learning_rate(cfg, step - 1),
                   "elapsed_s": round(time.monotonic() - start, 1)}
-        if step % cfg.val_every == 0 or step == cfg.steps:
+        over_budget = cfg.time_budget_s > 0 and time.monotonic() - start > cfg.time_budget_s
+        if step % cfg.val_every == 0 or step == cfg.steps or over_budget:
             record.update(validate(model, val_set, cfg, device))
             if record.get("val_iou", -1.0) > best_iou:
                 best_iou = record["val_iou"]
@@ -212,7 +214,6 @@ def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: 
         if step % cfg.log_every == 0 or "val_iou" in record:
             with (out_dir / "log.jsonl").open("a") as f:
                 f.write(json.dumps(record) + "\n")
-        over_budget = cfg.time_budget_s > 0 and time.monotonic() - start > cfg.time_budget_s
         if step % cfg.checkpoint_every == 0 or step == cfg.steps or over_budget:
             save(ckpt, with_optimizer=True)
         if over_budget:

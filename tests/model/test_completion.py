@@ -23,11 +23,15 @@ def make_inputs(cfg, b: int = 2, seed: int = 0) -> CompletionInputs:
                             cube_boxes(center, torch.eye(3).expand(b, 3, 3), ext, cfg), carved)
 
 
-def test_residual_at_initialisation_reproduces_the_carving():
+def untrained(b: int):
+    """(tiny config, a seeded untrained CompletionNet in eval mode, make_inputs of B objects)."""
     cfg = tiny_completion_config()
     torch.manual_seed(0)
-    model = CompletionNet(cfg).eval()
-    inputs = make_inputs(cfg)
+    return cfg, CompletionNet(cfg).eval(), make_inputs(cfg, b=b)
+
+
+def test_residual_at_initialisation_reproduces_the_carving():
+    cfg, model, inputs = untrained(b=2)
     centres = make_voxel_centres(cfg.carve_res).expand(2, -1, -1)  # (B, G_c^3, 3)
     with torch.no_grad():
         out = model(inputs)
@@ -58,10 +62,7 @@ def test_carving_planes_read_the_right_coordinate_pairs():
 
 @torch.no_grad()
 def test_encoder_output_depends_on_its_input_features():
-    cfg = tiny_completion_config()
-    torch.manual_seed(0)
-    model = CompletionNet(cfg).eval()
-    inputs = make_inputs(cfg, b=1)
+    cfg, model, inputs = untrained(b=1)
     base = model.encode(model.shape_encoder, inputs, inputs.boxes, inputs.carved)
     recoloured = CompletionInputs(inputs.points_table, 1.0 - inputs.colors, inputs.boxes,
                                   inputs.carved)
@@ -74,10 +75,7 @@ def test_encoder_output_depends_on_its_input_features():
 
 @torch.no_grad()
 def test_box_refit_covers_the_observed_points_and_completion():
-    cfg = tiny_completion_config()
-    torch.manual_seed(0)
-    model = CompletionNet(cfg).eval()
-    inputs = make_inputs(cfg, b=1)
+    cfg, model, inputs = untrained(b=1)
     out = model(inputs)
     half = out.object_boxes.extents[0, 0] / 2 + 1e-4
     local = (inputs.points_table[0] - out.object_boxes.center[0, 0]) \
@@ -88,10 +86,7 @@ def test_box_refit_covers_the_observed_points_and_completion():
 
 @torch.no_grad()
 def test_eval_forward_is_deterministic():
-    cfg = tiny_completion_config()
-    torch.manual_seed(0)
-    model = CompletionNet(cfg).eval()
-    inputs = make_inputs(cfg)
+    cfg, model, inputs = untrained(b=2)
     a, b = model(inputs), model(inputs)
     assert torch.equal(a.shape_phi, b.shape_phi)
     assert torch.equal(a.object_planes, b.object_planes)

@@ -1,6 +1,7 @@
 """Labels, cache and training loop of the completion net (train/completion_*.py), tiny sizes."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,11 +10,11 @@ import torch
 import trimesh
 from tiny_dataset import write_tiny_dataset
 
+from real2sim.errors import DataError
 from real2sim.model.completion import tiny_completion_config
-from real2sim.train.completion_data import LabelConfig, label_queries
+from real2sim.train.completion_data import LabelConfig, build_completion_cache, label_queries
 from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
                                             split_samples, train_completion)
-from real2sim.train.completion_data import build_completion_cache
 from real2sim.types import OrientedBox
 
 
@@ -59,6 +60,12 @@ def test_cache_holds_the_visible_objects_with_consistent_labels(object_data, tmp
     assert np.array_equal(again.labels, samples.labels)
     train, val = split_samples(samples, 0.5)
     assert len(train) + len(val) == len(samples) and set(val.scene) == {1}
+    # settings the samples do not depend on leave the cache valid; the carving's do not
+    other = dataclasses.replace(cfg.perception, plane_iterations=7)
+    build_completion_cache(object_data, cfg.model, other, cfg.labels, tmp_path / "cache")
+    coarser = dataclasses.replace(cfg.perception, completion_voxel_m=0.006)
+    with pytest.raises(DataError, match="cache was built"):
+        build_completion_cache(object_data, cfg.model, coarser, cfg.labels, tmp_path / "cache")
 
 
 def test_training_halves_the_occupancy_loss_and_raises_volume_iou(object_data, tmp_path):

@@ -1,6 +1,7 @@
 """DreamUp3D training losses (paper section III-E) plus two optional extras.
 
-Letters: B batch, S object slots, K = S + 1 components, N input points, P samples,
+Letters (STYLE.md): B batch, S object slots (S+1 components with the background), N input
+points, N_q query samples (surface or free-space points, a count of their own),
 V views, G^3 voxels per slot, h w the reduced depth maps.
 """
 from __future__ import annotations
@@ -21,9 +22,9 @@ EPS = 1e-6
 @dataclass
 class LossBatch:
     """One batch on a device. points/colors (B, N, 3) input view; labels (B, N) int64 synth
-    instance ids (0 table, k+1 objects, -1 unknown); surf_points/surf_colors (B, P, 3) surface
-    samples from all views; empty_points (B, P, 3) uniform on the camera->surface segments and
-    empty_weight (B, P) = 1/rho_empty normalised to mean 1; depth (B, V, h, w) metres (0 = no
+    instance ids (0 table, k+1 objects, -1 unknown); surf_points/surf_colors (B, N_q, 3) surface
+    samples from all views; empty_points (B, N_q, 3) uniform on the camera->surface segments and
+    empty_weight (B, N_q) = 1/rho_empty normalised to mean 1; depth (B, V, h, w) metres (0 = no
     data); cam_from_table (B, V, 4, 4); intrinsics (B, V, 4) fx fy cx cy at depth resolution;
     sparsity_points (B, Ps, 3); plane_z (B,) RANSAC table height."""
 
@@ -56,7 +57,7 @@ def find_empty_voxels(voxels_table: torch.Tensor, depth: torch.Tensor,
     v, h, w = depth.shape[1:]
     pts = voxels_table.reshape(b, 1, s * g3, 3)
     rot, trans = cam_from_table[:, :, :3, :3], cam_from_table[:, :, :3, 3]
-    cam = torch.einsum("bvij,bupj->bvpi", rot, pts) + trans.unsqueeze(2)  # (B, V, P, 3)
+    cam = torch.einsum("bvij,bupj->bvpi", rot, pts) + trans.unsqueeze(2)  # (B, V, N_q, 3)
     z = cam[..., 2].clamp(min=1e-6)
     fx, fy, cx, cy = (intrinsics[..., i:i + 1] for i in range(4))
     u = torch.round(cam[..., 0] / z * fx + cx).long()
@@ -78,8 +79,8 @@ def compute_obs_loss(model: DreamUp3D, out: ModelOutput, batch: LossBatch,
     """L_obs = -log(phi_scene (sum_k N(x | c_k, s^2) phi_hat_k)^eta), eta ~ Ber(phi_scene)."""
     phi_scene, phi_hat, _, _, colour = model.render_points(out, batch.surf_points)
     loglik = gaussian_log_likelihood(batch.surf_colors.unsqueeze(1), colour,
-                                     model.cfg.colour_std)  # (B, K, P)
-    mix = torch.logsumexp(loglik + torch.log(phi_hat + EPS), dim=1)  # (B, P)
+                                     model.cfg.colour_std)  # (B, S+1, N_q)
+    mix = torch.logsumexp(loglik + torch.log(phi_hat + EPS), dim=1)  # (B, N_q)
     u = torch.rand(phi_scene.shape, generator=generator, device=phi_scene.device)
     eta = (u < phi_scene.detach()).to(mix.dtype)
     return -(torch.log(phi_scene + EPS) + eta * mix).mean()
@@ -107,7 +108,7 @@ def compute_shape_loss(out: ModelOutput) -> torch.Tensor:
 
 
 def compute_att_loss(model: DreamUp3D, out: ModelOutput, batch: LossBatch) -> torch.Tensor:
-    """L_att = sum_k (m_k - phi_hat_k(p))^2 + (m_K - (1 - phi_scene(p)))^2 at the input points."""
+    """L_att = sum_k (m_k - phi_hat_k(p))^2 + (m_scope - (1 - phi_scene(p)))^2 at the input points."""
     phi_scene, phi_hat, _, _, _ = model.render_points(out, batch.points)
     comp = ((out.masks[:, :-1] - phi_hat) ** 2).sum(dim=1)
     scope = (out.masks[:, -1] - (1.0 - phi_scene)) ** 2

@@ -1,7 +1,7 @@
 """Per-layout segmentation table of several `real2sim eval --out` files (docs/results.md,
 "Support surface and segmentation"):
 
-    .venv/bin/python scripts/segmentation_tables.py before=A.json geometric=B.json ...
+    .venv/bin/python scripts/segmentation_tables.py [--first N] before=A.json geometric=B.json ...
 
 One row per layout and object split, per run: precision, recall, mean mask IoU of the
 MATCHED objects (the issue-11 target; the eval's own mask IoU counts misses as 0), mIoU@0.5
@@ -42,23 +42,27 @@ def metrics(records: list[dict]) -> tuple[float, ...]:
 
 
 def main(args: list[str]) -> None:
+    first = None
+    if args[:1] == ["--first"]:  # only the scenes every run has: the first N by scene id
+        first, args = int(args[1]), args[2:]
     runs = []
     for arg in args:
         name, path = arg.split("=", 1)
         result = read_eval_json(path)
         (backend, entry), = result["backends"].items()
-        runs.append((name, scene_groups(entry["scenes"])))
+        scenes = sorted(entry["scenes"], key=lambda r: r["scene"])[:first]
+        runs.append((name, scene_groups(scenes)))
     order = [g for g in runs[0][1] if g not in ("seen objects", "held-out objects", "all")]
     order += ["seen objects", "held-out objects", "all"]
-    head = "| group (scenes) | metric | " + " | ".join(n for n, _ in runs) + " |"
-    print(head)
-    print("|" + "---|" * (2 + len(runs)))
+    names = " / ".join(n for n, _ in runs)
+    print("| group (scenes) | " + " | ".join(f"{m} ({names})" for m in METRICS) + " |")
+    print("|" + "---|" * (1 + len(METRICS)))
     for group in order:
-        values = [metrics(g.get(group, [])) if g.get(group) else (np.nan,) * 5 for _, g in runs]
-        n = len(runs[0][1].get(group, []))
-        for m, metric in enumerate(METRICS):
-            cells = " | ".join("-" if np.isnan(v[m]) else f"{v[m]:.2f}" for v in values)
-            print(f"| {group + f' ({n})' if m == 0 else ''} | {metric} | {cells} |")
+        values = [metrics(g[group]) if g.get(group) else (np.nan,) * len(METRICS)
+                  for _, g in runs]
+        cells = [" / ".join("-" if np.isnan(v[m]) else f"{v[m]:.2f}" for v in values)
+                 for m in range(len(METRICS))]
+        print(f"| {group} ({len(runs[0][1].get(group, []))}) | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -126,7 +126,6 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
                      for e in perception.excluded],
         "static_parts": [{"name": p.name, "reason": p.reason, "convex_parts": len(p.hulls_table)}
                          for p in perception.statics],
-        # clusters above the support that are background, and why (perception/support.py)
         "validation": {
             "passed": bool(stability.passed),
             "seconds": stability.seconds,

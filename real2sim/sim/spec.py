@@ -252,7 +252,6 @@ def build_spec(table: TablePlane, objects: list[SceneObject], intrinsics: Camera
     statics: background that holds objects up (bin walls, a wall), written as static
     collision geometry (add_static_parts).
 
-
     table_from_cam: (4, 4) camera pose in the table frame (TablePlane.table_from_cam).
     scene_from_table: (4, 4) pose of the table frame in the scene frame, the MJCF world (e.g. a
         robot base frame from --extrinsics); None means the table frame is the scene frame.

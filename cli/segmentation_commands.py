@@ -7,6 +7,7 @@ from typing import Optional
 import typer
 
 from real2sim_cli.main import app, handles_errors, out
+from real2sim_cli.train_commands import format_record, is_shown
 
 
 @app.command("train-segmentation")
@@ -25,16 +26,9 @@ def train_segmentation(
     cfg = load_seg_train_config(config)
 
     def progress(record: dict) -> None:
-        if quiet:
-            return
-        if "cache_scene" in record:
-            if record["cache_scene"] % 25 == 0 or record["cache_scene"] == record["of"]:
-                out.print(f"caching scene {record['cache_scene']}/{record['of']}")
-        elif record["step"] % cfg.log_every == 0:
-            terms = " ".join(f"{k}={v:.4f}" for k, v in record.items()
-                             if k not in ("step", "elapsed_s"))
-            out.print(f"step {record['step']} {terms} ({record['elapsed_s']:.0f} s)",
-                      highlight=False)
+        if not quiet and is_shown(record, cfg.log_every):
+            every_term = [k for k in record if k not in ("step", "elapsed_s")]
+            out.print(format_record(record, every_term), highlight=False)
 
     path = run(data, cfg, out_dir, resume=resume, progress=progress)
     if not quiet:

@@ -16,11 +16,11 @@ SHOWN_TERMS = ("total", "obs", "empty", "shape", "att", "sparsity", "mask", "kl"
                "occ_object", "iou", "carved_iou", "val_iou", "val_carved_iou", "val_iso")
 
 
-def format_record(record: dict) -> str:
-    """One progress line: step and each loss term present (or the data-caching progress)."""
+def format_record(record: dict, shown_terms=SHOWN_TERMS) -> str:
+    """One progress line: step and each of shown_terms present (or the data-caching progress)."""
     if "cache_scene" in record:
         return f"caching scene {record['cache_scene']}/{record['of']}"
-    terms = " ".join(f"{k}={record[k]:.4f}" for k in SHOWN_TERMS if k in record)
+    terms = " ".join(f"{k}={record[k]:.4f}" for k in shown_terms if k in record)
     return f"step {record['step']} {terms} ({record['elapsed_s']:.0f} s)"
 
 

@@ -15,7 +15,9 @@ first; a module may import its own rank and lower ones only (docs/architecture.m
     6     synth       a data generator: may use io, geometry and sim (it drops objects in MuJoCo)
     7     train       uses model and synth's data set loader
     8     pipeline, scene_report, backends   the one place that chains the stages
+          export      reads a written scene folder into URDF/SDF/USD
     9     eval        builds scenes through the pipeline and scores them
+          batch       builds many captures through the pipeline (on Ray)
     10    testing     the pytest plugin: compares scenes with sim.diff
 
 real2sim never imports the CLI (real2sim_cli, the cli/ folder).
@@ -31,7 +33,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "real2sim"
 RANKS = {
     "config": 0, "types": 0, "errors": 0, "native": 0, "transforms": 0, "__init__": 0,
     "io": 1, "perception": 2, "model": 3, "geometry": 4, "sim": 5, "synth": 6, "train": 7,
-    "pipeline": 8, "scene_report": 8, "backends": 8, "eval": 9, "testing": 10,
+    "pipeline": 8, "scene_report": 8, "backends": 8, "export": 8, "eval": 9, "batch": 9,
+    "testing": 10,
 }
 
 

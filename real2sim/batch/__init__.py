@@ -1,0 +1,1 @@
+"""Batch builds: many captures to many scenes, on Ray (local or a cluster)."""

@@ -59,6 +59,67 @@ def displacement_from_photo(table_from_box: np.ndarray, table_from_body: np.ndar
                                            quat_from_matrix(table_from_body[:3, :3]))}
 
 
+def object_entry(obj, est, pose_scene: np.ndarray, stability: StabilityReport,
+                 backend: str) -> dict:
+    """One object's scene.json record; pose_scene is scene_from_body."""
+    from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
+
+    entry = {
+        "name": obj.name,
+        "position": pose_scene[:3, 3].tolist(),
+        "quaternion_wxyz": quat_from_matrix(pose_scene[:3, :3]).tolist(),
+        "box_extents": np.asarray(est.box.extents).tolist(),
+        "volume_m3": obj.geometry.mass.volume_m3,
+        "mass_kg": obj.geometry.mass.mass,
+        "observed_points": int(len(est.points_table)),
+        "convex_parts": 0 if obj.geometry.primitive else len(obj.geometry.collision_parts),
+        "collision": collision_record(obj.geometry),
+        "mean_color": np.asarray(est.mean_color).tolist(),
+        "flags": list(obj.flags),
+        "support": list(obj.support),
+        "touching": list(obj.touching),
+        "footprint_base": obj.base_part is not None,
+        "repair": dict(zip(("translation_m", "rotation_deg"),
+                           (float(v) for v in obj.repair_table))),
+        "displacement_from_photo": displacement_from_photo(est.box.table_from_box(),
+                                                           obj.table_from_body),
+        "backend": backend,
+        "stability": {
+            "translation_m": stability.translation_m.get(obj.name),
+            "rotation_deg": stability.rotation_deg.get(obj.name),
+        },
+    }
+    if est.latent is not None:
+        entry["latent"] = np.asarray(est.latent, dtype=float).tolist()
+    return entry
+
+
+def background_records(perception: PerceptionResult) -> dict:
+    """What perception kept out of the bodies: excluded clusters (and why,
+    perception/support.py) and the static parts written as `static_*` geoms."""
+    return {
+        "excluded": [{"reason": e.reason, "pixels": e.pixel_count,
+                      "center_table": np.asarray(e.center_table).tolist(),
+                      "extent_table": np.asarray(e.extent_table).tolist()}
+                     for e in perception.excluded],
+        "static_parts": [{"name": p.name, "reason": p.reason, "convex_parts": len(p.hulls_table)}
+                         for p in perception.statics],
+    }
+
+
+def validation_record(stability: StabilityReport, checks: dict | None) -> dict:
+    return {
+        "passed": bool(stability.passed),
+        "seconds": stability.seconds,
+        "max_translation_m": max(stability.translation_m.values(), default=0.0),
+        "max_rotation_deg": max(stability.rotation_deg.values(), default=0.0),
+        "max_penetration_m": stability.max_penetration_m,
+        "warnings": list(stability.warnings),
+        "has_nan": bool(stability.has_nan),
+        **(checks or {}),
+    }
+
+
 def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
                   stability: StabilityReport, fidelity: dict, cfg: BuildConfig,
                   checks: dict | None = None) -> dict:
@@ -67,43 +128,14 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
     --extrinsics file; "extent_table_frame" is TablePlane.extent_table. checks: the repair and
     push-test results ({"repaired", "repair_failed", "moved", "push"}), merged into
     "validation"."""
-    from real2sim.sim.quaternions import quat_from_matrix  # mujoco: only when a scene is built
     from real2sim.sim.support import support_order
 
     table = perception.table
     scene_from_table = scene_from_table_frame(frame, table)
     k = frame.intrinsics
-    entries = []
-    for obj, est in zip(objects, perception.objects):
-        pose = scene_from_table @ obj.table_from_body
-        entry = {
-            "name": obj.name,
-            "position": pose[:3, 3].tolist(),
-            "quaternion_wxyz": quat_from_matrix(pose[:3, :3]).tolist(),
-            "box_extents": np.asarray(est.box.extents).tolist(),
-            "volume_m3": obj.geometry.mass.volume_m3,
-            "mass_kg": obj.geometry.mass.mass,
-            "observed_points": int(len(est.points_table)),
-            "convex_parts": 0 if obj.geometry.primitive else len(obj.geometry.collision_parts),
-            "collision": collision_record(obj.geometry),
-            "mean_color": np.asarray(est.mean_color).tolist(),
-            "flags": list(obj.flags),
-            "support": list(obj.support),
-            "touching": list(obj.touching),
-            "footprint_base": obj.base_part is not None,
-            "repair": dict(zip(("translation_m", "rotation_deg"),
-                               (float(v) for v in obj.repair_table))),
-            "displacement_from_photo": displacement_from_photo(est.box.table_from_box(),
-                                                               obj.table_from_body),
-            "backend": cfg.backend,
-            "stability": {
-                "translation_m": stability.translation_m.get(obj.name),
-                "rotation_deg": stability.rotation_deg.get(obj.name),
-            },
-        }
-        if est.latent is not None:
-            entry["latent"] = np.asarray(est.latent, dtype=float).tolist()
-        entries.append(entry)
+    entries = [object_entry(obj, est, scene_from_table @ obj.table_from_body, stability,
+                            cfg.backend)
+               for obj, est in zip(objects, perception.objects)]
     return {
         "format": "real2sim-scene",
         "version": SCENE_JSON_VERSION,
@@ -119,23 +151,8 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
         },
         "objects": entries,
         "support_order": support_order(objects),  # bottom-up along the support graph
-        # clusters above the support that are background, and why (perception/support.py)
-        "excluded": [{"reason": e.reason, "pixels": e.pixel_count,
-                      "center_table": np.asarray(e.center_table).tolist(),
-                      "extent_table": np.asarray(e.extent_table).tolist()}
-                     for e in perception.excluded],
-        "static_parts": [{"name": p.name, "reason": p.reason, "convex_parts": len(p.hulls_table)}
-                         for p in perception.statics],
-        "validation": {
-            "passed": bool(stability.passed),
-            "seconds": stability.seconds,
-            "max_translation_m": max(stability.translation_m.values(), default=0.0),
-            "max_rotation_deg": max(stability.rotation_deg.values(), default=0.0),
-            "max_penetration_m": stability.max_penetration_m,
-            "warnings": list(stability.warnings),
-            "has_nan": bool(stability.has_nan),
-            **(checks or {}),
-        },
+        **background_records(perception),
+        "validation": validation_record(stability, checks),
         "fidelity": fidelity,
         "versions": _versions(),
         "config": config_to_dict(cfg),

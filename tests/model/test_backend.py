@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 import torch
-from tiny_dataset import read_view_frame, write_tiny_dataset
+from tiny_dataset import tiny_frame
 
 from real2sim.config import BuildConfig, ModelConfig
 from real2sim.errors import ConfigError, ModelError
@@ -21,8 +21,7 @@ def perceive(frame: RGBDFrame, cfg: BuildConfig, **kwargs):
 @pytest.fixture(scope="module")
 def tiny_setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("backend")
-    data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
-    frame = read_view_frame(data / "scene_00000" / "view_00")
+    frame = tiny_frame(root)
     torch.manual_seed(0)
     cfg = TrainConfig(model=tiny_model_config(num_points=256, num_slots=3))
     ckpt = save_checkpoint(root / "tiny.pt", DreamUp3D(cfg.model), None, 0, cfg)

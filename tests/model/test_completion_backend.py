@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from tiny_dataset import read_view_frame, write_tiny_dataset
+from tiny_dataset import tiny_frame
 
 from real2sim.config import BuildConfig, ModelConfig
 from real2sim.errors import ModelError
@@ -21,8 +21,7 @@ from real2sim.train.completion_loop import CompletionTrainConfig, config_to_json
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("completion_backend")
-    data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
-    frame = read_view_frame(data / "scene_00000" / "view_00")
+    frame = tiny_frame(root)
     torch.manual_seed(0)
     cfg = CompletionTrainConfig(model=tiny_completion_config())
     ckpt = save_weights(root / "tiny.pt", CompletionNet(cfg.model), 0, config_to_json(cfg))

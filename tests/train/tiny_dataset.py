@@ -87,3 +87,10 @@ def read_view_frame(view_dir: Path):
     return RGBDFrame(color=np.asarray(Image.open(view_dir / "color.png")), depth_m=depth,
                      intrinsics=CameraIntrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"],
                                                  cam["width"], cam["height"]))
+
+
+def tiny_frame(root: Path):
+    """The one view of a one-scene 160x120 tiny data set written under root: the RGBDFrame
+    the backend tests perceive."""
+    data = write_tiny_dataset(root / "data", n_scenes=1, n_views=1, width=160, height=120)
+    return read_view_frame(data / "scene_00000" / "view_00")

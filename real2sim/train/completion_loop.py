@@ -6,30 +6,30 @@ out_dir/best.pt (weights only) of the best validation volume IoU.
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import torch
 
-from real2sim.config import PerceptionConfig, config_from_dict, load_config
-from real2sim.errors import ModelError
+from real2sim.config import PerceptionConfig, load_config
 from real2sim.model.completion import CompletionConfig, CompletionNet, cube_boxes
 from real2sim.model.compose import interpolate_voxels
-from real2sim.model.weights import read_checkpoint, save_weights
+from real2sim.model.weights import save_weights
+from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples,
                                             build_completion_cache)
 from real2sim.train.completion_losses import (CompletionBatch, CompletionLossWeights,
                                               completion_losses, inside_cube,
                                               object_queries, volume_iou)
+from real2sim.train.config import config_from_json, config_to_json
 from real2sim.train.loop import batch_indices, optimiser_step, start_run
 
-CHECKPOINT_NAME = "checkpoint.pt"
 BEST_NAME = "best.pt"
 ISO_CANDIDATES = tuple(round(0.2 + 0.05 * i, 2) for i in range(13))  # 0.2 .. 0.8
 
@@ -69,14 +69,6 @@ def config_task(path: str | Path) -> str:
 
 def load_completion_config(path: str | Path) -> CompletionTrainConfig:
     return load_config(path, base=CompletionTrainConfig())
-
-
-def config_to_json(cfg: CompletionTrainConfig) -> str:
-    return json.dumps(dataclasses.asdict(cfg), sort_keys=True)
-
-
-def config_from_json(text: str) -> CompletionTrainConfig:
-    return config_from_dict(CompletionTrainConfig, json.loads(text), where="checkpoint config")
 
 
 def learning_rate(cfg: CompletionTrainConfig, step: int) -> float:
@@ -158,15 +150,11 @@ def validate(model: CompletionNet, val: ObjectSamples, cfg: CompletionTrainConfi
 def resume_state(path: Path, model: CompletionNet, optimizer: torch.optim.Optimizer,
                  cfg: CompletionTrainConfig, device: torch.device) -> tuple[int, float]:
     """Load checkpoint.pt into model and optimizer; returns (step, best validation IoU)."""
-    data = read_checkpoint(path, map_location=device)
-    if config_from_json(data["config"]).model != cfg.model:
-        raise ModelError(f"{path}: checkpoint was trained with another model config; use a "
-                         "new --out or --no-resume to start over")
-    model.load_state_dict(data["state_dict"])
-    if data.get("optimizer"):
-        optimizer.load_state_dict(data["optimizer"]["adamw"])
-        return int(data["step"]), float(data["optimizer"].get("best_val_iou", -1.0))
-    return int(data["step"]), -1.0
+    step, state = resume_weights(path, model, cfg.model,
+                                 partial(config_from_json, CompletionTrainConfig), device)
+    if state:  # this task stores {"adamw": AdamW state, "best_val_iou": float}
+        optimizer.load_state_dict(state["adamw"])
+    return step, float(state.get("best_val_iou", -1.0))
 
 
 def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: str | Path,

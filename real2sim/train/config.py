@@ -8,10 +8,13 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 from real2sim.config import config_from_dict, load_config
 from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,
                                    WORKSPACE_TOP_M, DreamUp3DConfig)
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -58,9 +61,18 @@ def load_train_config(path: str | Path) -> TrainConfig:
     return load_config(path, base=TrainConfig())
 
 
-def train_config_to_json(cfg: TrainConfig) -> str:
+def config_to_json(cfg) -> str:
+    """Any training config (a frozen dataclass) as the sorted JSON text checkpoints store."""
     return json.dumps(dataclasses.asdict(cfg), sort_keys=True)
 
 
+def config_from_json(cls: type[T], text: str) -> T:
+    """The `cls` training config of a checkpoint's JSON text (ConfigError when it does not fit)."""
+    return config_from_dict(cls, json.loads(text), where="checkpoint config")
+
+
+train_config_to_json = config_to_json
+
+
 def train_config_from_json(text: str) -> TrainConfig:
-    return config_from_dict(TrainConfig, json.loads(text), where="checkpoint config")
+    return config_from_json(TrainConfig, text)

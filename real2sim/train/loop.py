@@ -9,9 +9,9 @@ from typing import Callable
 
 import torch
 
-from real2sim.errors import ConfigError, ModelError
+from real2sim.errors import ConfigError
 from real2sim.model.dreamup3d import DreamUp3D
-from real2sim.train.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights, save_checkpoint
 from real2sim.train.config import TrainConfig, train_config_from_json
 from real2sim.train.data import SceneSamples, build_cache, collate_batch
 from real2sim.train.losses import LossBatch, compute_losses
@@ -82,14 +82,10 @@ def train(data_dir: str | Path, cfg: TrainConfig, out_dir: str | Path, resume: b
     ckpt_path = out_dir / CHECKPOINT_NAME
     step = 0
     if resume and ckpt_path.is_file():
-        data = load_checkpoint(ckpt_path, map_location=device)
-        if train_config_from_json(data["config"]).model != cfg.model:
-            raise ModelError(f"{ckpt_path}: checkpoint was trained with another model config;"
-                             " use a new out_dir or resume=False to start over")
-        model.load_state_dict(data["state_dict"])
-        if data.get("optimizer"):
-            optimizer.load_state_dict(data["optimizer"])
-        step = int(data["step"])
+        step, optimizer_state = resume_weights(ckpt_path, model, cfg.model,
+                                               train_config_from_json, device)
+        if optimizer_state:
+            optimizer.load_state_dict(optimizer_state)
     model.train()
     log_path = out_dir / "log.jsonl"
     start = time.monotonic()

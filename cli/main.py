@@ -196,4 +196,5 @@ def diff(
 def run() -> None:
     """Console-script entry point."""
     from real2sim_cli import data_commands  # noqa: F401  registers synth, eval, train
+    from real2sim_cli import export_commands  # noqa: F401  registers export
     app()

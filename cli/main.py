@@ -196,5 +196,6 @@ def diff(
 def run() -> None:
     """Console-script entry point."""
     from real2sim_cli import data_commands  # noqa: F401  registers synth, eval, train
+    from real2sim_cli import batch_commands  # noqa: F401  registers batch
     from real2sim_cli import export_commands  # noqa: F401  registers export
     app()

@@ -77,7 +77,13 @@ class DataError(Real2SimError):
     exit_code = 13
 
 
+class BatchFailed(Real2SimError):
+    """`real2sim batch` finished but one or more captures failed (each is in OUT/batch.csv)."""
+
+    exit_code = 14
+
+
 ALL_ERRORS = [
     InputFileError, DepthError, CameraError, ConfigError, PerceptionError, GeometryError,
-    SimulationError, OutputError, ValidationFailed, ModelError, DataError,
+    SimulationError, OutputError, ValidationFailed, ModelError, DataError, BatchFailed,
 ]

@@ -132,6 +132,9 @@ class ValidationConfig:
     push_test: bool = True  # give every object a small horizontal push; it must not explode
     push_speed_m_s: float = 0.05  # the push: this velocity along the scene's +x
     push_seconds: float = 0.5  # simulated duration after the push
+    # also step the scene under MuJoCo's default options (what our bodies get inside a host
+    # scene: MjSpec.attach keeps the host's options); scene.json validation.default_options
+    default_options: bool = True
 
 
 @dataclass(frozen=True)

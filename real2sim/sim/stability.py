@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -19,6 +20,14 @@ from real2sim.sim.quaternions import quat_angle_deg
 from real2sim.sim.scene import SceneObject
 from real2sim.sim.write import load_model
 from real2sim.types import StabilityReport
+
+if TYPE_CHECKING:
+    from real2sim.sim.robot import RobotHold
+
+# `scene`: the options written in the file. `default`: MuJoCo's default mjOption (Euler,
+# pyramidal cones, impratio 1, ...), what our bodies get inside a host scene that sets none:
+# MjSpec.attach keeps the host's options and drops ours.
+OPTION_SETS = ("scene", "default")
 
 
 def _free_bodies(model: mujoco.MjModel) -> list[tuple[str, int]]:
@@ -41,8 +50,24 @@ def _warning_names(data: mujoco.MjData) -> list[str]:
     return names
 
 
-def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityReport:
+def use_default_options(model: mujoco.MjModel) -> None:
+    """Replace every field of model.opt with MuJoCo's default (timestep included)."""
+    default = mujoco.MjModel.from_xml_string("<mujoco/>").opt
+    for name in (n for n in dir(default) if not n.startswith("_")):
+        value = getattr(default, name)
+        if isinstance(value, np.ndarray):
+            getattr(model.opt, name)[:] = value
+        elif not callable(value):
+            setattr(model.opt, name, value)
+
+
+def check_stability(xml_path: str | Path, cfg: ValidationConfig, options: str = "scene",
+                    hold: RobotHold | None = None) -> StabilityReport:
     """Step the scene in `xml_path` for cfg.seconds at the file's own timestep.
+
+    options: "scene" (the file's physics options) or "default" (MuJoCo's defaults, see
+    OPTION_SETS). hold: a robot held at its keyframe (sim/robot.py): its joints start at the
+    keyframe and are put back there before every step, and its bodies are not measured.
 
     translation_m / rotation_deg: per free body, distance (m) and angle (deg) between the
     initial and final pose of its body frame. Stepping stops at the first MuJoCo warning or
@@ -53,10 +78,18 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
     """
     if cfg.seconds <= 0:
         raise ConfigError(f"validation.seconds = {cfg.seconds}: must be > 0")
+    if options not in OPTION_SETS:
+        raise ConfigError(f"options '{options}': choose one of {', '.join(OPTION_SETS)}")
     model = load_model(xml_path)
+    if options == "default":
+        use_default_options(model)
     data = mujoco.MjData(model)
+    held = hold.bind(model) if hold is not None else None
+    if held is not None:
+        held.apply(data)
     mujoco.mj_forward(model, data)
-    bodies = _free_bodies(model)
+    bodies = [(name, adr) for name, adr in _free_bodies(model)
+              if held is None or name not in held.body_names]
     start = {name: data.qpos[adr:adr + 7].copy() for name, adr in bodies}
     steps = max(1, int(round(cfg.seconds / model.opt.timestep)))
     min_dist = 0.0
@@ -64,6 +97,8 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig) -> StabilityRep
     warnings: list[str] = []
     steps_done = 0
     for _ in range(steps):
+        if held is not None:
+            held.apply(data)
         mujoco.mj_step(model, data)
         steps_done += 1
         if data.ncon:
@@ -125,3 +160,15 @@ def apply_settled_poses(objects: list[SceneObject], report: StabilityReport,
         table_from_body = table_from_scene @ scene_from_body
         settled.append(dataclasses.replace(obj, table_from_body=table_from_body))
     return settled
+
+
+def default_options_check(xml_path: str | Path, cfg: ValidationConfig,
+                          hold: RobotHold | None = None) -> dict:
+    """scene.json "validation.default_options": the settle check under MuJoCo's default
+    options ({"passed", "max_translation_m", "max_rotation_deg", "warnings", "has_nan"}), so a
+    scene that stands only with its own options says so."""
+    report = check_stability(xml_path, cfg, options="default", hold=hold)
+    return {"passed": bool(report.passed),
+            "max_translation_m": max(report.translation_m.values(), default=0.0),
+            "max_rotation_deg": max(report.rotation_deg.values(), default=0.0),
+            "warnings": list(report.warnings), "has_nan": bool(report.has_nan)}

@@ -34,16 +34,25 @@ def load_model(xml_path: str | Path) -> mujoco.MjModel:
         raise SimulationError(f"{xml_path}: MuJoCo could not load the scene: {exc}") from None
 
 
-def _mesh_files(spec: mujoco.MjSpec) -> list[str]:
-    files = sorted({mesh.file for mesh in spec.meshes if mesh.file})
-    for name in files:
+def _asset_files(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
+    """(folder, file) of every mesh, height field and texture file of `spec`, sorted: meshes
+    and height fields live in meshdir, textures in texturedir (an attached robot's files sit
+    in a subfolder, `robot/...`)."""
+    meshdir = spec.compiler.meshdir or "."
+    texturedir = spec.compiler.texturedir or "."
+    files = {(meshdir, item.file) for item in [*spec.meshes, *spec.hfields] if item.file}
+    files |= {(texturedir, t.file) for t in spec.textures if t.file}
+    for folder, name in sorted(files):
+        if Path(folder).is_absolute():
+            raise SimulationError(f"asset folder '{folder}' is absolute; use a relative folder "
+                                  "like 'meshes'")
         if Path(name).is_absolute() or ".." in Path(name).parts:
-            raise SimulationError(f"mesh file '{name}' is absolute or leaves the mesh folder; "
-                                  "mesh files must be plain names inside meshdir")
+            raise SimulationError(f"asset file '{name}' is absolute or leaves its folder; "
+                                  "asset files must be relative names inside meshdir")
         if name not in spec.assets:
-            raise SimulationError(f"mesh file '{name}' has no bytes in spec.assets; build the "
+            raise SimulationError(f"asset file '{name}' has no bytes in spec.assets; build the "
                                   "spec with build_spec (it stores every mesh there)")
-    return files
+    return sorted(files)
 
 
 def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
@@ -56,14 +65,16 @@ def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
     meshdir = spec.compiler.meshdir or "."
     if Path(meshdir).is_absolute():
         raise SimulationError(f"meshdir '{meshdir}' is absolute; use a relative folder like 'meshes'")
+    files = _asset_files(spec)
     try:
         xml = spec.to_xml()
     except ValueError as exc:
         raise SimulationError(f"scene spec could not be written as MJCF: {exc}") from None
     try:
         (out_dir / meshdir).mkdir(parents=True, exist_ok=True)
-        for name in _mesh_files(spec):
-            (out_dir / meshdir / name).write_bytes(spec.assets[name])
+        for folder, name in files:
+            (out_dir / folder / name).parent.mkdir(parents=True, exist_ok=True)
+            (out_dir / folder / name).write_bytes(spec.assets[name])
         xml_path = out_dir / SCENE_FILE
         xml_path.write_text(xml, encoding="utf-8")
     except OSError as exc:

@@ -117,7 +117,7 @@ def build_scene_from_frame(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path | N
 
 
 def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Progress | None,
-                allow_empty: bool) -> BuildResult:
+                allow_empty: bool, robot=None) -> BuildResult:
     from real2sim.geometry.object import build_objects_geometry
     from real2sim.sim.scene import SceneObject
     from real2sim.sim.stability import check_stability
@@ -187,14 +187,30 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
+    hold, robot_record = None, None
+    if robot is not None:  # after the render: fidelity and preview compare the objects alone
+        from real2sim.sim.robot_scene import add_robot_to_build
+        with timer.stage("robot"):
+            added = add_robot_to_build(xml_path, robot, perception.table, objects,
+                                       scene_from_table, cfg.validation)
+        stability, hold, robot_record = added.stability, added.hold, added.record
+    if cfg.validation.default_options:
+        from real2sim.sim.stability import default_options_check
+        with timer.stage("default_options"):
+            checks["default_options"] = default_options_check(xml_path, cfg.validation, hold)
 
     timings = {**{f"perception.{k}": v for k, v in perception.timings_s.items()}, **timer.timings}
     scene = scene_summary(frame, perception, objects, stability, fidelity, cfg, checks)
+    if robot_record is not None:
+        scene["robot"] = robot_record
     _write_json(out_dir / "scene.json", scene)
     _write_json(out_dir / "timings.json", {"timings_s": timings})
     warnings = [] if stability.passed else ["scene did not pass validation (see scene.json)"]
     if not checks.get("push", {}).get("passed", True):
         warnings.append("scene did not pass the push test (see scene.json 'validation.push')")
+    if not checks.get("default_options", {}).get("passed", True):
+        warnings.append("scene stands only with its own physics options, not MuJoCo's defaults "
+                        "(see scene.json 'validation.default_options' and docs/robots.md)")
     return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
 
 
@@ -256,9 +272,11 @@ def _write_json(path: Path, data: dict) -> None:
 def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildConfig,
                 camera: str | None = None, extrinsics: str | None = None,
                 depth_scale: float | None = None, overwrite: bool = False,
-                progress: Progress | None = None, allow_empty: bool = False) -> BuildResult:
+                progress: Progress | None = None, allow_empty: bool = False,
+                robot=None) -> BuildResult:
     """Load the inputs and build into `out_dir` atomically: the folder appears complete or not
-    at all, and an existing one is replaced only with `overwrite`."""
+    at all, and an existing one is replaced only with `overwrite`. robot: a
+    real2sim.sim.robot.RobotRequest to attach after validation (docs/robots.md), or None."""
     from real2sim.io.atomic import atomic_output_dir
     from real2sim.io.frame import load_frame
 
@@ -266,6 +284,9 @@ def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildCon
     from real2sim.geometry.primitives import check_collision_config
     resolve_backend(cfg.backend)  # fail on a bad name or collision mode before any work
     check_collision_config(cfg.collision)
+    if robot is not None:
+        from real2sim.sim.robot_scene import check_robot_request
+        check_robot_request(robot)  # a bad robot file fails before perception
     if Path(out_dir).exists() and not overwrite:
         raise OutputError(f"{out_dir} exists; pass --overwrite to replace it or choose another --out")
     timer = _Timer(progress)
@@ -273,7 +294,7 @@ def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildCon
         frame = load_frame(Path(color_path), Path(depth_path), camera, extrinsics, cfg.input,
                            depth_scale=depth_scale)
     with atomic_output_dir(Path(out_dir), overwrite) as tmp:
-        result = _build_into(frame, cfg, Path(tmp), progress, allow_empty)
+        result = _build_into(frame, cfg, Path(tmp), progress, allow_empty, robot)
         result.timings_s = {**timer.timings, **result.timings_s}
         _write_json(Path(tmp) / "timings.json", {"timings_s": result.timings_s})
     result.out_dir = Path(out_dir)

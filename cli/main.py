@@ -99,10 +99,18 @@ def build(
     strict: bool = typer.Option(False, help="exit 11 when the scene fails validation"),
     quiet: bool = typer.Option(False, help="no progress display"),
     as_json: bool = typer.Option(False, "--json", help="print the scene report as JSON"),
+    robot: Optional[Path] = typer.Option(None, help="an MJCF robot to attach (docs/robots.md)"),
+    robot_pose: Optional[str] = typer.Option(
+        None, help="x,y,z,yaw of the robot: metres, degrees, table frame (default: table edge "
+                   "nearest the camera, facing the objects)"),
+    robot_keyframe: Optional[str] = typer.Option(
+        None, help="robot keyframe held in validation (default: its first, else qpos0)"),
 ) -> None:
     """Build OUT/scene.xml (+ meshes, scene.json, preview.png) from one RGB-D image."""
     from real2sim.errors import ValidationFailed
     from real2sim.pipeline import build_scene
+    from real2sim_cli.robot_commands import print_robot_summary, robot_request
+    robot_wanted = robot_request(robot, robot_pose, robot_keyframe)
     cfg = _build_config(config, fast=fast, backend=backend, seed=seed,
                         **{"scene.density_kg_m3": density, "scene.friction": friction,
                            "collision.mode": collision, "validation.settle": settle or None})
@@ -114,12 +122,14 @@ def build(
                 status.update(f"{stage}")
         result = build_scene(color, depth, target, cfg, camera=camera, extrinsics=extrinsics,
                              depth_scale=depth_scale, overwrite=overwrite, progress=progress,
-                             allow_empty=allow_empty)
+                             allow_empty=allow_empty, robot=robot_wanted)
     if as_json:
         print(json.dumps({"scene": result.scene, "timings_s": result.timings_s}, indent=2))
     elif not quiet:
         from real2sim_cli.render_build import print_build_summary
         print_build_summary(result, target, out, err)
+        if "robot" in result.scene:
+            print_robot_summary(result.scene["robot"], out)
     if strict and not result.stability.passed:
         moved = ", ".join(result.scene["validation"].get("moved", [])) or "no object"
         raise ValidationFailed(f"{target / 'scene.xml'} did not pass validation even after the "
@@ -132,15 +142,21 @@ def build(
 def validate(
     scene: Path = typer.Argument(..., help="an MJCF file (ours or anyone's) or a scene folder"),
     seconds: float = typer.Option(2.0, help="simulated seconds"),
+    options: str = typer.Option(
+        "scene", help="scene: the file's physics options | default: MuJoCo's default options "
+                      "(what our objects get inside a host scene, docs/robots.md)"),
     as_json: bool = typer.Option(False, "--json", help="print the report as JSON"),
 ) -> None:
-    """Step a scene and check every free body stays put (exit 11 when it does not)."""
+    """Step a scene and check every free body stays put (exit 11 when it does not); a robot
+    recorded in scene.json is held at its keyframe."""
     import dataclasses
     from real2sim.config import ValidationConfig
     from real2sim.errors import ValidationFailed
     from real2sim.sim.stability import check_stability
+    from real2sim.sim.robot_scene import hold_from_scene_json
     path = scene / "scene.xml" if scene.is_dir() else scene
-    report = check_stability(path, ValidationConfig(seconds=seconds))
+    report = check_stability(path, ValidationConfig(seconds=seconds), options=options,
+                             hold=hold_from_scene_json(path))
     if as_json:
         print(json.dumps(dataclasses.asdict(report), indent=2, sort_keys=True))
     else:
@@ -198,4 +214,5 @@ def run() -> None:
     from real2sim_cli import data_commands  # noqa: F401  registers synth, eval, train
     from real2sim_cli import batch_commands  # noqa: F401  registers batch
     from real2sim_cli import export_commands  # noqa: F401  registers export
+    from real2sim_cli import robot_commands  # noqa: F401  registers attach
     app()

@@ -28,6 +28,7 @@ from real2sim.model.backbone import make_mlp
 from real2sim.model.compose import (SlotBoxes, canonicalise_points, decanonicalise_points,
                                     interpolate_voxels, make_voxel_centres)
 from real2sim.model.encoders import GaussianEncoder, PointSetEncoder
+from real2sim.model.noise import NoiseSource, randn_rows
 from real2sim.model.triplane import PLANE_AXES, TriplaneGenerator, sample_triplane
 from real2sim.model.triplane import occupancy_from_sigma
 from real2sim.perception.boxes import fit_min_volume_box
@@ -222,7 +223,7 @@ class CompletionNet(nn.Module):
         feat = torch.cat([inputs.colors, can[..., 2:3], c[..., None], ones[..., None]], -1)
         return encoder(can, feat, ones)  # (B, N, INPUT_FEATURES) -> encoder output
 
-    def forward(self, inputs: CompletionInputs, generator: torch.Generator | None = None
+    def forward(self, inputs: CompletionInputs, generator: NoiseSource = None
                 ) -> CompletionOutput:
         shape_boxes = inputs.boxes
         e_k = self.encode(self.shape_encoder, inputs, shape_boxes, inputs.carved)  # (B, L)
@@ -236,7 +237,7 @@ class CompletionNet(nn.Module):
         mu, logvar = self.encode(self.object_encoder, inputs, object_boxes, carved_object)
         z = mu
         if self.training:
-            z = mu + torch.randn(mu.shape, generator=generator, device=mu.device) \
+            z = mu + randn_rows(tuple(mu.shape), generator, mu.device) \
                 * torch.exp(0.5 * logvar)
         object_planes = self.object_graf.make_planes(
             torch.cat([z, box_features(object_boxes)], -1), carved_object)

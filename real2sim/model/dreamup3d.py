@@ -20,6 +20,7 @@ from real2sim.model.compose import (SlotBoxes, canonicalise_points, compose_scen
 from real2sim.model.config import DreamUp3DConfig
 from real2sim.model.encoders import (GaussianEncoder, PointSetEncoder, encoder_in_channels)
 from real2sim.model.icsbp import ICSBP
+from real2sim.model.noise import NoiseSource, randn_rows
 from real2sim.model.triplane import TriplaneGRAF, occupancy_from_sigma
 from real2sim.perception.boxes import fit_min_volume_box
 
@@ -155,7 +156,7 @@ class DreamUp3D(nn.Module):
 
     # ---- forward: one method per step ------------------------------------------------
     def forward(self, points_table: torch.Tensor, colors: torch.Tensor,
-                generator: torch.Generator | None = None,
+                generator: NoiseSource = None,
                 masks_override: torch.Tensor | None = None,
                 boxes_override: SlotBoxes | None = None,
                 plane_z: torch.Tensor | None = None,
@@ -231,7 +232,7 @@ class DreamUp3D(nn.Module):
 
     def encode_objects(self, points_table: torch.Tensor, zeta_feat: torch.Tensor,
                        index: torch.Tensor, weight: torch.Tensor, object_boxes: SlotBoxes,
-                       generator: torch.Generator | None
+                       generator: NoiseSource
                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Object encoder in the refit frames -> z_k -> object-GRAF tri-planes (z sampled
         with `generator` when training, z = mu otherwise).
@@ -243,7 +244,7 @@ class DreamUp3D(nn.Module):
                                                 index, weight, object_boxes)  # (B*S, L) each
         z = z_mu
         if self.training:
-            noise = torch.randn(z_mu.shape, generator=generator, device=z_mu.device)
+            noise = randn_rows(tuple(z_mu.shape), generator, z_mu.device)  # (B*S, L)
             z = z_mu + noise * torch.exp(0.5 * z_logvar)
         return z_mu.view(b, s, -1), z_logvar.view(b, s, -1), self.object_graf.make_planes(z)
 

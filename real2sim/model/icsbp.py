@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from real2sim.model.noise import NoiseSource, rand_rows
+
 
 @dataclass
 class SlotMasks:
@@ -37,7 +39,7 @@ class ICSBP(nn.Module):
         self.background_seed = nn.Parameter(torch.zeros(feature_dim))
 
     def forward(self, zeta_seg: torch.Tensor, points: torch.Tensor,
-                generator: torch.Generator | None = None) -> SlotMasks:
+                generator: NoiseSource = None) -> SlotMasks:
         """zeta_seg (B, N, C), points (B, N, 3) table-frame metres -> SlotMasks (S slots).
         Stochastic seeds (drawn with `generator`) iff self.training."""
         b, n, _ = zeta_seg.shape
@@ -48,7 +50,7 @@ class ICSBP(nn.Module):
         seeds = []
         for _ in range(self.num_slots):
             if self.training:
-                u = torch.rand(b, n, generator=generator, device=zeta_seg.device)
+                u = rand_rows((b, n), generator, zeta_seg.device)
                 score = scope.detach() * u
             else:
                 score = scope.detach()

@@ -13,6 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from real2sim.model.dreamup3d import DreamUp3D, ModelOutput
+from real2sim.model.noise import NoiseSource, rand_rows, randint_rows
 from real2sim.model.triplane import occupancy_from_sigma
 from real2sim.train.config import TrainConfig
 
@@ -75,13 +76,13 @@ def gaussian_log_likelihood(x: torch.Tensor, mean: torch.Tensor, std: float) -> 
 
 
 def compute_obs_loss(model: DreamUp3D, out: ModelOutput, batch: LossBatch,
-                     generator: torch.Generator | None) -> torch.Tensor:
+                     generator: NoiseSource) -> torch.Tensor:
     """L_obs = -log(phi_scene (sum_k N(x | c_k, s^2) phi_hat_k)^eta), eta ~ Ber(phi_scene)."""
     phi_scene, phi_hat, _, _, colour = model.render_points(out, batch.surf_points)
     loglik = gaussian_log_likelihood(batch.surf_colors.unsqueeze(1), colour,
                                      model.cfg.colour_std)  # (B, S+1, N_q)
     mix = torch.logsumexp(loglik + torch.log(phi_hat + EPS), dim=1)  # (B, N_q)
-    u = torch.rand(phi_scene.shape, generator=generator, device=phi_scene.device)
+    u = rand_rows(tuple(phi_scene.shape), generator, phi_scene.device)  # (B, N_q)
     eta = (u < phi_scene.detach()).to(mix.dtype)
     return -(torch.log(phi_scene + EPS) + eta * mix).mean()
 
@@ -123,20 +124,22 @@ def compute_sparsity_loss(model: DreamUp3D, out: ModelOutput, batch: LossBatch) 
 
 
 def compute_mask_loss(out: ModelOutput, batch: LossBatch, pairs: int,
-                      generator: torch.Generator | None) -> torch.Tensor:
+                      generator: NoiseSource) -> torch.Tensor:
     """Auxiliary (not in the paper): permutation-free mask supervision from synth labels.
 
     BCE of m_0 against "is table", plus BCE of the co-assignment sum_k m_k(i) m_k(j) over
-    object slots against "same object" for random pairs of object points.
+    object slots against "same object" for random pairs of object points. Each is a mean
+    over a scene's own valid points / pairs, then over the batch: every scene weighs the same
+    and the value does not depend on which scenes share a batch (data-parallel ranks).
     """
     labels = batch.labels
     valid = labels >= 0
     is_bg = (labels == 0).to(out.masks.dtype)
     m0 = out.masks[:, 0].clamp(EPS, 1 - EPS)
-    bg = F.binary_cross_entropy(m0[valid], is_bg[valid]) if valid.any() else m0.sum() * 0
+    bg = scene_mean(F.binary_cross_entropy(m0, is_bg, reduction="none"), valid)
     b, n = labels.shape
-    i = torch.randint(0, n, (b, pairs), generator=generator, device=labels.device)
-    j = torch.randint(0, n, (b, pairs), generator=generator, device=labels.device)
+    i = randint_rows(n, (b, pairs), generator, labels.device)
+    j = randint_rows(n, (b, pairs), generator, labels.device)
     li, lj = labels.gather(1, i), labels.gather(1, j)
     use = (li > 0) & (lj > 0)
     obj = out.masks[:, 1:-1]  # (B, S, N)
@@ -144,8 +147,15 @@ def compute_mask_loss(out: ModelOutput, batch: LossBatch, pairs: int,
     mj = obj.gather(2, j.unsqueeze(1).expand(-1, obj.shape[1], -1))
     together = (mi * mj).sum(dim=1).clamp(EPS, 1 - EPS)  # (B, pairs)
     same = (li == lj).to(together.dtype)
-    pair = F.binary_cross_entropy(together[use], same[use]) if use.any() else together.sum() * 0
+    pair = scene_mean(F.binary_cross_entropy(together, same, reduction="none"), use)
     return bg + pair
+
+
+def scene_mean(values: torch.Tensor, use: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of each scene's mean of values (B, M) where use (B, M) is true
+    (a scene with none adds 0)."""
+    use = use.to(values.dtype)
+    return ((values * use).sum(1) / use.sum(1).clamp(min=1)).mean()
 
 
 def compute_kl_loss(out: ModelOutput) -> torch.Tensor:
@@ -155,7 +165,7 @@ def compute_kl_loss(out: ModelOutput) -> torch.Tensor:
 
 
 def compute_losses(model: DreamUp3D, out: ModelOutput, batch: LossBatch, cfg: TrainConfig,
-                   generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+                   generator: NoiseSource = None) -> dict[str, torch.Tensor]:
     """Every active term (weight > 0 for the optional ones) and their weighted sum 'total'."""
     w = cfg.losses
     terms = {

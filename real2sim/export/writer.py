@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from real2sim.errors import ConfigError
+from real2sim.errors import ConfigError, OutputError
 from real2sim.export.scene import ExportScene, read_scene, resolve_scene_dir
 from real2sim.export.sdf import SCENE_SDF, write_sdf
 from real2sim.export.text import fmt
@@ -81,13 +81,18 @@ def export_scene(scene_dir: str | Path, format_name: str, out_dir: str | Path | 
     """Read `scene_dir` (a scene folder or its scene.xml) and write it as `format_name` into
     `out_dir` (default: default_out_dir). Raises ConfigError for an unknown format,
     InputFileError/SimulationError for a missing or broken scene, OutputError when out_dir
-    exists and overwrite is False; on any failure out_dir is left as it was."""
+    exists and overwrite is False or is (or holds) the scene folder; on any failure out_dir is left as it was."""
     fmt_spec = FORMATS.get(format_name)
     if fmt_spec is None:
         raise ConfigError(f"--format {format_name!r}: unknown export format; valid: "
                           f"{', '.join(sorted(FORMATS))}")
-    resolve_scene_dir(scene_dir)  # a missing scene fails before anything else
+    xml = resolve_scene_dir(scene_dir)  # a missing scene fails before anything else
     target = Path(out_dir) if out_dir is not None else default_out_dir(scene_dir, format_name)
+    scene_folder, resolved = xml.parent.resolve(), target.resolve()
+    if resolved == scene_folder or resolved in scene_folder.parents:
+        # --overwrite would replace the scene being exported
+        raise OutputError(f"--out {target} is the scene folder or holds it; choose a folder "
+                          "outside the scene")
     scene = read_scene(scene_dir)
     with atomic_output_dir(target, overwrite) as tmp:
         files = fmt_spec.write(scene, tmp)

@@ -58,6 +58,13 @@ def test_existing_output_is_refused_then_replaced(mixed_scene_dir, tmp_path):
     assert not (out / "keep.txt").exists() and (out / "scene.urdf").is_file()
 
 
+def test_output_over_the_scene_itself_is_refused(mixed_scene_dir):
+    for out in (mixed_scene_dir, mixed_scene_dir.parent):
+        with pytest.raises(OutputError, match="is the scene folder or holds it"):
+            export_scene(mixed_scene_dir, "sdf", out, overwrite=True)
+    assert (mixed_scene_dir / "scene.xml").is_file()
+
+
 def test_a_failing_writer_leaves_nothing_behind(mixed_scene_dir, tmp_path, monkeypatch):
     def half_then_fail(scene, folder):
         (folder / "scene.urdf").write_text("partial")

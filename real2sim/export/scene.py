@@ -138,12 +138,14 @@ def _body_link(model: mujoco.MjModel, data: mujoco.MjData, body: int, xml: Path)
     name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body_{body:02d}"
     if model.body_parentid[body] != 0:
         raise InputFileError(f"{xml}: body '{name}' is nested inside another body; export "
-                             "handles scenes of free bodies on the worldbody (real2sim scenes)")
+                             "writes free or fixed bodies on the worldbody (real2sim scenes): "
+                             "move it to the worldbody")
     joints = [int(model.jnt_type[j]) for j in range(model.body_jntadr[body],
                                                     model.body_jntadr[body] + model.body_jntnum[body])]
     if joints not in ([], [int(mujoco.mjtJoint.mjJNT_FREE)]):
         raise InputFileError(f"{xml}: body '{name}' has joints other than one free joint; "
-                             "export handles free bodies and fixed bodies only")
+                             "export writes free or fixed bodies only (real2sim scenes): make "
+                             "it a free joint or remove the joints")
     fixed = not joints
     shapes = [_shape(model, geom, name, xml) for geom in _geoms_of(model, body)]
     return Link(name=name, pos=data.xpos[body].copy(), quat=data.xquat[body].copy(),

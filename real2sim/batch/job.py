@@ -6,10 +6,12 @@ and the exit code `real2sim build` would have given; only an interruption propag
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +29,6 @@ class JobSettings:
     cache_dir: str  # the CoACD cache all workers read and fill (an absolute path)
     depth_scale: float | None = None  # metres per depth unit; None: camera file or config
     allow_empty: bool = False  # write the table-only scene when no object is found
-    threads: int = 1  # OpenMP threads of one task (CoACD, torch): a task is one CPU
 
 
 def one_line(message: str) -> str:
@@ -78,30 +79,37 @@ def failed_record(name: str, error: str, exit_code: int, time_s: float = 0.0) ->
                        exit_code=exit_code, peak_rss_mib=None)
 
 
-def _limit_threads(threads: int) -> None:
-    # Several tasks share the machine's cores; without this each CoACD (and torch, which reads
-    # the same variable) would use all of them. Ray sets it from a task's num_cpus itself;
-    # pool processes do not. A value the user exported wins.
-    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+@contextlib.contextmanager
+def _cache_dir_env(cache_dir: str) -> Iterator[None]:
+    """REAL2SIM_CACHE_DIR (read by resolve_cache_dir) set to the batch's cache during the
+    build: the config's cache_dir stays "" so scene.json equals `real2sim build`'s."""
+    previous = os.environ.get("REAL2SIM_CACHE_DIR")
+    os.environ["REAL2SIM_CACHE_DIR"] = cache_dir
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ["REAL2SIM_CACHE_DIR"]
+        else:
+            os.environ["REAL2SIM_CACHE_DIR"] = previous
 
 
 def build_capture(capture: Capture, out_root: str, cfg: BuildConfig,
                   settings: JobSettings) -> dict:
     """Build `capture` into OUT/<name>/ exactly as `real2sim build --out OUT/<name>` would
     (atomically: the folder appears complete or not at all) and return its record."""
-    os.environ["REAL2SIM_CACHE_DIR"] = settings.cache_dir  # read by resolve_cache_dir
-    _limit_threads(settings.threads)
     from real2sim.pipeline import build_scene
 
     start = time.perf_counter()
     target = Path(out_root) / capture.name
     try:
-        # overwrite: a folder here is not a complete scene (the runner skips those), so
-        # replacing it loses nothing.
-        result = build_scene(Path(capture.color), Path(capture.depth), target, cfg,
-                             camera=capture.camera, extrinsics=capture.extrinsics,
-                             depth_scale=settings.depth_scale, overwrite=True,
-                             allow_empty=settings.allow_empty)
+        with _cache_dir_env(settings.cache_dir):
+            # overwrite: a folder here is not a complete scene (the runner skips those), so
+            # replacing it loses nothing.
+            result = build_scene(Path(capture.color), Path(capture.depth), target, cfg,
+                                 camera=capture.camera, extrinsics=capture.extrinsics,
+                                 depth_scale=settings.depth_scale, overwrite=True,
+                                 allow_empty=settings.allow_empty)
     except Real2SimError as exc:
         return failed_record(capture.name, str(exc), exc.exit_code, time.perf_counter() - start)
     except Exception as exc:  # a bug of ours: recorded like the CLI's one-line internal error

@@ -162,9 +162,12 @@ def _build_job(args: tuple) -> dict:
     return build_capture(*args)
 
 
-def _ignore_sigint() -> None:
-    # The parent handles Ctrl-C and terminates the pool; a worker killed mid-build leaves only
-    # its hidden temp folder, which the parent removes.
+def _init_pool_process() -> None:
+    # A task is one CPU, as on Ray (which sets OMP_NUM_THREADS from num_cpus itself): without
+    # this each CoACD (and torch) would use every core. A value the user exported wins.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    # The parent handles Ctrl-C and terminates the pool; a build stopped by that SIGTERM
+    # removes its temp folder (real2sim.io.atomic).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -172,7 +175,7 @@ def run_on_processes(todo: list[Capture], out_root: Path, cfg: BuildConfig,
                      settings: JobSettings, options: BatchOptions, on_record: OnRecord) -> int:
     """Build `todo` in a plain multiprocessing pool of `workers` spawned processes."""
     workers = options.workers or os.cpu_count() or 1
-    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_sigint)
+    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_pool_process)
     try:
         jobs = [(capture, str(out_root), cfg, settings) for capture in todo]
         for record in pool.imap_unordered(_build_job, jobs):
@@ -211,6 +214,7 @@ def run_batch(captures: list[Capture], out_root: str | Path, cfg: BuildConfig,
     settings = JobSettings(cache_dir=shared_cache_dir(cfg), depth_scale=options.depth_scale,
                            allow_empty=options.allow_empty)
     records, todo = plan_batch(captures, out_root, options.overwrite)
+    skipped_count = len(records)
     if on_start:
         on_start(len(todo), list(records))
 
@@ -233,10 +237,12 @@ def run_batch(captures: list[Capture], out_root: str | Path, cfg: BuildConfig,
         with _sigterm_as_interrupt():
             if todo:
                 workers = run(todo, out_root, cfg, settings, options, record_one)
-    except BaseException:
-        # Ctrl-C, SIGTERM, or Ray failing to start: keep the record of what finished.
+    except BaseException as exc:
         if local:
             clean_stale_temps(out_root)  # the cancelled builds' temp folders
-        write(interrupted=True)
+        # Ctrl-C, SIGTERM, or Ray failing mid-batch: keep the record of what finished (an
+        # error before the first build, e.g. a bad --task-memory, writes nothing).
+        if isinstance(exc, KeyboardInterrupt) or len(records) > skipped_count:
+            write(interrupted=True)
         raise
     return write(interrupted=False)

@@ -39,10 +39,14 @@ def train(
     out_dir: Path = typer.Option(Path("runs/dreamup3d"), "--out", help="checkpoint folder"),
     resume: bool = typer.Option(True, help="continue from the last complete checkpoint"),
     quiet: bool = typer.Option(False, help="no progress display"),
+    devices: int = typer.Option(1, help="data-parallel processes: N GPUs (NCCL) or N CPU "
+                                "processes (gloo); batch_size stays the global batch. Under "
+                                "torchrun leave it out"),
 ) -> None:
     """Train DreamUp3D (or, with `task = "completion"` in the TOML, the per-object completion
     net) on a synthetic data set (CUDA when present)."""
     from real2sim.train.completion_loop import config_task
+    from real2sim.train.distributed import is_first_process, launch_training
     if config is not None and config_task(config) == "completion":
         from real2sim.train.completion_loop import load_completion_config, train_completion
         cfg = load_completion_config(config)
@@ -56,8 +60,8 @@ def train(
         if not quiet and is_shown(record, cfg.log_every):
             out.print(format_record(record), highlight=False)
 
-    path = train_model(data, cfg, out_dir, resume=resume, progress=progress)
-    if not quiet:
+    path = launch_training(train_model, data, cfg, out_dir, resume, progress, devices)
+    if not quiet and is_first_process():
         out.print(f"checkpoint: {path}", highlight=False)
 
 

@@ -6,7 +6,6 @@ out_dir/best.pt (weights only) of the best validation volume IoU.
 """
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -20,6 +19,7 @@ import torch
 from real2sim.config import PerceptionConfig, load_config
 from real2sim.model.completion import CompletionConfig, CompletionNet, cube_boxes
 from real2sim.model.compose import interpolate_voxels
+from real2sim.model.noise import BatchShare
 from real2sim.model.weights import save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples,
@@ -28,7 +28,9 @@ from real2sim.train.completion_losses import (CompletionBatch, CompletionLossWei
                                               completion_losses, inside_cube,
                                               object_queries, volume_iou)
 from real2sim.train.config import config_from_json, config_to_json
-from real2sim.train.loop import batch_indices, optimiser_step, start_run
+from real2sim.train.distributed import (any_rank, batch_share, data_parallel, is_main,
+                                        main_first, mean_over_ranks)
+from real2sim.train.loop import batch_indices, log_step, optimiser_step, start_run, step_noise
 
 BEST_NAME = "best.pt"
 ISO_CANDIDATES = tuple(round(0.2 + 0.05 * i, 2) for i in range(13))  # 0.2 .. 0.8
@@ -78,9 +80,11 @@ def learning_rate(cfg: CompletionTrainConfig, step: int) -> float:
 
 
 def collate(samples: ObjectSamples, index: list[int] | np.ndarray, cfg: CompletionTrainConfig,
-            rng: np.random.Generator, device: torch.device) -> CompletionBatch:
+            rng: np.random.Generator, device: torch.device, keep: slice = slice(None)
+            ) -> CompletionBatch:
     """A CompletionBatch of the given samples: N random cached points, queries/2 uniform and
-    queries/2 near-surface labelled points each."""
+    queries/2 near-surface labelled points each. The subsets are drawn for all of index and
+    the batch holds index[keep] (a data-parallel rank's share: its draws match one process's)."""
     n, half = cfg.model.input_points, cfg.queries // 2
     q_u = samples.labels.shape[1] - cfg.labels.surface_queries
     pts, qs = [], []
@@ -88,8 +92,8 @@ def collate(samples: ObjectSamples, index: list[int] | np.ndarray, cfg: Completi
         pts.append(rng.choice(samples.points.shape[1], n, replace=False))
         qs.append(np.r_[rng.choice(q_u, half, replace=False),
                         q_u + rng.choice(samples.labels.shape[1] - q_u, half, replace=False)])
-    index = np.asarray(index)
-    p_idx, q_idx = np.stack(pts), np.stack(qs)  # (B, N), (B, Q)
+    index = np.asarray(index)[keep]
+    p_idx, q_idx = np.stack(pts)[keep], np.stack(qs)[keep]  # (B, N), (B, Q)
 
     def tensor(a):
         return torch.as_tensor(np.ascontiguousarray(a), dtype=torch.float32, device=device)
@@ -157,13 +161,29 @@ def resume_state(path: Path, model: CompletionNet, optimizer: torch.optim.Optimi
     return step, float(state.get("best_val_iou", -1.0))
 
 
+class CompletionBatchLosses(torch.nn.Module):
+    """The completion net's forward and losses as one module (DistributedDataParallel must
+    see the whole graph; the losses query the net outside its forward)."""
+
+    def __init__(self, model: CompletionNet, weights: CompletionLossWeights):
+        super().__init__()
+        self.model, self.weights = model, weights
+
+    def forward(self, batch: CompletionBatch, noise: BatchShare) -> dict[str, torch.Tensor]:
+        return completion_losses(self.model, self.model(batch.inputs(), noise), batch,
+                                 self.weights)
+
+
 def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: str | Path,
                      resume: bool = True, progress: Callable[[dict], None] | None = None
                      ) -> Path:
-    """Train the completion net on a synth data set; returns the path of checkpoint.pt."""
+    """Train the completion net on a synth data set; returns the path of checkpoint.pt.
+    Inside a process group each rank trains on its share of every global batch, every rank
+    validates (the same numbers: iso_level stays equal) and rank 0 writes the files."""
     out_dir, device = start_run(out_dir, cfg.seed, cfg.threads, cfg.device)
-    samples = build_completion_cache(data_dir, cfg.model, cfg.perception, cfg.labels,
-                                     out_dir / "cache", progress)
+    samples = main_first(lambda: build_completion_cache(
+        data_dir, cfg.model, cfg.perception, cfg.labels, out_dir / "cache", progress))
+    offset, size = batch_share(cfg.batch_size)
     train_set, val_set = split_samples(samples, cfg.val_fraction)
     model = CompletionNet(cfg.model).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -172,36 +192,37 @@ def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: 
     if resume and ckpt.is_file():
         step, best_iou = resume_state(ckpt, model, optimizer, cfg, device)
     model.train()
+    losses = data_parallel(CompletionBatchLosses(model, cfg.losses))
     start = time.monotonic()
 
     def save(path: Path, with_optimizer: bool) -> None:
         state = {"adamw": optimizer.state_dict(), "best_val_iou": best_iou}
-        save_weights(path, model, step, config_to_json(cfg), state if with_optimizer else None)
+        if is_main():
+            save_weights(path, model, step, config_to_json(cfg),
+                         state if with_optimizer else None)
 
     while step < cfg.steps:
         idx = batch_indices(step, cfg.batch_size, len(train_set), cfg.seed)
         rng = np.random.default_rng([cfg.seed, step])
-        batch = collate(train_set, idx, cfg, rng, device)
-        gen = torch.Generator(device=device).manual_seed(cfg.seed * 7919 + step)
-        terms = completion_losses(model, model(batch.inputs(), gen), batch, cfg.losses)
+        batch = collate(train_set, idx, cfg, rng, device, slice(offset, offset + size))
+        terms = losses(batch, step_noise(cfg.seed, step, offset, size, cfg.batch_size, device))
         for group in optimizer.param_groups:
             group["lr"] = learning_rate(cfg, step)
         optimiser_step(model, optimizer, terms["total"], cfg.grad_clip)
         step += 1
+        terms = mean_over_ranks(terms)
         record = {"step": step, **{k: round(float(v.detach()), 5) for k, v in terms.items()},
                   "lr": learning_rate(cfg, step - 1),
                   "elapsed_s": round(time.monotonic() - start, 1)}
-        over_budget = cfg.time_budget_s > 0 and time.monotonic() - start > cfg.time_budget_s
+        over_budget = cfg.time_budget_s > 0 and any_rank(
+            time.monotonic() - start > cfg.time_budget_s, device)  # ranks stop together
         if step % cfg.val_every == 0 or step == cfg.steps or over_budget:
             record.update(validate(model, val_set, cfg, device))
             if record.get("val_iou", -1.0) > best_iou:
                 best_iou = record["val_iou"]
                 save(out_dir / BEST_NAME, with_optimizer=False)
-        if progress is not None:
-            progress(record)
-        if step % cfg.log_every == 0 or "val_iou" in record:
-            with (out_dir / "log.jsonl").open("a") as f:
-                f.write(json.dumps(record) + "\n")
+        log_step(record, out_dir / "log.jsonl", progress,
+                 step % cfg.log_every == 0 or "val_iou" in record)
         if step % cfg.checkpoint_every == 0 or step == cfg.steps or over_budget:
             save(ckpt, with_optimizer=True)
         if over_budget:

@@ -51,9 +51,13 @@ class CompletionBatch:
 
 
 def masked_bce(phi: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean BCE of phi (B, Q) in [0, 1) against labels (B, Q) over mask (B, Q) bool."""
+    """BCE of phi (B, Q) in [0, 1) against labels (B, Q): each object's mean over its mask
+    (B, Q) bool, then the batch mean (every object weighs the same, whatever share of its
+    queries the mask keeps, and the value does not depend on which objects share a batch:
+    data-parallel ranks)."""
     bce = F.binary_cross_entropy(phi.clamp(EPS, 1 - EPS), labels, reduction="none")
-    return (bce * mask).sum() / mask.sum().clamp(min=1)
+    mask = mask.to(bce.dtype)
+    return ((bce * mask).sum(1) / mask.sum(1).clamp(min=1)).mean()
 
 
 def bernoulli_kl(target: torch.Tensor, pred: torch.Tensor) -> torch.Tensor:

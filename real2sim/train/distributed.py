@@ -11,6 +11,7 @@ same checkpoint.
 """
 from __future__ import annotations
 
+import logging
 import os
 import socket
 from datetime import timedelta
@@ -59,12 +60,17 @@ def is_main() -> bool:
 
 def batch_share(batch_size: int) -> tuple[int, int]:
     """(offset, size): this rank's contiguous share of a global batch of batch_size samples."""
-    n = world_size()
-    if batch_size % n:
-        raise ConfigError(f"batch_size {batch_size} does not split evenly over {n} processes; "
-                          f"make it a multiple of {n} (batch_size is the global batch)")
-    size = batch_size // n
-    return rank() * size, size
+    return share_of(batch_size, world_size(), rank())
+
+
+def share_of(batch_size: int, processes: int, index: int) -> tuple[int, int]:
+    """(offset, size) of process `index` of `processes` in a global batch of batch_size."""
+    if batch_size % processes:
+        raise ConfigError(f"batch_size {batch_size} does not split evenly over {processes} "
+                          f"processes; make it a multiple of {processes} (batch_size is the "
+                          "global batch)")
+    size = batch_size // processes
+    return index * size, size
 
 
 def data_parallel(module: torch.nn.Module) -> torch.nn.Module:
@@ -121,6 +127,11 @@ def torchrun_world() -> int:
     return int(os.environ["WORLD_SIZE"])
 
 
+def is_first_process() -> bool:
+    """False in the processes torchrun started for ranks 1..N-1 (only rank 0 prints)."""
+    return os.environ.get("RANK", "0") == "0"
+
+
 def check_devices(devices: int, device_name: str) -> None:
     """ConfigError unless `devices` processes can run on device_name."""
     if devices < 1:
@@ -142,6 +153,7 @@ def launch_training(train_fn: Callable[..., Any], data_dir, cfg, out_dir, resume
         return run_in_group(train_fn, (data_dir, cfg, out_dir, resume), progress,
                             int(os.environ["LOCAL_RANK"]), init_method="env://")
     check_devices(devices, cfg.device)
+    share_of(cfg.batch_size, devices, 0)  # before any process starts
     if devices == 1:
         return train_fn(data_dir, cfg, out_dir, resume=resume, progress=progress)
     return spawn_ranks(train_fn, (data_dir, cfg, out_dir, resume), progress, devices)
@@ -203,10 +215,14 @@ def spawn_ranks(train_fn, args: tuple, progress, devices: int) -> Any:
     def relay() -> None:
         while not queue.empty():
             kind, payload = queue.get()
-            if kind == "progress" and progress is not None:
+            if kind != "progress":
+                messages.setdefault(kind, payload)  # the first error, rank 0's result
+            elif progress is not None:
                 progress(payload)
-            messages.setdefault(kind, payload)
 
+    spawn_log = logging.getLogger("torch.multiprocessing.spawn")
+    level = spawn_log.level
+    spawn_log.setLevel(logging.ERROR)  # its "Terminating process" line would follow ours
     try:
         while not processes.join(timeout=0.2):
             relay()
@@ -215,5 +231,7 @@ def spawn_ranks(train_fn, args: tuple, progress, devices: int) -> Any:
         if "error" in messages:
             raise messages["error"] from None
         raise
+    finally:
+        spawn_log.setLevel(level)
     relay()
     return messages["result"]

@@ -15,6 +15,7 @@ from real2sim.model.completion import tiny_completion_config
 from real2sim.train.completion_data import LabelConfig, build_completion_cache, label_queries
 from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
                                             split_samples, train_completion)
+from real2sim.train.distributed import launch_training
 from real2sim.types import OrientedBox
 
 
@@ -111,3 +112,17 @@ def test_collate_shapes_and_the_config_task(object_data, tmp_path):
     assert int(batch.uniform.sum()) == cfg.queries
     assert config_task("configs/completion_cpu.toml") == "completion"
     assert config_task("configs/small_cpu.toml") == ""
+
+
+def test_two_gloo_processes_train_the_completion_net_like_one(object_data, tmp_path):
+    # tolerance: train/test_distributed.py's docstring (summation order of the gradient)
+    cfg = tiny_train_cfg(steps=3, batch_size=4, checkpoint_every=3, val_fraction=0.5,
+                         val_every=3)
+    one = torch.load(train_completion(object_data, cfg, tmp_path / "one"), weights_only=True)
+    two = torch.load(launch_training(train_completion, object_data, cfg, tmp_path / "two",
+                                     resume=True, progress=None, devices=2), weights_only=True)
+    assert two["step"] == 3
+    assert two["optimizer"]["best_val_iou"] == pytest.approx(one["optimizer"]["best_val_iou"],
+                                                             abs=1e-4)
+    for key, value in one["state_dict"].items():
+        assert torch.allclose(two["state_dict"][key], value, atol=1e-5), key

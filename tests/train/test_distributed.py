@@ -18,12 +18,13 @@ from pathlib import Path
 import pytest
 import torch
 
-from real2sim.errors import ConfigError
+from real2sim.errors import ConfigError, DataError
 from real2sim.model.dreamup3d import DreamUp3D
 from real2sim.model.kpconv import KPBlock
 from real2sim.model.noise import BatchShare, rand_rows, randn_rows
 from real2sim.train import distributed
 from real2sim.train.checkpoint import load_checkpoint
+from real2sim.train.config import TrainConfig
 from real2sim.train.data import SceneSamples
 from real2sim.train.distributed import check_devices, launch_training
 from real2sim.train.loop import train
@@ -93,12 +94,11 @@ def test_two_gloo_processes_match_one_process_with_the_same_global_batch(
         assert a["total"] == pytest.approx(b["total"], abs=1e-4)  # the global batch's loss
 
 
-def test_an_uneven_global_batch_is_one_config_error_from_the_ranks(tiny_data, tiny_cfg,
-                                                                   tmp_path):
-    cfg = dataclasses.replace(tiny_cfg, steps=1, batch_size=3)
-    with pytest.raises(ConfigError, match="batch_size 3 does not split evenly over 2"):
-        launch_training(train, tiny_data, cfg, tmp_path / "r", resume=True, progress=None,
-                        devices=2)
+def test_an_error_of_a_rank_is_raised_by_the_launcher(tiny_cfg, tmp_path):
+    # rank 0 fails reading the data set while rank 1 waits for its cache
+    with pytest.raises(DataError, match="data set folder does not exist"):
+        launch_training(train, tmp_path / "missing", dataclasses.replace(tiny_cfg, batch_size=2),
+                        tmp_path / "r", resume=True, progress=None, devices=2)
 
 
 def test_bad_device_counts_are_config_errors(monkeypatch):
@@ -109,6 +109,9 @@ def test_bad_device_counts_are_config_errors(monkeypatch):
     with pytest.raises(ConfigError, match="--devices 4 with NCCL but 1 GPU"):
         check_devices(4, "auto")
     check_devices(4, "cpu")  # gloo: any number of CPU processes
+    with pytest.raises(ConfigError, match="batch_size 3 does not split evenly over 2"):
+        launch_training(train, Path("unused"), TrainConfig(batch_size=3, device="cpu"),
+                        Path("unused"), True, None, devices=2)
 
 
 def test_a_torchrun_environment_joins_its_group(tiny_data, tiny_cfg, tmp_path, monkeypatch):

@@ -34,3 +34,14 @@ def test_export_checkpoint_drops_the_optimizer(tmp_path):
     missing = CliRunner().invoke(app, ["export-checkpoint", str(tmp_path / "none.pt"),
                                        str(tmp_path / "b.pt")])
     assert missing.exit_code != 0 and "real2sim train" in missing.output
+
+
+def test_train_refuses_a_bad_device_count_in_one_line(tmp_path):
+    config = tmp_path / "cpu.toml"
+    config.write_text('device = "cpu"\nbatch_size = 2\n')
+    for devices, message in (("0", "--devices 0: give 1 or more processes"),
+                             ("4", "batch_size 2 does not split evenly over 4")):
+        result = CliRunner().invoke(app, ["train", str(tmp_path), "--config", str(config),
+                                          "--out", str(tmp_path / "r"), "--devices", devices])
+        assert result.exit_code == 6, result.output  # ConfigError
+        assert message in result.output and "Traceback" not in result.output

@@ -12,7 +12,8 @@ ours before attaching, so MuJoCo has no conflict to warn about (its warning woul
 MUJOCO_LOG.TXT into the working folder).
 
 Holding the keyframe (RobotHold): every robot joint starts at the keyframe's qpos and is put
-back there, with zero velocity, before every step; ctrl and act come from the keyframe too.
+back there, with zero velocity, before every step, and its dofs get a large armature
+(HOLD_ARMATURE) in the stepped model only; ctrl and act come from the keyframe too.
 The robot is held kinematically rather than by its own actuators because the check is about
 our objects: a torque-controlled arm (motor actuators, ctrl = 0) would fall, and servo gains
 are the robot's business.
@@ -31,6 +32,12 @@ from real2sim.errors import ConfigError, InputFileError, SimulationError
 from real2sim.sim.quaternions import quat_from_matrix
 
 ROBOT_PREFIX = "robot/"
+# Added to the armature of every held robot dof in the stepped (in-memory) model, kg m^2.
+# Putting qpos back each step is not enough alone: within a step the contact solver still
+# moves the robot's links, and the moving surface drags what rests on them (measured: a cube
+# on a held gripper crept 11 mm in 2 s). 1e2-1e3 stops that (0.0 mm); 1e5 and more spoil the
+# solver's conditioning (drift again, 1e9 diverges).
+HOLD_ARMATURE = 100.0
 
 
 @dataclass(frozen=True)
@@ -267,6 +274,7 @@ class RobotHold:
     keyframe: str | None
 
     def bind(self, model: mujoco.MjModel) -> BoundHold:
+        """The hold on `model`; adds HOLD_ARMATURE to the robot's dofs of this model."""
         robot_bodies: set[int] = set()
         for b in range(1, model.nbody):  # parents come before children in MuJoCo's order
             if model.body(b).name.startswith(self.prefix) or \
@@ -289,6 +297,7 @@ class RobotHold:
                                       "the robot at; attach the robot again") from None
             qpos, ctrl, act = key.qpos.copy(), key.ctrl.copy(), key.act.copy()
         names = {model.body(b).name or f"body_{b}" for b in robot_bodies}
+        model.dof_armature[dof_index] += HOLD_ARMATURE
         return BoundHold(np.array(qpos_index, dtype=int), np.array(dof_index, dtype=int),
                          qpos[qpos_index], ctrl, act, frozenset(robot_bodies), frozenset(names))
 

@@ -9,6 +9,7 @@ Output folder layout (all paths relative, deterministic bytes for the same input
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import tempfile
@@ -121,6 +122,8 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     from real2sim.geometry.object import build_objects_geometry
     from real2sim.sim.scene import SceneObject
     from real2sim.sim.stability import check_stability
+    from real2sim.sim.drop import drop_unsupported
+    from real2sim.sim.trim import trim_overlaps
     from real2sim.sim.support import add_footprint_bases, infer_supports
     from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
@@ -151,14 +154,21 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                for name, obj, geom, (_, friction) in zip(names, perception.objects, geometries,
                                                          params)]
 
+    with timer.stage("trim"):
+        objects, statics = trim_overlaps(objects, perception.table, cfg.scene, perception.statics)
+        perception = dataclasses.replace(perception, statics=statics)
+
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
     scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
     points_table = [o.points_table for o in perception.objects]
 
     def supports_and_bases(placed: list) -> list:
-        return add_footprint_bases(
-            infer_supports(placed, perception.table, cfg.scene, perception.statics), points_table)
+        args = (perception.table, cfg.scene, perception.statics)
+        placed, dropped = drop_unsupported(infer_supports(placed, *args), *args)
+        if dropped:
+            placed = infer_supports(placed, *args)
+        return add_footprint_bases(placed, points_table)
 
     write = functools.partial(place_and_write_scene, perception.table,
                               intrinsics=frame.intrinsics,

@@ -9,7 +9,8 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
   * "container_wall": it stands on the support and is a container's wall: a hollow ring
     (footprint fill < RING_FILL of its convex hull, hull longer than CONTAINER_MIN_M) or a
     thin, long, upright wall piece (thinner than WALL_MAX_THICK_M, longer than
-    CONTAINER_MIN_M, taller than WALL_MIN_HEIGHT_M);
+    CONTAINER_MIN_M, taller than WALL_MIN_HEIGHT_M), or a ring above a floor band
+    (FLOOR_MAX_HEIGHT_M) when the bin's floor segmented with its walls;
   * "container_floor": flat (lower than FLOOR_MAX_HEIGHT_M) and inside a container wall's hull;
   * object, "grounded": its lowest points (LOW_PERCENTILE) are within CONTACT_M of the support;
   * object, flag "stacked": it touches (image neighbours within STACK_GAP_M in 3D) an object
@@ -48,6 +49,11 @@ STATIC_THICKNESS_M = 0.01  # static parts are the observed surface thickened thi
 STATIC_MIN_POINTS = 30  # normal groups with fewer points make no static part
 UPRIGHT_NZ = 0.7  # normals with |n_z| below this face sideways (walls)
 PIECE_CELL_M = 0.02  # static parts are split into pieces connected at this voxel size
+# A static piece is split until its points lie this close to their plane: a piece that joins
+# two walls of a bin (through noisy normals at a corner) would otherwise hull the bin's
+# whole inside and take the objects' room.
+FLAT_MAX_M = 0.012
+FLAT_MAX_DEPTH = 6  # at most 2**6 flat pieces per normal group piece
 
 
 def occupied_cells(xy: np.ndarray, cell_m: float) -> np.ndarray:
@@ -115,6 +121,12 @@ def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
         return None
     if fill < RING_FILL or thinnest < WALL_MAX_THICK_M:
         return "container_wall"
+    # A bin whose floor segmented with its walls: the walls above the floor are the ring.
+    above = points_table[points_table[:, 2] > FLOOR_MAX_HEIGHT_M]
+    if len(above) >= 10 and len(above) < 0.9 * len(points_table):
+        fill, longest, _ = footprint_fill(above)
+        if fill < RING_FILL and longest >= CONTAINER_MIN_M:
+            return "container_wall"
     return None
 
 
@@ -188,7 +200,8 @@ def static_hulls(points_table: np.ndarray, normals_table: np.ndarray) -> list[np
     group = np.where(upright, sector, 8)
     hulls = []
     for g in range(9):
-        for piece in _pieces(np.flatnonzero(group == g), points_table):
+        for piece in (flat for p in _pieces(np.flatnonzero(group == g), points_table)
+                      for flat in _flat_pieces(p, points_table)):
             pts = points_table[piece]
             if len(pts) < STATIC_MIN_POINTS or (g == 8 and footprint_fill(pts)[0] < RING_FILL):
                 continue
@@ -220,6 +233,28 @@ def _pieces(idx: np.ndarray, points_table: np.ndarray) -> list[np.ndarray]:
     of_point = labels[tuple(keys.T)]
     pieces = [idx[of_point == k] for k in range(1, n + 1)]
     return sorted(pieces, key=lambda p: (-len(p), int(p[0])))
+
+
+def _flat_pieces(idx: np.ndarray, points_table: np.ndarray, depth: int = 0
+                 ) -> list[np.ndarray]:
+    """idx split in halves along its longest principal axis until each part's points lie
+    within FLAT_MAX_M of their least-squares plane (2nd-98th percentile spread); the points
+    more than FLAT_MAX_M / 2 off that plane are dropped from each part."""
+    pts = points_table[idx]
+    if len(idx) < STATIC_MIN_POINTS:
+        return [idx]
+    centred = pts - np.median(pts, axis=0)
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    across = centred @ axes[2]
+    if (np.percentile(across, 98) - np.percentile(across, 2) <= FLAT_MAX_M
+            or len(idx) < 2 * STATIC_MIN_POINTS or depth >= FLAT_MAX_DEPTH):
+        # The hull takes every point: drop the few far off the plane (flying pixels at
+        # depth edges), which would make a flat wall piece thick.
+        return [idx[np.abs(across - np.median(across)) <= FLAT_MAX_M / 2]]
+    along = centred @ axes[0]
+    cut = along <= np.median(along)
+    return (_flat_pieces(idx[cut], points_table, depth + 1)
+            + _flat_pieces(idx[~cut], points_table, depth + 1))
 
 
 def _thin_out(points: np.ndarray, cell_m: float = 0.01) -> np.ndarray:

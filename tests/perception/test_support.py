@@ -77,3 +77,28 @@ def test_ring_footprint_and_static_hulls():
     hulls = static_hulls(wall, np.tile([-1.0, 0.0, 0.0], (60, 1)))
     assert len(hulls) == 1
     assert hulls[0][:, 2].min() == 0.0 and np.ptp(hulls[0][:, 0]) >= 0.0099  # thickened
+
+
+def test_static_hulls_stay_flat_when_one_normal_group_joins_two_walls():
+    # Two parallel walls 0.2 m apart whose points all face -x (as noisy normals at a bin's
+    # corners do), joined by a strip along y: one piece, but its hull would fill the room
+    # between the walls.
+    rng = np.random.default_rng(0)
+    y = rng.uniform(0.0, 0.2, 400)
+    z = rng.uniform(0.01, 0.1, 400)
+    walls = np.c_[np.where(np.arange(400) % 2 == 0, 0.0, 0.2), y, z]
+    strip = np.c_[np.linspace(0.0, 0.2, 60), np.full(60, 0.2), np.full(60, 0.05)]
+    # A few flying pixels between the walls must not thicken a hull either.
+    flying = np.c_[rng.uniform(0.05, 0.15, 3), rng.uniform(0.0, 0.2, 3), np.full(3, 0.05)]
+    points = np.vstack([walls, strip, flying])
+    hulls = static_hulls(points, np.tile([-1.0, 0.0, 0.0], (len(points), 1)))
+    assert hulls
+    for hull in hulls:
+        x = hull[:, 0]
+        # Each hull hugs one wall (its thickening is 1 cm) or the strip's short stretch.
+        assert np.ptp(x) <= 0.05 or np.ptp(hull[:, 1]) <= 0.05
+    covered = np.zeros(3, bool)  # both walls keep a hull
+    for hull in hulls:
+        covered[0] |= np.ptp(hull[:, 0]) <= 0.03 and abs(np.median(hull[:, 0])) < 0.02
+        covered[1] |= np.ptp(hull[:, 0]) <= 0.03 and abs(np.median(hull[:, 0]) - 0.2) < 0.02
+    assert covered[0] and covered[1]

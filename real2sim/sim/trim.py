@@ -1,0 +1,151 @@
+"""Cut away completed volume where two collision hulls overlap deeply, instead of pushing.
+
+Two things the camera saw never interpenetrate, so where the hulls of two objects (or of an
+object and a static background part) overlap by more than TRIM_MIN_DEPTH_M, the overlap is made
+of completed, unseen volume: the back of one object's completion inside its neighbour, a bin
+wall thickened into the object leaning on it. Pushing the bodies apart (sim/overlap.py) then
+moves them centimetres from where the photo shows them. Here each deep pair of convex parts is
+cut at MuJoCo's contact: the plane through the contact point (midway between the two surfaces)
+normal to the contact normal; each part keeps its own side, so both stay convex and the photo's
+poses stay. Shallow overlaps are left to overlap resolution. Primitive colliders and the table
+are never cut (primitives fit the observed points; the table is exact).
+
+Mass properties are recomputed from the cut hulls at the object's density, so mass and
+collision geometry still agree. Visual meshes are not cut (they may overlap a little; only
+collision geometry is simulated).
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import mujoco
+import numpy as np
+import trimesh
+
+from real2sim.config import SceneConfig
+from real2sim.geometry.mass import hulls_mass_properties
+from real2sim.sim.overlap import add_static_collision
+from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.transforms import transform_points
+from real2sim.types import StaticPart, TablePlane
+
+TRIM_MIN_DEPTH_M = 0.003  # shallower overlaps are pushed apart instead (sim/overlap.py)
+TRIM_ROUNDS = 4  # a cut can expose another pair; each round cuts every deep pair once
+MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
+FLAG_TRIMMED = "trimmed_overlap"
+
+# A cut: (owner, part index, plane normal n, plane point p), both in the table frame; the part
+# keeps {x : n . (x - p) <= 0}. owner: ("object", i) or ("static", i).
+Cut = tuple[tuple[str, int], int, np.ndarray, np.ndarray]
+
+
+def _model(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence):
+    spec = new_scene_spec(cfg)
+    add_table(spec, table, objects, cfg, np.eye(4))
+    add_static_collision(spec, statics)
+    for obj in objects:
+        add_object_body(spec, obj, np.eye(4), with_visual=False)
+    return compile_spec(spec, where="trimming overlaps")
+
+
+def _owner(name: str, object_index: dict, static_index: dict):
+    """(owner, part index) of a collision geom name, or None (table, primitive, base)."""
+    stem, sep, part = name.rpartition("_collision_")
+    if not sep or not part.isdigit():
+        return None
+    if stem in object_index:
+        return ("object", object_index[stem]), int(part)
+    if stem in static_index:
+        return ("static", static_index[stem]), int(part)
+    return None
+
+
+def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence
+              ) -> list[Cut]:
+    """The cuts of every pair of convex parts overlapping deeper than TRIM_MIN_DEPTH_M (the
+    deepest contact of each pair), in contact order."""
+    model = _model(objects, table, cfg, statics)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    object_index = {obj.name: i for i, obj in enumerate(objects)}
+    static_index = {part.name: i for i, part in enumerate(statics)}
+    deepest: dict[tuple[int, int], mujoco.MjContact] = {}
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        key = (int(contact.geom1), int(contact.geom2))
+        if contact.dist < -TRIM_MIN_DEPTH_M and (
+                key not in deepest or contact.dist < deepest[key].dist):
+            deepest[key] = contact
+    cuts = []
+    for (g1, g2), contact in deepest.items():
+        owners = [_owner(model.geom(g).name, object_index, static_index) for g in (g1, g2)]
+        if None in owners:
+            continue
+        normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 towards geom2
+        point = np.asarray(contact.pos, dtype=float)
+        cuts.append((*owners[0], normal, point))
+        cuts.append((*owners[1], -normal, point))
+    return cuts
+
+
+def cut_hull(vertices: np.ndarray, normal: np.ndarray, point: np.ndarray
+             ) -> np.ndarray | None:
+    """The convex hull's vertices on the side n . (x - p) <= 0 (same frame), or None when
+    less than MIN_PART_VOLUME_M3 is left."""
+    hull = trimesh.convex.convex_hull(np.asarray(vertices, dtype=float))
+    kept = trimesh.intersections.slice_mesh_plane(hull, -normal, point, cap=True)
+    if kept is None or len(kept.vertices) < 4:
+        return None
+    kept = trimesh.convex.convex_hull(np.round(np.asarray(kept.vertices, dtype=float), 9))
+    if not kept.is_volume or kept.volume < MIN_PART_VOLUME_M3:  # a sliver: nothing to keep
+        return None
+    return np.round(np.asarray(kept.vertices, dtype=float), 9)
+
+
+def _apply_to_object(obj, cuts: list[Cut]):
+    """obj with its hulls cut (planes mapped into the body frame) and its mass recomputed."""
+    body_from_table = np.linalg.inv(obj.table_from_body)
+    parts = [np.asarray(p.vertices, dtype=float) for p in obj.geometry.collision_parts]
+    for _, k, normal, point in cuts:
+        if parts[k] is not None:
+            parts[k] = cut_hull(parts[k], body_from_table[:3, :3] @ normal,
+                                transform_points(body_from_table, point))
+    hulls = [trimesh.convex.convex_hull(p) for p in parts if p is not None]
+    if not hulls:  # nothing left: the overlap was the whole object; keep it, overlap pushes
+        return obj
+    mass = obj.geometry.mass
+    density = mass.mass / mass.volume_m3
+    geometry = dataclasses.replace(obj.geometry, collision_parts=hulls,
+                                   mass=hulls_mass_properties(hulls, density, obj.name))
+    return dataclasses.replace(obj, geometry=geometry,
+                               flags=sorted(set(obj.flags) | {FLAG_TRIMMED}))
+
+
+def _apply_to_static(part: StaticPart, cuts: list[Cut]) -> StaticPart:
+    hulls = list(part.hulls_table)
+    for _, k, normal, point in cuts:
+        if hulls[k] is not None:
+            hulls[k] = cut_hull(hulls[k], normal, point)
+    return dataclasses.replace(part, hulls_table=[h for h in hulls if h is not None])
+
+
+def trim_overlaps(objects: list, table: TablePlane, cfg: SceneConfig,
+                  statics: Sequence[StaticPart] = ()) -> tuple[list, list[StaticPart]]:
+    """(objects, statics) with every deep overlap of convex parts cut away (module docstring);
+    poses unchanged, table frame. Objects whose collider is a primitive are not cut."""
+    objects, statics = list(objects), list(statics)
+    for _ in range(TRIM_ROUNDS):
+        cuts = deep_cuts(objects, table, cfg, statics)
+        if not cuts:
+            break
+        for i, obj in enumerate(objects):
+            mine = [c for c in cuts if c[0] == ("object", i)]
+            if mine and obj.geometry.primitive is None:
+                objects[i] = _apply_to_object(obj, mine)
+        for i, part in enumerate(statics):
+            mine = [c for c in cuts if c[0] == ("static", i)]
+            if mine:
+                statics[i] = _apply_to_static(part, mine)
+    return objects, [part for part in statics if part.hulls_table]

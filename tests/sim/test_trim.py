@@ -1,0 +1,91 @@
+"""trim_overlaps: deep overlaps of completed hulls are cut away at the contact, poses kept."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from real2sim.config import SceneConfig
+from real2sim.sim.overlap import resolve_overlaps
+from real2sim.sim.trim import FLAG_TRIMMED, TRIM_MIN_DEPTH_M, cut_hull, trim_overlaps
+from real2sim.types import StaticPart
+
+from sim_scenes import example_scene, object_from_mesh
+from test_overlap import _box, _deepest_penetration, _pose
+
+CFG = SceneConfig()
+
+
+def _wall(x: float) -> StaticPart:
+    """A 2 cm thick wall standing on the table whose face is at x, beyond it along +x."""
+    corners = trimesh.creation.box((0.02, 0.3, 0.2)).vertices + [x + 0.01, 0.0, 0.1]
+    return StaticPart(name="static_00", reason="container_wall", hulls_table=[corners])
+
+
+def test_cut_hull_keeps_the_negative_side_and_drops_slivers():
+    cube = trimesh.creation.box((0.1, 0.1, 0.1)).vertices
+    kept = cut_hull(cube, np.array([1.0, 0.0, 0.0]), np.array([0.02, 0.0, 0.0]))
+    assert kept[:, 0].max() == pytest.approx(0.02)
+    assert kept[:, 0].min() == pytest.approx(-0.05)
+    assert trimesh.convex.convex_hull(kept).volume == pytest.approx(0.07 * 0.01, rel=1e-6)
+    assert cut_hull(cube, np.array([1.0, 0.0, 0.0]), np.array([-0.05 + 1e-7, 0.0, 0.0])) is None
+
+
+def test_deeply_overlapping_boxes_are_cut_apart_in_place():
+    table = example_scene()[0]
+    objects = [_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+               _box("object_01", (0.06, 0.06, 0.06), _pose(0.045, 0.01, 0.03, yaw=0.3))]
+    assert _deepest_penetration(objects) > 0.01
+    trimmed, statics = trim_overlaps(objects, table, CFG)
+    assert statics == []
+    assert _deepest_penetration(trimmed) <= TRIM_MIN_DEPTH_M
+    for before, after in zip(objects, trimmed):
+        assert np.array_equal(before.table_from_body, after.table_from_body)  # nothing moved
+        assert FLAG_TRIMMED in after.flags
+        assert after.geometry.mass.mass < before.geometry.mass.mass
+        # Mass still comes from the collision geometry actually written, at the same density.
+        volume = sum(p.volume for p in after.geometry.collision_parts)
+        assert after.geometry.mass.mass == pytest.approx(500.0 * volume, rel=1e-6)
+    # Pushing the cut boxes apart (what is left of the overlap) moves them by millimetres.
+    placed = resolve_overlaps(trimmed, table, CFG)
+    assert max(np.linalg.norm(o.overlap_shift_table) for o in placed) <= TRIM_MIN_DEPTH_M + 1e-3
+
+
+def test_shallow_overlap_is_left_to_overlap_resolution():
+    table = example_scene()[0]
+    objects = [_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+               _box("object_01", (0.06, 0.06, 0.06), _pose(0.0595, 0.0, 0.03))]
+    trimmed, _ = trim_overlaps(objects, table, CFG)
+    assert all(FLAG_TRIMMED not in o.flags for o in trimmed)
+    assert [o.geometry.mass.mass for o in trimmed] == [o.geometry.mass.mass for o in objects]
+
+
+def test_a_static_wall_gives_up_the_room_an_object_takes():
+    table = example_scene()[0]
+    box = _box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03))
+    wall = _wall(0.02)  # 1 cm into the box
+    trimmed, statics = trim_overlaps([box], table, CFG, [wall])
+    assert np.array_equal(trimmed[0].table_from_body, box.table_from_body)
+    # Both gave up half the overlap: the cut is at MuJoCo's contact point, midway.
+    assert np.asarray(statics[0].hulls_table[0])[:, 0].min() == pytest.approx(0.025, abs=1e-3)
+    box_x = trimmed[0].collision_vertices_table()[:, 0].max()
+    assert box_x == pytest.approx(0.025, abs=1e-3)
+
+
+def test_primitive_colliders_are_not_cut():
+    from dataclasses import replace
+
+    from real2sim.types import CollisionPrimitive
+
+    table = example_scene()[0]
+    a = _box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03))
+    primitive = CollisionPrimitive(kind="box", size=np.full(3, 0.03), pos_body=np.zeros(3),
+                                   rotation_body=np.eye(3), rms_m=0.0, observed_median_m=0.0,
+                                   volume_error=0.0, accepted=True)
+    a = replace(a, geometry=replace(a.geometry, primitive=primitive))
+    b = _box("object_01", (0.06, 0.06, 0.06), _pose(0.045, 0.0, 0.03))
+    trimmed, _ = trim_overlaps([a, b], table, CFG)
+    # A primitive fits the observed points: neither it nor the hull it overlaps is cut; the
+    # pair is pushed apart by overlap resolution instead.
+    assert [o.geometry for o in trimmed] == [a.geometry, b.geometry]

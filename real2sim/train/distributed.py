@@ -132,12 +132,13 @@ def is_first_process() -> bool:
     return os.environ.get("RANK", "0") == "0"
 
 
-def check_devices(devices: int, device_name: str) -> None:
-    """ConfigError unless `devices` processes can run on device_name."""
+def check_devices(devices: int, device_name: str, flag: str = "--devices") -> None:
+    """ConfigError unless `devices` processes of one machine can run on device_name (flag
+    names where the count came from)."""
     if devices < 1:
-        raise ConfigError(f"--devices {devices}: give 1 or more processes")
+        raise ConfigError(f"{flag} {devices}: give 1 or more processes")
     if backend_for(device_name) == "nccl" and devices > torch.cuda.device_count():
-        raise ConfigError(f"--devices {devices} with NCCL but {torch.cuda.device_count()} "
+        raise ConfigError(f"{flag} {devices} with NCCL but {torch.cuda.device_count()} "
                           "GPU(s) visible; use at most that many, or device = \"cpu\" (gloo)")
 
 
@@ -150,10 +151,14 @@ def launch_training(train_fn: Callable[..., Any], data_dir, cfg, out_dir, resume
         raise ConfigError(f"--devices {devices} but torchrun started {launched} processes; "
                           "leave --devices out under torchrun")
     if launched:
+        check_devices(int(os.environ.get("LOCAL_WORLD_SIZE", launched)), cfg.device,
+                      "torchrun --nproc_per_node")
+    else:
+        check_devices(devices, cfg.device)
+    share_of(cfg.batch_size, launched or devices, 0)  # before any process group forms
+    if launched:
         return run_in_group(train_fn, (data_dir, cfg, out_dir, resume), progress,
                             int(os.environ["LOCAL_RANK"]), init_method="env://")
-    check_devices(devices, cfg.device)
-    share_of(cfg.batch_size, devices, 0)  # before any process starts
     if devices == 1:
         return train_fn(data_dir, cfg, out_dir, resume=resume, progress=progress)
     return spawn_ranks(train_fn, (data_dir, cfg, out_dir, resume), progress, devices)

@@ -114,6 +114,7 @@ def test_collate_shapes_and_the_config_task(object_data, tmp_path):
     assert config_task("configs/small_cpu.toml") == ""
 
 
+@pytest.mark.slow  # spawns two ranks: ~10-20 s on a 2-core CPU
 def test_two_gloo_processes_train_the_completion_net_like_one(object_data, tmp_path):
     # tolerance: train/test_distributed.py's docstring (summation order of the gradient)
     cfg = tiny_train_cfg(steps=3, batch_size=4, checkpoint_every=3, val_fraction=0.5,

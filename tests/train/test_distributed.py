@@ -63,6 +63,7 @@ def test_shared_noise_gives_each_rank_the_single_process_rows():
     assert torch.equal(slots, torch.randn((4 * 3, 7), generator=gen())[6:])
 
 
+@pytest.mark.slow  # two spawned ranks twice: ~10 s on an idle 2-core CPU, 35 s when shared
 def test_two_gloo_processes_match_one_process_with_the_same_global_batch(
         tiny_data, tiny_cfg, tmp_path):
     cfg = dataclasses.replace(tiny_cfg, steps=3, batch_size=2, checkpoint_every=2)

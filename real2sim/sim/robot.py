@@ -91,7 +91,8 @@ def parse_robot_pose(text: str) -> tuple[float, float, float, float]:
 
 def load_robot_spec(path: str | Path) -> mujoco.MjSpec:
     """The robot's MjSpec, checked to compile on its own; InputFileError (one line) when the
-    file is missing, not MJCF or does not compile."""
+    file is missing, not MJCF or does not compile. Unnamed top bodies and keyframes get names
+    (`root_00`, `key_00`), so the prefix finds every robot body and a keyframe can be held."""
     path = Path(path)
     if not path.is_file():
         raise InputFileError(f"robot file {path} does not exist; pass the path of a robot's "
@@ -104,6 +105,10 @@ def load_robot_spec(path: str | Path) -> mujoco.MjSpec:
         raise InputFileError(f"robot file {path}: MuJoCo could not compile it ({message}); "
                              "check that it loads on its own, e.g. python -m mujoco.viewer "
                              f"--mjcf={path}") from None
+    for k, body in enumerate(spec.worldbody.bodies):
+        body.name = body.name or f"root_{k:02d}"
+    for k, key in enumerate(spec.keys):
+        key.name = key.name or f"key_{k:02d}"
     return spec
 
 
@@ -227,13 +232,6 @@ def move_robot_assets(parent: mujoco.MjSpec, robot: mujoco.MjSpec, prefix: str) 
         parent.compiler.texturedir = parent.compiler.meshdir
 
 
-def _name_root_bodies(robot: mujoco.MjSpec) -> None:
-    """An unnamed top body gets a name, so every robot body is found by the prefix."""
-    for k, body in enumerate(robot.worldbody.bodies):
-        if not body.name:
-            body.name = f"root_{k:02d}"
-
-
 def attach_robot(spec: mujoco.MjSpec, request: RobotRequest, scene_from_table: np.ndarray,
                  pose_table: tuple[float, float, float, float],
                  pose_source: str) -> RobotAttachment:
@@ -248,7 +246,6 @@ def attach_robot(spec: mujoco.MjSpec, request: RobotRequest, scene_from_table: n
         pose_table)
     dropped = align_options(spec, robot)
     move_robot_assets(spec, robot, request.prefix)
-    _name_root_bodies(robot)
     frame = spec.worldbody.add_frame(pos=scene_from_robot[:3, 3],
                                      quat=quat_from_matrix(scene_from_robot[:3, :3]))
     try:

@@ -221,3 +221,14 @@ def test_fixed_scene_stands_under_mujoco_default_options(scene_xml):
     record = default_options_check(scene_xml, dataclasses.replace(ValidationConfig()))
     assert record["passed"] and record["max_translation_m"] < 0.001, record
     assert math.isfinite(record["max_rotation_deg"])
+
+
+def test_unnamed_robot_bodies_and_keyframes_get_names(scene_xml, tmp_path):
+    robot = tmp_path / "pendulum.xml"
+    robot.write_text('<mujoco><worldbody><body pos="0 0 0.3"><joint axis="0 1 0"/><geom '
+                     'type="box" size="0.01 0.01 0.05"/></body></worldbody><keyframe>'
+                     '<key qpos="0.3"/></keyframe></mujoco>')
+    result = attach(scene_xml, tmp_path / "out", robot, pose=(0.2, -0.2, 0.0, 0.0))
+    assert result.record["keyframe"] == "key_00" and result.stability.passed
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "out" / "scene.xml"))
+    assert model.body("robot/root_00").id > 0 and model.key("robot/key_00").qpos[-1] == 0.3

@@ -232,3 +232,13 @@ def test_unnamed_robot_bodies_and_keyframes_get_names(scene_xml, tmp_path):
     assert result.record["keyframe"] == "key_00" and result.stability.passed
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "out" / "scene.xml"))
     assert model.body("robot/root_00").id > 0 and model.key("robot/key_00").qpos[-1] == 0.3
+
+
+def test_a_robot_with_a_free_base_is_held_and_not_measured(scene_xml, tmp_path):
+    robot = tmp_path / "drone.xml"  # floats 0.5 m above the table only while held
+    robot.write_text('<mujoco><worldbody><body name="hull" pos="0 0 0.5"><freejoint/>'
+                     '<geom type="box" size="0.05 0.05 0.02"/></body></worldbody></mujoco>')
+    result = attach(scene_xml, tmp_path / "out", robot, pose=(0.2, -0.2, 0.0, 0.0))
+    assert result.stability.passed and "robot/hull" not in result.stability.translation_m
+    let_go = check_stability(tmp_path / "out" / "scene.xml", ValidationConfig())
+    assert not let_go.passed and let_go.translation_m["robot/hull"] > 0.4

@@ -172,7 +172,7 @@ def _perceive_scene(scene, views: tuple[int, int], perceive_fn: PerceiveFn, cfg:
         start = time.perf_counter()
         try:
             # the view's images are read here (lazily), so a broken file lands in the record
-            perception = perceive_fn(frame_from_view(view), cfg)
+            perception = perceive_fn(frame_from_view(view, cfg.input), cfg)
         except Real2SimError as exc:
             record["error"] = f"view {v}: {type(exc).__name__}: {exc}"
             record["skipped"] = "perception_failed"

@@ -14,10 +14,11 @@ from typing import Callable
 
 import numpy as np
 
-from real2sim.config import BuildConfig, config_to_dict
+from real2sim.config import BuildConfig, InputConfig, config_to_dict
 from real2sim.errors import ConfigError, OutputError, Real2SimError
 from real2sim.eval.groups import summarise_groups
 from real2sim.eval.report import summarise_scenes
+from real2sim.io.frame import clip_depth_range
 from real2sim.io.json_format import format_json, json_ready
 from real2sim.eval.score import (BoxFitter, EvalConfig, PredObject, PredScene, make_gt_objects,
                                  score_failed_build, score_scene)
@@ -75,10 +76,13 @@ def map_build_to_gt(build, gt_from_cam: np.ndarray, total_s: float) -> PredScene
                      dict(build.timings_s), total_s)
 
 
-def frame_from_view(view) -> RGBDFrame:
-    """The build's input: a SynthView's images and intrinsics, without its extrinsics."""
-    return RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics,
-                     scene_from_cam=None)
+def frame_from_view(view, input_cfg: InputConfig | None = None) -> RGBDFrame:
+    """The build's input: a SynthView's images and intrinsics, without its extrinsics, and
+    its depth clipped to input_cfg's range (default InputConfig()) as `load_frame` clips a
+    depth file, so the scores are those of `real2sim build` on the view's files."""
+    cfg = InputConfig() if input_cfg is None else input_cfg
+    return RGBDFrame(color=view.color, depth_m=clip_depth_range(view.depth_m.copy(), cfg),
+                     intrinsics=view.intrinsics, scene_from_cam=None)
 
 
 def _pick_view(scene, view: int | str):
@@ -141,7 +145,7 @@ def evaluate_dataset(data_dir: str | Path, backends: list[str], view: int | str 
             seed = cfg.seed + 1000 * i  # the same samples for every backend of a scene
             start = time.perf_counter()
             try:
-                build = build_fn(frame_from_view(chosen), _backend_cfg(cfg, backend))
+                build = build_fn(frame_from_view(chosen, cfg.input), _backend_cfg(cfg, backend))
                 pred = map_build_to_gt(build, chosen.world_from_cam, time.perf_counter() - start)
                 record = score_scene(pred, gt, masks, eval_cfg, seed)
             except Real2SimError as exc:

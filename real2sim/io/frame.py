@@ -70,6 +70,14 @@ def _reduce_frame(color: np.ndarray, depth_m: np.ndarray, intr: CameraIntrinsics
             cropped.scaled(w, h))
 
 
+def clip_depth_range(depth_m: np.ndarray, cfg: InputConfig) -> np.ndarray:
+    """depth_m (H, W) metres with depth outside [cfg.min_depth_m, cfg.max_depth_m] set to 0
+    (invalid), in place; also what the evaluator applies to rendered views, so it scores the
+    input a build from files sees."""
+    depth_m[(depth_m < cfg.min_depth_m) | (depth_m > cfg.max_depth_m)] = 0.0
+    return depth_m
+
+
 def load_frame(color_path: str | Path, depth_path: str | Path, camera: str | None,
                extrinsics: str | None, cfg: InputConfig, depth_scale: float | None = None
                ) -> RGBDFrame:
@@ -101,7 +109,7 @@ def load_frame(color_path: str | Path, depth_path: str | Path, camera: str | Non
         raise InputFileError(
             f"{color_path} is {width}x{height} but {depth_path} is {depth_m.shape[1]}x"
             f"{depth_m.shape[0]}; colour and depth must be registered and the same size")
-    depth_m[(depth_m < cfg.min_depth_m) | (depth_m > cfg.max_depth_m)] = 0.0
+    depth_m = clip_depth_range(depth_m, cfg)
     valid_fraction = float((depth_m > 0).mean())
     if valid_fraction < MIN_VALID_FRACTION:
         raise DepthError(

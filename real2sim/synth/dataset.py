@@ -93,7 +93,9 @@ class SynthView:
         if raw.dtype != np.uint16 and raw.dtype != np.int32:
             raise DataError(f"{self.depth_path}: depth must be a 16-bit PNG, got {raw.dtype}; "
                             "regenerate the data set")
-        return (raw.astype(np.float32) * np.float32(self.depth_scale)).astype(np.float32)
+        # Scaled in float64 then rounded to float32, as io.images.load_depth does: the
+        # evaluator's frame must be bit-identical to what `real2sim build` reads from the file.
+        return (raw.astype(np.float64) * self.depth_scale).astype(np.float32)
 
     @cached_property
     def masks(self) -> np.ndarray:

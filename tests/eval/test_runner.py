@@ -147,6 +147,23 @@ def test_fake_view_is_sane(data_dir):
     assert view.depth_m.min() > 0.3
 
 
+def test_the_evaluated_frame_is_the_frame_a_build_from_the_files_sees(data_dir):
+    from real2sim.config import InputConfig
+    from real2sim.eval.runner import frame_from_view
+    from real2sim.io.frame import load_frame
+
+    view = load_dataset(data_dir).load_scene(0).views[0]
+    # A range that cuts the far table off, so clipping must happen the same way in both.
+    cfg = InputConfig(max_depth_m=float(np.percentile(view.depth_m, 50)))
+    evaluated = frame_from_view(view, cfg)
+    built = load_frame(view.color_path, view.depth_path, str(view.camera_path), None, cfg)
+    assert (evaluated.depth_m == 0).any()
+    assert np.array_equal(evaluated.depth_m, built.depth_m)
+    assert np.array_equal(evaluated.color, built.color)
+    assert evaluated.intrinsics == built.intrinsics
+    assert view.depth_m.max() > cfg.max_depth_m  # the view itself is left as read
+
+
 def test_perfect_build_scores_perfectly(data_dir, tmp_path):
     out = tmp_path / "eval.json"
     result = evaluate_dataset(data_dir, ["perfect"], out_json=out, build_fn=_make_build_fn(data_dir),

@@ -257,6 +257,12 @@ def _decompose_arrays(vertices: np.ndarray, faces: np.ndarray, cfg: Decompositio
     return [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts], flags
 
 
+def _submit_all(pool: ProcessPoolExecutor, meshes: list[trimesh.Trimesh], indices: list[int],
+                cfg: DecompositionConfig, names: list[str]) -> dict:
+    return {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
+                           np.asarray(meshes[i].faces), cfg, names[i]) for i in indices}
+
+
 def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
                    names: list[str] | None = None
                    ) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
@@ -281,9 +287,11 @@ def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
         for i in misses:
             results[i] = decompose_convex(meshes[i], cfg, names[i])
         return results
-    pool = start_decomposition_pool(cfg)
-    futures = {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
-                              np.asarray(meshes[i].faces), cfg, names[i]) for i in misses}
+    try:
+        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg, names)
+    except BrokenProcessPool:  # a worker died after the last build (e.g. killed): start over
+        _discard_pool(cfg)
+        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg, names)
     broken = False
     for i, future in futures.items():
         try:

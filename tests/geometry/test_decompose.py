@@ -126,3 +126,24 @@ def test_decompose_many_keeps_input_order(l_mesh, dec_cfg, monkeypatch):
     for (a, _), (b, _) in zip(results, again, strict=True):
         np.testing.assert_array_equal(np.vstack([p.vertices for p in a]),
                                       np.vstack([p.vertices for p in b]))
+
+
+def test_a_pool_whose_worker_died_between_builds_is_restarted(l_mesh, dec_cfg):
+    import os
+    import signal
+    import time
+
+    cfg = dataclasses.replace(dec_cfg, workers=2)
+    pool = decompose.start_decomposition_pool(cfg)
+    for future in [pool.submit(os.getpid) for _ in range(2)]:
+        future.result()
+    os.kill(next(iter(pool._processes)), signal.SIGKILL)  # as the OOM killer would
+    deadline = time.monotonic() + 30
+    while not pool._broken and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert pool._broken
+    boxes = [trimesh.creation.box((0.05, 0.04, 0.03)), l_mesh]
+    results = decompose_many(boxes, cfg)
+    assert [flags for _, flags in results] == [[], []]  # decomposed, not hull fallbacks
+    assert decompose._POOL[cfg.workers] is not pool
+    decompose._discard_pool(cfg)

@@ -60,11 +60,11 @@ def _peak_rss_mib() -> float:
 
 
 def make_record(name: str, status: str, *, objects: int | None = None,
-                validation: str | None = None, time_s: float = 0.0, error: str = "",
+                validation: str | None = None, time_s: float | None = 0.0, error: str = "",
                 exit_code: int = 0, peak_rss_mib: float | None = None) -> dict:
     """One row of batch.json / batch.csv (records.RECORD_FIELDS, in that order)."""
     return {"name": name, "status": status, "objects": objects, "validation": validation,
-            "time_s": round(time_s, 2), "error": error, "exit_code": exit_code,
+            "time_s": None if time_s is None else round(time_s, 2), "error": error, "exit_code": exit_code,
             "peak_rss_mib": peak_rss_mib}
 
 
@@ -72,6 +72,13 @@ def skipped_record(name: str, scene: dict) -> dict:
     """The record of a capture whose scene folder is already complete."""
     return make_record(name, "skipped", objects=len(scene["objects"]),
                        validation=validation_result(scene))
+
+
+def finished_record(name: str, scene: dict) -> dict:
+    """The record of a scene this run completed whose task result never arrived (it was
+    cancelled by an interruption after its folder was already in place); time unknown."""
+    return make_record(name, "ok", objects=len(scene["objects"]),
+                       validation=validation_result(scene), time_s=None)
 
 
 def failed_record(name: str, error: str, exit_code: int, time_s: float = 0.0) -> dict:

@@ -25,8 +25,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from real2sim.batch.inputs import Capture
-from real2sim.batch.job import (JobSettings, build_capture, failed_record, one_line,
-                                read_complete_scene, skipped_record)
+from real2sim.batch.job import (JobSettings, build_capture, failed_record, finished_record,
+                                one_line, read_complete_scene, skipped_record)
 from real2sim.batch.records import summarise, write_batch_records
 from real2sim.config import BuildConfig
 from real2sim.errors import ConfigError, OutputError
@@ -77,6 +77,19 @@ def plan_batch(captures: list[Capture], out_root: Path, overwrite: bool
         else:
             skipped.append(skipped_record(capture.name, scene))
     return skipped, todo
+
+
+def _finished_unrecorded(todo: list[Capture], records: list[dict], out_root: Path
+                         ) -> list[dict]:
+    """Records of scenes that were completed although their task's result was not collected
+    (an interruption cancelled the task while its folder was being moved into place)."""
+    recorded = {r["name"] for r in records}
+    found = []
+    for capture in todo:
+        scene = None if capture.name in recorded else read_complete_scene(out_root / capture.name)
+        if scene is not None:
+            found.append(finished_record(capture.name, scene))
+    return found
 
 
 @contextlib.contextmanager
@@ -240,6 +253,8 @@ def run_batch(captures: list[Capture], out_root: str | Path, cfg: BuildConfig,
     except BaseException as exc:
         if local:
             clean_stale_temps(out_root)  # the cancelled builds' temp folders
+        if not options.overwrite:  # with it, a complete folder may be the old scene
+            records += _finished_unrecorded(todo, records, out_root)
         # Ctrl-C, SIGTERM, or Ray failing mid-batch: keep the record of what finished (an
         # error before the first build, e.g. a bad --task-memory, writes nothing).
         if isinstance(exc, KeyboardInterrupt) or len(records) > skipped_count:

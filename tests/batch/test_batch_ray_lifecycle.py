@@ -1,0 +1,118 @@
+"""Ray's life cycle around a batch: a batch that starts Ray shuts it down (also when it is
+interrupted), a real Ctrl-C of `real2sim batch` keeps every finished scene and leaves no Ray
+process behind, and a plain `real2sim build` never imports ray."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from real2sim.batch.inputs import discover_captures
+from real2sim.batch.job import read_complete_scene
+from real2sim.batch.runner import BatchOptions, run_batch
+
+CLI = [sys.executable, "-c", "from real2sim_cli.main import run; run()"]
+
+
+@pytest.fixture(autouse=True)
+def no_ray_running():
+    import ray
+    assert not ray.is_initialized()
+    yield
+    assert not ray.is_initialized()
+
+
+def _assert_only_complete_scenes(out: Path) -> list[str]:
+    """Every visible folder of OUT is a complete scene; returns their names."""
+    folders = sorted(p.name for p in out.iterdir() if p.is_dir() and not p.name.startswith("."))
+    assert all(read_complete_scene(out / name) is not None for name in folders), folders
+    return folders
+
+
+def test_an_interrupted_batch_shuts_down_the_ray_it_started(tmp_path, make_capture, small_cfg,
+                                                            monkeypatch):
+    monkeypatch.setenv("REAL2SIM_CACHE_DIR", str(tmp_path / "cache"))
+    make_capture(tmp_path / "in" / "a_bad", corrupt=True)  # fails in a fraction of a second
+    for name in ("b", "c"):
+        make_capture(tmp_path / "in" / name)
+    out = tmp_path / "out"
+
+    def interrupt(record: dict) -> None:
+        raise KeyboardInterrupt  # as Ctrl-C would, in the middle of the batch
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(discover_captures(tmp_path / "in"), out, small_cfg, BatchOptions(workers=2),
+                  on_record=interrupt)
+    import ray
+    assert not ray.is_initialized()
+    document = json.loads((out / "batch.json").read_text())
+    assert document["summary"]["interrupted"] is True
+    listed = [c["name"] for c in document["captures"]]
+    assert listed  # at least the record the interruption came after (a_bad's, nearly always)
+    assert all(c["exit_code"] == 3 for c in document["captures"] if c["status"] == "failed")
+    # b may have been cancelled mid-build: then there is no b folder, never half of one; a
+    # scene completed just before the cancel is listed all the same (resume:
+    # test_batch_runner.py).
+    assert set(_assert_only_complete_scenes(out)) <= set(listed)
+
+
+def _wait_for(condition, what: str, limit_s: float = 300.0) -> None:
+    # A guard against a hang, not a timing assertion.
+    deadline = time.monotonic() + limit_s
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"gave up waiting for {what}")
+        time.sleep(0.2)
+
+
+def test_ctrl_c_keeps_finished_scenes_and_leaves_no_ray_process(tmp_path, make_capture,
+                                                                small_config):
+    for name in ("a", "b", "c", "d", "e", "f"):
+        make_capture(tmp_path / "in" / name)
+    out = tmp_path / "out"
+    env = {**os.environ, "REAL2SIM_CACHE_DIR": str(tmp_path / "cache")}
+    process = subprocess.Popen(
+        [*CLI, "batch", str(tmp_path / "in"), "--out", str(out), "--fast", "--config",
+         str(small_config), "--workers", "1", "--quiet"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: (out / "a").is_dir() or process.poll() is not None, "scene a")
+        ray_processes = psutil.Process(process.pid).children(recursive=True)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr and "rerun the same command" in stderr
+    assert "Traceback" not in stderr
+    assert ray_processes, "the batch started no Ray processes"
+    _, alive = psutil.wait_procs(ray_processes, timeout=30)
+    assert not alive, [p.info for p in alive]
+    finished = _assert_only_complete_scenes(out)
+    assert "a" in finished and len(finished) < 6
+    document = json.loads((out / "batch.json").read_text())
+    assert document["summary"]["interrupted"] is True
+    assert [c["name"] for c in document["captures"] if c["status"] == "ok"] == finished
+
+
+def test_a_plain_build_does_not_import_ray(tmp_path, make_capture, small_config):
+    capture = make_capture(tmp_path / "in")
+    probe = ("import sys\n"
+             "from real2sim_cli.main import run\n"
+             "try:\n    run()\nexcept SystemExit as exc:\n    code = exc.code\n"
+             "print('RAY' if 'ray' in sys.modules else 'NO_RAY', code)\n")
+    result = subprocess.run(
+        [sys.executable, "-c", probe, "build", str(capture / "color.png"),
+         str(capture / "depth.png"), "--out", str(tmp_path / "out"), "--fast", "--config",
+         str(small_config), "--quiet"],
+        env={**os.environ, "REAL2SIM_CACHE_DIR": str(tmp_path / "cache")},
+        capture_output=True, text=True, timeout=300)
+    assert result.stdout.split()[-2:] == ["NO_RAY", "0"], result.stdout + result.stderr

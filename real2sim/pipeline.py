@@ -122,9 +122,8 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     from real2sim.geometry.object import build_objects_geometry
     from real2sim.sim.scene import SceneObject
     from real2sim.sim.stability import check_stability
-    from real2sim.sim.drop import drop_unsupported
+    from real2sim.sim.placement import prepare_contacts
     from real2sim.sim.trim import trim_overlaps
-    from real2sim.sim.support import add_footprint_bases, infer_supports
     from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
 
@@ -163,18 +162,14 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                         else scene_from_table_frame(frame, perception.table))
     points_table = [o.points_table for o in perception.objects]
 
-    def supports_and_bases(placed: list) -> list:
-        args = (perception.table, cfg.scene, perception.statics)
-        placed, dropped = drop_unsupported(infer_supports(placed, *args), *args)
-        if dropped:
-            placed = infer_supports(placed, *args)
-        return add_footprint_bases(placed, points_table)
+    prepare = functools.partial(prepare_contacts, table=perception.table, cfg=cfg.scene,
+                                statics=perception.statics, points_table=points_table)
 
     write = functools.partial(place_and_write_scene, perception.table,
                               intrinsics=frame.intrinsics,
                               table_from_cam=perception.table.table_from_cam, cfg=cfg.scene,
                               out_dir=out_dir, scene_from_table=scene_from_table,
-                              prepare=supports_and_bases, statics=perception.statics)
+                              prepare=prepare, statics=perception.statics)
     with timer.stage("mjcf"):
         xml_path, objects = write(objects=objects)
     with timer.stage("validation"):

@@ -28,6 +28,8 @@ class SceneObject:
     friction: sliding friction of its collision geoms, or None for SceneConfig.friction.
     base_part: a thin convex prism (body frame) on the table at the observed footprint
         (sim/support.py), or None.
+    pads: support pads, thin convex prisms (body frame, collision only, no mass) that widen its
+        top under an object resting on it (sim/pads.py).
     support: what it rests on: ["table"], object names, static part names; [] when unknown.
     touching: bodies it touches sideways (it may lean on them), sim/support.py.
     repair_table: (translation m, rotation deg) of the bounded repair from the photographed
@@ -42,6 +44,7 @@ class SceneObject:
     overlap_shift_table: np.ndarray = field(default_factory=lambda: np.zeros(3))
     friction: float | None = None
     base_part: object | None = None
+    pads: list = field(default_factory=list)
     support: list[str] = field(default_factory=list)
     touching: list[str] = field(default_factory=list)
     repair_table: tuple[float, float] = (0.0, 0.0)
@@ -52,6 +55,8 @@ class SceneObject:
         parts = [np.asarray(p.vertices, dtype=float) for p in self.geometry.collision_parts]
         if with_base and self.base_part is not None:
             parts.append(np.asarray(self.base_part.vertices, dtype=float))
+        if with_base:
+            parts.extend(np.asarray(pad.vertices, dtype=float) for pad in self.pads)
         if not parts:
             return np.zeros((0, 3))
         verts_body = np.concatenate(parts, axis=0)

@@ -175,7 +175,8 @@ def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.
 
 def _add_collision_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: SceneObject) -> None:
     """The object's primitive (`<name>_collision`) or its hulls (`<name>_collision_NN`), plus
-    its footprint base (`<name>_base`) when it has one; per-object friction when set."""
+    its footprint base (`<name>_base`) and support pads (`<name>_pad_NN`) when it has them;
+    per-object friction when set."""
     collision = spec.find_default("collision")
     friction = {} if obj.friction is None else {
         "friction": [obj.friction, *collision.geom.friction[1:]]}
@@ -200,6 +201,11 @@ def _add_collision_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody, obj: SceneOb
         # The base carries no mass: the inertial comes from the collision geometry above.
         body.add_geom(collision, name=f"{obj.name}_base", type=mujoco.mjtGeom.mjGEOM_MESH,
                       meshname=f"{obj.name}_base", density=0.0, **friction)
+    for k, pad in enumerate(obj.pads):  # massless too (sim/pads.py)
+        name = f"{obj.name}_pad_{k:02d}"
+        _add_mesh(spec, name, pad)
+        body.add_geom(collision, name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
+                      density=0.0, **friction)
 
 
 def add_input_camera(spec: mujoco.MjSpec, intrinsics: CameraIntrinsics,

@@ -44,7 +44,7 @@ TABLE_GAP_M = 0.003  # an object this close to the table top rests on it
 VERTICAL_NORMAL_Z = 0.7  # as sim/overlap.py: |n_z| above this is resting on, below it leaning
 
 
-def _outline(points_xy: np.ndarray) -> np.ndarray | None:
+def convex_outline(points_xy: np.ndarray) -> np.ndarray | None:
     """(P, 2) convex hull vertices of 2D points, or None when they span no area."""
     if len(points_xy) < 3:
         return None
@@ -55,7 +55,7 @@ def _outline(points_xy: np.ndarray) -> np.ndarray | None:
     return points_xy[hull.vertices]
 
 
-def _inside(outline: np.ndarray, point: np.ndarray, margin: float) -> bool:
+def point_inside(outline: np.ndarray, point: np.ndarray, margin: float) -> bool:
     """Whether `point` (2,) lies inside the convex `outline` (P, 2) by at least `margin`."""
     hull = ConvexHull(outline)
     # equations: (F, 3) with n . x + d <= 0 inside, n unit
@@ -78,15 +78,15 @@ def footprint_base(obj: SceneObject, points_table: np.ndarray,
     near = [verts[verts[:, 2] <= bottom + BOTTOM_BAND_M, :2]]
     if len(points_table):
         near.append(points_table[points_table[:, 2] <= OBSERVED_BAND_M, :2])
-    outline = _outline(np.concatenate(near, axis=0))
+    outline = convex_outline(np.concatenate(near, axis=0))
     if outline is None:
         return None, False
     com_xy = transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))[:2]
-    extended = may_extend and not _inside(outline, com_xy, COM_MARGIN_M)
+    extended = may_extend and not point_inside(outline, com_xy, COM_MARGIN_M)
     if extended:
         angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
         disc = com_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        outline = _outline(np.concatenate([outline, disc], axis=0))
+        outline = convex_outline(np.concatenate([outline, disc], axis=0))
     prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
                                   for z in (bottom, bottom + BASE_THICKNESS_M)], axis=0)
     prism_body = transform_points(np.linalg.inv(obj.table_from_body), prism_table)

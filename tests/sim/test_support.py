@@ -3,15 +3,18 @@ leaning on a mug, a box on a box, a cylinder lying on its side, a drill-like nar
 from __future__ import annotations
 
 import dataclasses
+import functools
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import trimesh
 
 from real2sim.config import CollisionConfig, SceneConfig, ValidationConfig
 from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
+from real2sim.sim.placement import prepare_contacts
 from real2sim.sim.overlap import add_static_collision, resolve_overlaps
-from real2sim.sim.spec import add_object_body, add_table, new_scene_spec
+from real2sim.sim.spec import add_object_body, add_table, build_spec, new_scene_spec
 from real2sim.sim.stability import check_stability
 from real2sim.sim.support import (FLAG_FOOTPRINT_EXTENDED, add_footprint_bases, infer_supports,
                                   support_order)
@@ -32,13 +35,12 @@ def _pose(x=0.0, y=0.0, z=0.0, about_y_rad=0.0, about_own_z_rad=0.0) -> np.ndarr
 
 
 def _build(tmp_path, objects, points=None):
-    """Place, infer supports, add bases, write and validate, as the pipeline does."""
+    """Place, prepare contacts (supports, drops, bases, pads), write and validate, as the
+    pipeline does."""
     table, _, intrinsics, cam = example_scene()
     points = points or [np.zeros((0, 3))] * len(objects)
-
-    def prepare(placed):
-        return add_footprint_bases(infer_supports(placed, table, SceneConfig()), points)
-
+    prepare = functools.partial(prepare_contacts, table=table, cfg=SceneConfig(), statics=(),
+                                points_table=points)
     xml, placed = place_and_write_scene(table, objects, intrinsics, cam, SceneConfig(), tmp_path,
                                         prepare=prepare)
     return check_stability(xml, CFG), placed
@@ -54,6 +56,39 @@ def test_box_on_box_stays_stacked_and_the_graph_says_so(tmp_path):
     assert report.passed, report
     assert [o.support for o in placed] == [["object_01"], ["table"]]
     assert support_order(placed) == ["object_01", "object_00"]
+
+
+def test_long_box_on_a_box_whose_top_was_seen_too_small_stays_stacked(tmp_path):
+    # The upper box hid the lower one's top: its completion is 4 cm narrower than the box the
+    # upper one lies on, and the upper's centre of mass is over air. A support pad holds it.
+    upper = object_from_mesh("object_00", trimesh.creation.box((0.175, 0.09, 0.04)),
+                             _pose(-0.045, 0.0, 0.0605), 500.0, RGBA)
+    lower = object_from_mesh("object_01", trimesh.creation.box((0.05, 0.08, 0.04)),
+                             _pose(z=0.02), 500.0, RGBA)
+    report, placed = _build(tmp_path, [upper, lower])
+    assert report.passed, report
+    assert len(placed[1].pads) == 1 and "support_pad" in placed[1].flags
+    assert placed[0].pads == [] and placed[1].geometry.mass == lower.geometry.mass
+    # The pad lies under the upper box: its top at the upper box's bottom, its outline
+    # reaching the upper box's centre of mass.
+    pad_table = placed[1].collision_vertices_table()[-len(placed[1].pads[0].vertices):]
+    assert pad_table[:, 2].max() == pytest.approx(placed[0].collision_vertices_table()[:, 2].min(),
+                                                  abs=1e-6)
+    assert pad_table[:, 0].min() < placed[0].table_from_body[0, 3] - 0.005
+    # Without the pad the same scene tips the upper box off.
+    bare = [dataclasses.replace(o, pads=[]) for o in placed]
+    table, _, intrinsics, cam = example_scene()
+    spec = build_spec(table, bare, intrinsics, cam, SceneConfig())
+    assert not check_stability(write_scene(spec, tmp_path / "bare"), CFG).passed
+
+
+def test_a_box_well_inside_the_top_below_gets_no_pad(tmp_path):
+    upper = object_from_mesh("object_00", trimesh.creation.box((0.04, 0.04, 0.04)),
+                             _pose(0.0, 0.0, 0.0605), 500.0, RGBA)
+    lower = object_from_mesh("object_01", trimesh.creation.box((0.1, 0.08, 0.04)),
+                             _pose(z=0.02), 500.0, RGBA)
+    report, placed = _build(tmp_path, [upper, lower])
+    assert report.passed and [o.pads for o in placed] == [[], []]
 
 
 def test_box_leaning_on_a_mug_stays_leaning(tmp_path):

@@ -20,8 +20,7 @@ import mujoco
 import numpy as np
 
 from real2sim.config import SceneConfig
-from real2sim.sim.overlap import add_static_collision
-from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.sim.overlap import collision_model
 from real2sim.sim.support import VERTICAL_NORMAL_Z
 from real2sim.types import TablePlane
 
@@ -79,17 +78,6 @@ def _drop_distance(model: mujoco.MjModel, data: mujoco.MjData, body: int, adr: i
     return found
 
 
-def _collision_model(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence):
-    spec = new_scene_spec(cfg)
-    add_table(spec, table, objects, cfg, np.eye(4))
-    add_static_collision(spec, statics)
-    for obj in objects:
-        add_object_body(spec, obj, np.eye(4), with_visual=False)
-    model = compile_spec(spec, where="dropping unsupported objects")
-    model.geom_margin[:] = DROP_STEP_M  # report contacts just before they touch
-    return model
-
-
 def drop_unsupported(objects: list, table: TablePlane, cfg: SceneConfig,
                      statics: Sequence = ()) -> tuple[list, bool]:
     """(copies of `objects` with each one that needs_drop lowered onto what is below it, or
@@ -98,7 +86,8 @@ def drop_unsupported(objects: list, table: TablePlane, cfg: SceneConfig,
     todo = [i for i, obj in enumerate(objects) if needs_drop(obj)]
     if not todo:
         return list(objects), False
-    model = _collision_model(objects, table, cfg, statics)
+    model = collision_model(objects, table, cfg, statics, where="dropping unsupported objects")
+    model.geom_margin[:] = DROP_STEP_M  # report contacts just before they touch
     data = mujoco.MjData(model)
     bodies = [model.body(obj.name).id for obj in objects]
     joints = [model.jnt_qposadr[model.body_jntadr[b]] for b in bodies]

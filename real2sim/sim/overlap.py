@@ -50,14 +50,17 @@ def add_static_collision(spec: mujoco.MjSpec, statics: Sequence) -> None:
                                     type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name)
 
 
-def _collision_model(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
-                     statics: Sequence = ()) -> mujoco.MjModel:
+def collision_model(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
+                    statics: Sequence = (), where: str = "overlap resolution") -> mujoco.MjModel:
+    """The table, static parts and objects (free bodies at their poses, collision geoms only)
+    in the table frame: the model every placement step queries with mj_collision. where:
+    named in a compile error."""
     spec = new_scene_spec(cfg)
     add_table(spec, table, objects, cfg, np.eye(4))
     add_static_collision(spec, statics)  # fixed, like the table
     for obj in objects:
         add_object_body(spec, obj, np.eye(4), with_visual=False)
-    return compile_spec(spec, where="overlap resolution")
+    return compile_spec(spec, where=where)
 
 
 def _deepest_pairs(model: mujoco.MjModel, data: mujoco.MjData,
@@ -112,7 +115,7 @@ class _Placement:
     @classmethod
     def build(cls, objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
               statics: Sequence = ()) -> "_Placement":
-        model = _collision_model(objects, table, cfg, statics)
+        model = collision_model(objects, table, cfg, statics)
         body_ids = [model.body(obj.name).id for obj in objects]
         start = np.array([obj.table_from_body[:3, 3] for obj in objects], dtype=float)
         n = len(objects)

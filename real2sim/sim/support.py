@@ -28,8 +28,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import SceneConfig
 from real2sim.sim.scene import SceneObject
-from real2sim.sim.overlap import add_static_collision
-from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
 from real2sim.types import TablePlane
 
@@ -116,12 +115,7 @@ def add_footprint_bases(objects: list[SceneObject],
 def _contacts(objects: list[SceneObject], table: TablePlane, cfg: SceneConfig,
               statics: Sequence):
     """(model, data) after one mj_collision of the objects as placed, margins CONTACT_GAP_M."""
-    spec = new_scene_spec(cfg)
-    add_table(spec, table, objects, cfg, np.eye(4))
-    add_static_collision(spec, statics)
-    for obj in objects:
-        add_object_body(spec, obj, np.eye(4), with_visual=False)
-    model = compile_spec(spec, where="support graph")
+    model = collision_model(objects, table, cfg, statics, where="support graph")
     model.geom_margin[:] = CONTACT_GAP_M
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)

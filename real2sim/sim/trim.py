@@ -25,8 +25,7 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.geometry.mass import hulls_mass_properties
-from real2sim.sim.overlap import add_static_collision
-from real2sim.sim.spec import add_object_body, add_table, compile_spec, new_scene_spec
+from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
 from real2sim.types import StaticPart, TablePlane
 
@@ -38,15 +37,6 @@ FLAG_TRIMMED = "trimmed_overlap"
 # A cut: (owner, part index, plane normal n, plane point p), both in the table frame; the part
 # keeps {x : n . (x - p) <= 0}. owner: ("object", i) or ("static", i).
 Cut = tuple[tuple[str, int], int, np.ndarray, np.ndarray]
-
-
-def _model(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence):
-    spec = new_scene_spec(cfg)
-    add_table(spec, table, objects, cfg, np.eye(4))
-    add_static_collision(spec, statics)
-    for obj in objects:
-        add_object_body(spec, obj, np.eye(4), with_visual=False)
-    return compile_spec(spec, where="trimming overlaps")
 
 
 def _owner(name: str, object_index: dict, static_index: dict):
@@ -65,7 +55,7 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
               ) -> list[Cut]:
     """The cuts of every pair of convex parts overlapping deeper than TRIM_MIN_DEPTH_M (the
     deepest contact of each pair), in contact order."""
-    model = _model(objects, table, cfg, statics)
+    model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     mujoco.mj_collision(model, data)

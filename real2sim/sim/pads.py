@@ -8,7 +8,9 @@ a thin convex prism (PAD_THICKNESS_M, collision only, no mass, `<name>_pad_NN`) 
 at the upper object's lowest collision point and whose outline is the convex hull of the lower
 object's top (its collision vertices within TOP_BAND_M of that height) and a disc of
 2 * COM_MARGIN_M around the upper object's centre of mass. Only when the centre of mass does
-not already lie over that top by COM_MARGIN_M; an object resting on several objects is
+not already lie over that top by COM_MARGIN_M. The upper object first gets a footprint base at
+its own lowest point (sim/support.py; unless it has one), so flat meets flat instead of a
+completed bulge rocking on the pad. An object resting on several objects is
 left alone (their tops together may hold it). The lower object's footprint base is then widened
 to the pair's common centre of mass when that lies outside it (widen_base), or the pad would
 only move the tipping down one level.
@@ -21,7 +23,7 @@ import numpy as np
 import trimesh
 
 from real2sim.sim.scene import SceneObject
-from real2sim.sim.support import COM_MARGIN_M, convex_outline, point_inside
+from real2sim.sim.support import COM_MARGIN_M, convex_outline, footprint_base, point_inside
 from real2sim.transforms import transform_points
 
 PAD_THICKNESS_M = 0.002  # the prism's height
@@ -86,7 +88,12 @@ def add_support_pads(objects: list[SceneObject]) -> list[SceneObject]:
         below = [s for s in upper.support if s in by_name and s not in upper.touching]
         if len(below) != 1 or "table" in upper.support:
             continue
-        i = by_name[below[0]]
+        i, j = by_name[below[0]], by_name[upper.name]
+        if out[j].base_part is None:  # a flat bottom, or it rocks on its completed bulge
+            base, _ = footprint_base(out[j], np.zeros((0, 3)), may_extend=not upper.touching,
+                                     on_table=False)
+            out[j] = dataclasses.replace(out[j], base_part=base)
+        upper = out[j]
         pad = support_pad(out[i], upper)
         if pad is not None:
             padded = dataclasses.replace(out[i], pads=[*out[i].pads, pad],

@@ -62,16 +62,18 @@ def point_inside(outline: np.ndarray, point: np.ndarray, margin: float) -> bool:
 
 
 def footprint_base(obj: SceneObject, points_table: np.ndarray,
-                   may_extend: bool = True) -> tuple[object | None, bool]:
+                   may_extend: bool = True, on_table: bool = True) -> tuple[object | None, bool]:
     """(prism trimesh in the body frame, whether the outline was widened to the centre of mass),
     or (None, False) when the object does not stand on the table or has no outline.
 
     points_table: (N, 3) the object's observed points, table frame, metres.
     may_extend: widen the outline to an outside centre of mass (not for an object that touches
         another: it may lean on it, and a base under its centre would prop it up instead).
+    on_table: False for an object resting on another (sim/pads.py): the base lies at its own
+        lowest point, wherever that is.
     """
     verts = obj.collision_vertices_table(with_base=False)
-    if not len(verts) or verts[:, 2].min() > ON_TABLE_MAX_M:
+    if not len(verts) or (on_table and verts[:, 2].min() > ON_TABLE_MAX_M):
         return None, False
     bottom = verts[:, 2].min()
     near = [verts[verts[:, 2] <= bottom + BOTTOM_BAND_M, :2]]

@@ -79,15 +79,18 @@ def footprint_base(obj: SceneObject, points_table: np.ndarray,
     near = [verts[verts[:, 2] <= bottom + BOTTOM_BAND_M, :2]]
     if len(points_table):
         near.append(points_table[points_table[:, 2] <= OBSERVED_BAND_M, :2])
-    outline = convex_outline(np.concatenate(near, axis=0))
-    if outline is None:
-        return None, False
+    near = np.concatenate(near, axis=0)
+    outline = convex_outline(near)
     com_xy = transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))[:2]
-    extended = may_extend and not point_inside(outline, com_xy, COM_MARGIN_M)
+    # A bottom that is a line (a faceted can lying on its side) spans no outline: the disc
+    # around the centre of mass gives it one.
+    extended = may_extend and (outline is None or not point_inside(outline, com_xy, COM_MARGIN_M))
     if extended:
         angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
         disc = com_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        outline = convex_outline(np.concatenate([outline, disc], axis=0))
+        outline = convex_outline(np.concatenate([near, disc], axis=0))
+    if outline is None:
+        return None, False
     prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
                                   for z in (bottom, bottom + BASE_THICKNESS_M)], axis=0)
     prism_body = transform_points(np.linalg.inv(obj.table_from_body), prism_table)

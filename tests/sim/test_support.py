@@ -120,6 +120,21 @@ def test_cylinder_lying_on_its_side_does_not_roll(tmp_path):
     assert report.translation_m["object_00"] < 1e-3
 
 
+def test_mesh_cylinder_lying_on_a_box_gets_a_flat_base_and_stays(tmp_path):
+    # A can completed as hulls (no primitive) lying across a box: a faceted round bottom on a
+    # flat top rolls unless the can gets a base at its own lowest point.
+    can = object_from_mesh("object_00", trimesh.creation.cylinder(0.03, 0.12, sections=12),
+                           _pose(0.0, 0.0, 0.04 + 0.03, about_y_rad=np.pi / 2), 500.0, RGBA)
+    box = object_from_mesh("object_01", trimesh.creation.box((0.14, 0.1, 0.04)),
+                           _pose(z=0.02), 500.0, RGBA)
+    report, placed = _build(tmp_path, [can, box])
+    assert placed[0].support == ["object_01"] and placed[0].base_part is not None
+    base_bottom = placed[0].collision_vertices_table()[:, 2].min()
+    assert base_bottom == pytest.approx(placed[0].collision_vertices_table(with_base=False)[:, 2]
+                                        .min(), abs=1e-6)
+    assert report.passed, report
+
+
 def test_drill_like_narrow_completed_base_stands(tmp_path):
     post = trimesh.creation.box((0.02, 0.02, 0.12))
     post.apply_translation([0.0, 0.0, 0.06])

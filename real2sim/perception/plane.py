@@ -6,7 +6,6 @@ the optical axis meets the table, x along the camera's x projected on the table.
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 from scipy import ndimage
 
 from real2sim.config import PerceptionConfig
@@ -35,21 +34,41 @@ def fit_plane_lstsq(points: np.ndarray) -> np.ndarray:
     return np.array([*normal, d])
 
 
-def fit_plane_ransac(points: np.ndarray, distance_m: float, iterations: int,
-                     seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The plane holding most of (N, 3) points (N >= 3), by open3d's RANSAC on 3-point samples.
+RANSAC_CHUNK = 64  # candidate planes scored at once: (N, 64) distances, ~10 MB at N = 20000
 
-    Returns plane (4,) a, b, c, d (unit normal, sign as open3d gives it) and inlier_ids (I,)
-    int64 indices of the points within distance_m of it. seed: reseeds open3d's global
-    generator first; None continues its current stream (fit_support_plane seeds once for
-    all its candidates). The one RANSAC plane of the project: also the training data's
+
+def fit_plane_ransac(points: np.ndarray, distance_m: float, iterations: int,
+                     rng: np.random.Generator | int | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The plane holding most of (N, 3) points (N >= 3), by RANSAC on 3-point samples.
+
+    Returns plane (4,) a, b, c, d (unit normal, either sign) and inlier_ids (I,) int64 indices
+    of the points within distance_m of it. rng: a numpy Generator (fit_support_plane draws all
+    its candidates from one) or a seed. Our own numpy RANSAC rather than open3d's
+    segment_plane: that one runs its iterations on several threads and, seeded or not, may
+    return another plane from run to run, which made whole builds differ. Ties go to the
+    first sample drawn. The one RANSAC plane of the project: also the training data's
     table-height estimate (train/data.py).
     """
-    if seed is not None:
-        o3d.utility.random.seed(seed)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
-    plane, inlier_ids = pcd.segment_plane(distance_m, 3, iterations)
-    return np.asarray(plane, dtype=np.float64), np.asarray(inlier_ids, np.int64)
+    pts = np.asarray(points, dtype=np.float64)
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    a, b, c = (pts[i] for i in rng.integers(0, len(pts), size=(3, iterations)))
+    normals = np.cross(b - a, c - a)  # (iterations, 3)
+    length = np.linalg.norm(normals, axis=1)
+    valid = length > 1e-12  # a repeated or collinear sample spans no plane
+    normals[valid] /= length[valid, None]
+    offsets = -np.einsum("ij,ij->i", normals, a)
+    best, best_count = 0, -1
+    for start in range(0, iterations, RANSAC_CHUNK):
+        sl = slice(start, start + RANSAC_CHUNK)
+        counts = (np.abs(pts @ normals[sl].T + offsets[sl]) < distance_m).sum(axis=0)
+        counts[~valid[sl]] = -1
+        k = int(np.argmax(counts))
+        if counts[k] > best_count:
+            best, best_count = start + k, int(counts[k])
+    plane = np.array([*normals[best], offsets[best]])
+    inlier_ids = np.flatnonzero(np.abs(pts @ plane[:3] + plane[3]) < distance_m)
+    return plane, inlier_ids.astype(np.int64)
 
 
 def plane_pixels(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGBDFrame
@@ -142,12 +161,13 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
                               "(--depth-scale).")
     remaining, _ = voxelize_points(points_cam, cfg.voxel_size_m)
     remaining = remaining[::max(1, -(-len(remaining) // MAX_RANSAC_POINTS))]
-    o3d.utility.random.seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
     best, best_score, seen = None, 0.0, []
     for _ in range(cfg.plane_candidates):
         if len(remaining) < 3:
             break
-        _, inlier_ids = fit_plane_ransac(remaining, cfg.plane_distance_m, cfg.plane_iterations)
+        _, inlier_ids = fit_plane_ransac(remaining, cfg.plane_distance_m, cfg.plane_iterations,
+                                         rng)
         if len(inlier_ids) < 3:
             break
         plane = fit_plane_lstsq(remaining[inlier_ids])

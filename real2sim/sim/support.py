@@ -97,10 +97,18 @@ def footprint_base(obj: SceneObject, points_table: np.ndarray,
     return trimesh.convex.convex_hull(np.round(prism_body, 7)), extended
 
 
+def rests_on_static(obj: SceneObject) -> bool:
+    """Something static holds it from below: a static part among its supports that it does
+    not only lean on (infer_supports lists what it touches when nothing is below it)."""
+    return (any(s.startswith("static_") for s in obj.support)
+            and set(obj.support) != set(obj.touching))
+
+
 def add_footprint_bases(objects: list[SceneObject],
                         points_table: list[np.ndarray]) -> list[SceneObject]:
     """Copies of `objects` with a footprint base (base_part) for each object standing on the
-    table whose collision geometry is not a box (a box already stands on a flat face); run
+    table, or resting on a static part (a bin floor), whose collision geometry is not a box
+    (a box already stands on a flat face); run
     infer_supports first (an object touching another gets no centre-of-mass widening).
 
     points_table: one (N, 3) observed point array per object, table frame, metres."""
@@ -112,6 +120,9 @@ def add_footprint_bases(objects: list[SceneObject],
             continue
         base, extended = footprint_base(obj, np.asarray(points, dtype=float).reshape(-1, 3),
                                         may_extend=not obj.touching)
+        if base is None and rests_on_static(obj):  # a bin floor: fixed, flat, like the table
+            base, extended = footprint_base(obj, np.zeros((0, 3)), may_extend=not obj.touching,
+                                            on_table=False)
         flags = list(obj.flags) + ([FLAG_FOOTPRINT_EXTENDED] if extended else [])
         based.append(dataclasses.replace(obj, base_part=base, flags=sorted(set(flags))))
     return based

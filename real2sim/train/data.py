@@ -67,7 +67,7 @@ def prepare_scene_views(scene: SynthScene, cfg: TrainConfig, rng: np.random.Gene
         except PerceptionError as exc:
             raise DataError(f"{scene.path}/view_{v:02d}: {exc}; check the camera pose") from None
         sub = rng.choice(len(pts_table), min(len(pts_table), 3000), replace=False)
-        plane, _ = fit_plane_ransac(pts_table[sub], 0.008, 100, seed=int(rng.integers(2**31)))
+        plane, _ = fit_plane_ransac(pts_table[sub], 0.008, 100, rng)
         plane = plane if plane[2] >= 0 else -plane  # normal up, so -d / c is the table height
         plane_z = float(np.clip(-plane[3] / max(plane[2], 1e-3), -0.03, 0.03))
         inputs.append({"points": pts_table[idx], "colors": cols[idx], "labels": labels[idx],

@@ -93,3 +93,18 @@ def test_top_down_camera_at_any_roll_finds_the_table(roll_deg):
     gt_up_cam = gt_from_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     assert angle_deg(table.plane_cam[:3], gt_up_cam) < 1.0
     assert table.table_from_cam[2, 3] == pytest.approx(0.6, abs=5e-3)
+
+
+def test_ransac_plane_is_the_same_on_every_run_and_finds_the_plane():
+    from real2sim.perception.plane import fit_plane_ransac
+
+    rng = np.random.default_rng(3)
+    table = np.c_[rng.uniform(-0.5, 0.5, (15000, 2)), rng.normal(0.0, 0.002, 15000)]
+    clutter = rng.uniform([-0.5, -0.5, 0.02], [0.5, 0.5, 0.4], (5000, 3))
+    points = np.vstack([table, clutter]) @ np.array([[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]]).T
+    runs = [fit_plane_ransac(points, 0.008, 300, seed) for seed in (11, 11, 11)]
+    for plane, inliers in runs[1:]:
+        assert np.array_equal(plane, runs[0][0]) and np.array_equal(inliers, runs[0][1])
+    plane, inliers = runs[0]
+    assert abs(abs(plane[:3] @ np.array([0.0, -0.6, 0.8])) - 1.0) < 1e-3
+    assert 14000 < len(inliers) < 15500

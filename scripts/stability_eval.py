@@ -35,7 +35,8 @@ def _scene_stats(scene: dict) -> dict:
             "from_photo_m": max((o.get("displacement_from_photo", {}).get("translation_m", 0.0)
                                  for o in scene["objects"]), default=0.0),
             "collision": {o["name"]: o.get("collision", {}).get("type", "mesh")
-                          for o in scene["objects"]}}
+                          for o in scene["objects"]},
+            "fit": {o["name"]: o.get("collision", {}).get("fit") for o in scene["objects"]}}
 
 
 def _gt_kinds(data: Path) -> dict[str, dict[str, str]]:
@@ -79,7 +80,7 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None) -
                                     if o["center_error_m"] is not None],
                      primitive_gt=[(kinds[record["scene"]][o["gt"]],
                                     stats["collision"].get(o["pred"], "missed"),
-                                    o["volumetric_iou"])
+                                    o["volumetric_iou"], stats.get("fit", {}).get(o["pred"]))
                                    for o in record["objects"] if kinds[record["scene"]][o["gt"]]])
         rows.append(stats)
     return rows

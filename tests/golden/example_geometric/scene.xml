@@ -45,7 +45,7 @@
     <geom name="floor" size="0 0 0.05" pos="0 0 -0.75" type="plane" rgba="0.35 0.35 0.38 1"/>
     <geom name="table_visual" class="visual" size="0.437626 0.36617 0.02" pos="0.00180282 0.0763952 -0.02" type="box" rgba="0.62 0.5 0.38 1"/>
     <geom name="table_collision" class="collision" size="0.437626 0.36617 0.02" pos="0.00180282 0.0763952 -0.02" type="box"/>
-    <camera name="input_camera" quat="0.95998 0.280067 -5.33964e-06 1.5578e-06" resolution="640 480" pos="-6.16119e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
+    <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
@@ -66,11 +66,11 @@
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
-    <body name="object_02" pos="-0.0380849 0.0114422 0.0412181" quat="0.903229 0 0 -0.429158">
+    <body name="object_02" pos="-0.038085 0.0114422 0.0412181" quat="0.903229 0 0 -0.429158">
       <inertial pos="0.0102627 0.00126902 -0.0101616" quat="-0.0440898 0.624587 -0.0239529 0.779342" mass="0.272715" diaginertia="0.000616503 0.000613361 0.00018625"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.91434e-16 -3.84892e-18 1.70003e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="3.05311e-16 -4.01155e-18 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="7.58942e-19 -4.33681e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
@@ -83,7 +83,7 @@
       <geom name="object_03_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_01"/>
       <geom name="object_03_base" class="collision" pos="-1.4962e-17 -2.21177e-17 2.70617e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
-    <body name="object_04" pos="0.129681 -0.0736073 0.047063" quat="0.998954 0 0 -0.0457311">
+    <body name="object_04" pos="0.129681 -0.0736072 0.047063" quat="0.998954 0 0 -0.0457311">
       <inertial pos="0.00168807 0.00501217 -0.0042317" quat="0.719901 0.00905989 -0.133752 0.681007" mass="0.235171" diaginertia="0.000250205 0.000226288 0.000207188"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>

@@ -19,6 +19,7 @@ import json
 import os
 import platform
 import shutil
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -40,6 +41,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--workers", type=lambda t: [int(v) for v in words(t)], default=[1, 2])
     p.add_argument("--backends", type=words, default=["ray", "processes"])
     p.add_argument("--fast", action="store_true", help="build as `real2sim build --fast`")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="rounds over every backend and worker count, interleaved so that a "
+                        "change of the machine's load hits every setting alike; medians shown")
     p.add_argument("--work-dir", type=Path, default=REPO / "build" / "bench_batch")
     p.add_argument("--update", type=Path, help="markdown file whose batch section to replace")
     return p.parse_args(argv)
@@ -63,7 +67,8 @@ def collect_captures(inputs: list[str]) -> list:
     return sorted(captures, key=lambda c: c.name)
 
 
-def run_one(captures: list, backend: str, workers: int, fast: bool, work_dir: Path) -> dict:
+def run_one(captures: list, backend: str, workers: int, fast: bool, work_dir: Path,
+            round_index: int) -> dict:
     """One batch into a fresh OUT with a fresh CoACD cache; its summary plus the load."""
     from real2sim.batch.runner import BatchOptions, run_batch
     from real2sim.config import BuildConfig, fast_config
@@ -76,7 +81,8 @@ def run_one(captures: list, backend: str, workers: int, fast: bool, work_dir: Pa
                         BatchOptions(backend=backend, workers=workers))
     records = json.loads((run_dir / "out" / "batch.json").read_text())["captures"]
     peaks = [r["peak_rss_mib"] for r in records if r["peak_rss_mib"] is not None]
-    return {"backend": backend, "workers": workers, "wall_s": summary["wall_s"],
+    return {"backend": backend, "workers": workers, "round": round_index,
+            "wall_s": summary["wall_s"],
             "ok": summary["ok"], "failed": summary["failed"],
             "captures_per_minute": summary["captures_per_minute"],
             "build_s_sum": round(sum(r["time_s"] or 0.0 for r in records), 1),
@@ -99,15 +105,21 @@ def render_section(runs: list[dict], captures: list, fast: bool, argv: list[str]
         "- Load average (1, 5, 15 min, from `uptime`) before and after each run: the machine "
         "is shared with other jobs, so any load above the batch's own workers makes the "
         "figures pessimistic.", "",
-        "| backend | workers | captures | wall s | captures/min | sum of build s | "
-        "peak RSS per worker, MiB | load before | load after |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| backend | workers | captures | wall s (each round) | captures/min (median) | "
+        "sum of build s (median) | peak RSS of a worker, MiB | load before / after (each round) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for run in runs:
+    for backend, workers in dict.fromkeys((r["backend"], r["workers"]) for r in runs):
+        mine = [r for r in runs if (r["backend"], r["workers"]) == (backend, workers)]
+        ok = min(r["ok"] for r in mine)
+        failed = max(r["failed"] for r in mine)
+        walls = "; ".join(f"{r['wall_s']:.1f}" for r in mine)
+        loads = "; ".join(f"{r['load_before']} / {r['load_after']}" for r in mine)
         lines.append(
-            f"| {run['backend']} | {run['workers']} | {run['ok']} ok, {run['failed']} failed | "
-            f"{run['wall_s']:.1f} | {run['captures_per_minute']:.2f} | {run['build_s_sum']:.1f} "
-            f"| {run['peak_rss_mib_max']:.0f} | {run['load_before']} | {run['load_after']} |")
+            f"| {backend} | {workers} | {ok} ok, {failed} failed | {walls} | "
+            f"{statistics.median(r['captures_per_minute'] for r in mine):.2f} | "
+            f"{statistics.median(r['build_s_sum'] for r in mine):.1f} | "
+            f"{max(r['peak_rss_mib_max'] for r in mine):.0f} | {loads} |")
     lines += ["", END]
     return "\n".join(lines) + "\n"
 
@@ -130,11 +142,14 @@ def main(argv: list[str] | None = None) -> None:
         os.environ.setdefault(name, "osmesa")
     captures = collect_captures(args.captures)
     runs = []
-    for backend in args.backends:
-        for workers in args.workers:
-            print(f"{backend}, {workers} worker(s): {len(captures)} captures ...", flush=True)
-            runs.append(run_one(captures, backend, workers, args.fast, args.work_dir))
-            print(json.dumps(runs[-1]), flush=True)
+    for round_index in range(args.repeats):
+        for backend in args.backends:
+            for workers in args.workers:
+                print(f"round {round_index}: {backend}, {workers} worker(s), {len(captures)} "
+                      "captures ...", flush=True)
+                runs.append(run_one(captures, backend, workers, args.fast, args.work_dir,
+                                    round_index))
+                print(json.dumps(runs[-1]), flush=True)
     args.work_dir.mkdir(parents=True, exist_ok=True)
     (args.work_dir / "batch_results.json").write_text(json.dumps(runs, indent=1))
     section = render_section(runs, captures, args.fast, argv)

@@ -5,9 +5,9 @@ exactly as `real2sim build` does. All tasks share one CoACD cache folder (resolv
 the driver, and handed to every worker). Ray reserves `task_memory_bytes` for each task
 (Ray's `memory=` resource), so a node never runs more builds at once than its memory holds.
 
-Interruption (Ctrl-C, SIGTERM): the tasks still running are cancelled, Ray is shut down if
-this call started it, batch.json / batch.csv list the captures finished so far, and the
-KeyboardInterrupt propagates. Scene folders appear only when complete (pipeline.build_scene
+Interruption (Ctrl-C, SIGTERM): Ray is shut down if this call started it (which stops the
+running builds; on a Ray the caller owns, our tasks are cancelled instead), batch.json /
+batch.csv list the captures finished so far, and the KeyboardInterrupt propagates. Scene folders appear only when complete (pipeline.build_scene
 builds in a temp folder and renames it), so every finished scene stays intact and a rerun
 resumes where the batch stopped.
 """
@@ -116,8 +116,15 @@ def _init_ray(address: str | None, workers: int | None):
         # Results are small dicts: a small object store starts faster and uses no memory.
         ray.init(num_cpus=workers or os.cpu_count() or 1, object_store_memory=256 * 2**20,
                  **quiet)
-    else:
+        return ray
+    try:
         ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
+    except (ConnectionError, ValueError, RuntimeError) as exc:
+        raise ConfigError(
+            f"--address {address}: cannot connect to Ray ({one_line(exc)[:300]}); start a "
+            "cluster with `ray start --head` and pass --address auto or HOST:PORT "
+            "(ray://HOST:PORT also needs grpcio, Ray's client extra), or leave --address out "
+            "for a local Ray") from None
     return ray
 
 
@@ -162,13 +169,18 @@ def run_on_ray(todo: list[Capture], out_root: Path, cfg: BuildConfig, settings: 
                 on_record(record)
         return workers
     finally:
-        # Not force: the task gets a KeyboardInterrupt and its build removes its temp folder
-        # (on a local Ray the shutdown below then stops the workers anyway).
-        for ref in pending:
-            with contextlib.suppress(Exception):
-                ray.cancel(ref)
         if started:
+            # Stops this driver's running tasks: a local Ray ends with its workers, a cluster
+            # ends a disconnected driver's tasks. No ray.cancel first: cancelling a task as it
+            # finishes aborts the driver in Ray 2.61 ("Tried to complete task that was not
+            # pending"), seen in tests/batch.
             ray.shutdown()
+        else:
+            # The caller's Ray keeps running: stop our tasks (not force: the build gets a
+            # KeyboardInterrupt and removes its temp folder).
+            for ref in pending:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref)
 
 
 def _build_job(args: tuple) -> dict:

@@ -116,3 +116,12 @@ def test_a_plain_build_does_not_import_ray(tmp_path, make_capture, small_config)
         env={**os.environ, "REAL2SIM_CACHE_DIR": str(tmp_path / "cache")},
         capture_output=True, text=True, timeout=300)
     assert result.stdout.split()[-2:] == ["NO_RAY", "0"], result.stdout + result.stderr
+
+
+def test_an_address_ray_cannot_use_is_one_config_error(tmp_path, make_capture, small_cfg):
+    from real2sim.errors import ConfigError
+    make_capture(tmp_path / "in" / "a")
+    with pytest.raises(ConfigError, match="--address bogus: cannot connect to Ray"):
+        run_batch(discover_captures(tmp_path / "in"), tmp_path / "out", small_cfg,
+                  BatchOptions(address="bogus"))
+    assert not (tmp_path / "out" / "a").exists()

@@ -31,6 +31,7 @@ STACKED_MIN_HEIGHT_M = 0.01  # a body lower than this above the table stands on 
 FALLBACK_ITERATIONS = 200  # centre-to-centre separation steps when normals did not suffice
 FALLBACK_STEP_M = 0.002  # smallest separation step of the fallback
 VERTICAL_NORMAL_Z = 0.7  # |n_z| above this (45 deg from horizontal) counts as stacking
+SMALL_LIFT_M = 0.003  # a vertical overlap this shallow is always resolved by lifting
 # Move a little past zero so the pair stays apart after MuJoCo's solver tolerance; a quarter
 # of the tolerance keeps resting contact (no visible gap).
 SLACK_FRACTION = 0.25
@@ -156,14 +157,19 @@ def _lift_out_of_table(placement: _Placement, objects: list[SceneObject]) -> Non
 
 
 def _object_pair_normal(placement: _Placement, b1: int, b2: int, normal: np.ndarray,
-                        centres: np.ndarray) -> np.ndarray:
+                        centres: np.ndarray, depth: float) -> np.ndarray:
     """The separation direction (3,) of two objects whose deepest contact has `normal`.
 
     Interlocking part sets give contacts whose vertical normals disagree; lifting by each
     would make the pair climb over each other, so the body centres decide which is on top,
     once for the whole pair. A body that stands on the table cannot rest on another: such a
-    pair is separated sideways (horizontal normal, else centre to centre, else +x).
+    pair is separated sideways (horizontal normal, else centre to centre, else +x), unless the
+    overlap is shallower than SMALL_LIFT_M: that is an object resting on another that a lift
+    out of the table pressed into it (sim/trim.py already cut the deep overlaps), and moving
+    it sideways only slides it along its support, centimetres in the end.
     """
+    if abs(normal[2]) >= VERTICAL_NORMAL_Z and depth <= SMALL_LIFT_M:
+        return normal
     i, j = placement.index_of[b1], placement.index_of[b2]
     up = centres[j, 2] - centres[i, 2]
     upper = j if normal[2] > 0 else i
@@ -193,7 +199,7 @@ def _separate_along_normals(placement: _Placement) -> tuple[dict, set[int]]:
         centres = placement.centres()
         for (b1, b2), (depth, normal) in sorted(pairs.items()):
             if b1 in placement.index_of and b2 in placement.index_of:
-                normal = _object_pair_normal(placement, b1, b2, normal, centres)
+                normal = _object_pair_normal(placement, b1, b2, normal, centres, depth)
             move1, move2 = _shifts_for_pair(depth + placement.slack, normal)
             for body, move in ((b1, move1), (b2, move2)):
                 if body not in placement.index_of or not move.any():

@@ -29,7 +29,10 @@ from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
 from real2sim.types import StaticPart, TablePlane
 
-TRIM_MIN_DEPTH_M = 0.003  # shallower overlaps are pushed apart instead (sim/overlap.py)
+# Shallower overlaps are pushed apart instead (sim/overlap.py). The overlap tolerance: at 3 mm
+# and 2 mm, the remaining overlaps of a packed bin or of an object on a sloped completion were
+# pushed in cascades of up to 100 small moves, 5-6 cm in all.
+TRIM_MIN_DEPTH_M = 0.001
 TRIM_ROUNDS = 4  # a cut can expose another pair; each round cuts every deep pair once
 MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
 FLAG_TRIMMED = "trimmed_overlap"

@@ -110,3 +110,25 @@ def test_inputs_are_not_modified():
     np.testing.assert_array_equal(obj.table_from_body, before)
     assert obj.flags == [] and not obj.overlap_shift_table.any()
     assert dataclasses.is_dataclass(obj)
+
+
+def test_object_pressed_up_into_one_resting_on_it_is_lifted_not_slid():
+    # A box sunk 1.5 mm into the table; a second object rests on it, with a leg that reaches
+    # down to 5 mm above the table beside it (a completion that hangs down). Lifting the box
+    # out of the table presses it into the object above: a shallow vertical overlap that must
+    # lift the upper object, not push it sideways along its support.
+    table = example_scene()[0]
+    lower = _box("object_00", (0.1, 0.08, 0.04), _pose(0.0, 0.0, 0.02 - 0.0015))
+    top = trimesh.creation.box((0.08, 0.06, 0.02))
+    top.apply_translation([0.0, 0.0, 0.01])
+    leg = trimesh.creation.box((0.01, 0.01, 0.035))
+    leg.apply_translation([0.06, 0.0, -0.0175 + 0.0001])
+    upper_mesh = trimesh.util.concatenate([top, leg])
+    upper = object_from_mesh("object_01", upper_mesh, _pose(0.0, 0.0, 0.0385), 500.0,
+                             (0.5, 0.5, 0.5, 1.0), collision_parts=[top.convex_hull,
+                                                                    leg.convex_hull])
+    placed = resolve_overlaps([lower, upper], table, CFG)
+    shift = placed[1].overlap_shift_table
+    assert np.linalg.norm(shift[:2]) < 1e-4
+    assert 0.001 < shift[2] < 0.003
+    assert _deepest_penetration(placed) < CFG.overlap_tolerance_m

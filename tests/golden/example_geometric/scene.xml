@@ -55,8 +55,8 @@
       <geom name="object_00_collision" class="collision" size="0.0236709 0.0250029" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="capsule"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
-    <body name="object_01" pos="-0.0891933 -0.0389869 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00177008 0.00874278 -0.00894981" quat="0.633876 -0.260842 0.248738 0.684319" mass="0.0947548" diaginertia="6.26421e-05 5.73633e-05 4.50941e-05"/>
+    <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
+      <inertial pos="0.00176823 0.00874166 -0.00894862" quat="0.634204 -0.260952 0.248643 0.684007" mass="0.0947495" diaginertia="6.26356e-05 5.73592e-05 4.50838e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
@@ -66,14 +66,14 @@
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
-    <body name="object_02" pos="-0.038085 0.0114422 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102627 0.00126902 -0.0101616" quat="-0.0440898 0.624587 -0.0239529 0.779342" mass="0.272715" diaginertia="0.000616503 0.000613361 0.00018625"/>
+    <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
+      <inertial pos="0.0102647 0.00127217 -0.0101589" quat="-0.0419377 0.624663 -0.0222641 0.779449" mass="0.272688" diaginertia="0.00061645 0.000613328 0.00018621"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="3.05311e-16 -4.01155e-18 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="7.58942e-19 -4.33681e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="6.50521e-19 -4.55365e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0515045 0.0937507 0.029107" quat="0.994526 0 0 0.104494">
       <inertial pos="0.000533197 0.00200329 -0.00266901" quat="0.717461 0.0175871 -0.0894828 0.690604" mass="0.0448404" diaginertia="1.60025e-05 1.47812e-05 1.24772e-05"/>

@@ -119,12 +119,9 @@ def build_scene_from_frame(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path | N
 
 def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Progress | None,
                 allow_empty: bool, robot=None) -> BuildResult:
-    from real2sim.geometry.object import build_objects_geometry
+    # The heavy stage modules (trimesh, open3d, MuJoCo) are imported in the stage that first
+    # uses them: timings.json charges each stage its imports and the first stage starts early.
     from real2sim.sim.scene import SceneObject
-    from real2sim.sim.stability import check_stability
-    from real2sim.sim.placement import prepare_contacts
-    from real2sim.sim.trim import trim_overlaps
-    from real2sim.sim.write import place_and_write_scene
     from real2sim.scene_report import object_names, scene_summary
 
     from real2sim.geometry.decompose import start_decomposition_pool
@@ -142,6 +139,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     names = object_names(len(perception.objects))
     params = [cfg.scene.object_params(name, i) for i, name in enumerate(names)]
     with timer.stage("geometry"):
+        from real2sim.geometry.object import build_objects_geometry
         geometries = build_objects_geometry(
             [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
             [density for density, _ in params], cfg.collision,
@@ -154,7 +152,10 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                                                          params)]
 
     with timer.stage("trim"):
-        objects, statics = trim_overlaps(objects, perception.table, cfg.scene, perception.statics)
+        from real2sim.sim.overlap import lift_out_of_table  # the first import of MuJoCo
+        from real2sim.sim.trim import trim_overlaps
+        objects, statics = trim_overlaps(lift_out_of_table(objects, cfg.scene), perception.table,
+                                         cfg.scene, perception.statics)
         perception = dataclasses.replace(perception, statics=statics)
 
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
@@ -162,6 +163,8 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                         else scene_from_table_frame(frame, perception.table))
     points_table = [o.points_table for o in perception.objects]
 
+    from real2sim.sim.placement import prepare_contacts
+    from real2sim.sim.write import place_and_write_scene
     prepare = functools.partial(prepare_contacts, table=perception.table, cfg=cfg.scene,
                                 statics=perception.statics, points_table=points_table)
 
@@ -173,6 +176,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     with timer.stage("mjcf"):
         xml_path, objects = write(objects=objects)
     with timer.stage("validation"):
+        from real2sim.sim.stability import check_stability
         stability = check_stability(xml_path, cfg.validation)
     checks: dict = {"repaired": False}
     if cfg.validation.settle:

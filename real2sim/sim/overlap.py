@@ -31,7 +31,6 @@ STACKED_MIN_HEIGHT_M = 0.01  # a body lower than this above the table stands on 
 FALLBACK_ITERATIONS = 200  # centre-to-centre separation steps when normals did not suffice
 FALLBACK_STEP_M = 0.002  # smallest separation step of the fallback
 VERTICAL_NORMAL_Z = 0.7  # |n_z| above this (45 deg from horizontal) counts as stacking
-SMALL_LIFT_M = 0.003  # a vertical overlap this shallow is always resolved by lifting
 # Move a little past zero so the pair stays apart after MuJoCo's solver tolerance; a quarter
 # of the tolerance keeps resting contact (no visible gap).
 SLACK_FRACTION = 0.25
@@ -145,31 +144,53 @@ class _Placement:
         return {self.index_of[b] for pair in pairs for b in pair if b in self.index_of}
 
 
-def _lift_out_of_table(placement: _Placement, objects: list[SceneObject]) -> None:
-    """Exact first guess for the table: no collision vertex below z = 0 - tolerance; records
-    each body's lowest vertex after the lift."""
+def table_lift(obj: SceneObject, cfg: SceneConfig) -> float:
+    """How far `obj` must rise so no collision vertex lies below z = 0 - tolerance (0 when
+    none does); it then rests a quarter tolerance above the table (SLACK_FRACTION)."""
+    verts = obj.collision_vertices_table()
+    if len(verts) and verts[:, 2].min() < -cfg.overlap_tolerance_m:
+        return float(-verts[:, 2].min() + SLACK_FRACTION * cfg.overlap_tolerance_m)
+    return 0.0
+
+
+def lift_out_of_table(objects: list[SceneObject], cfg: SceneConfig) -> list[SceneObject]:
+    """Copies of `objects` raised out of the table (table_lift; flag lifted_out_of_table,
+    the move in overlap_shift_table). The pipeline lifts before trimming overlaps
+    (sim/trim.py), so a lifted object does not press into one resting on it afterwards."""
+    lifted = []
+    for obj in objects:
+        rise = table_lift(obj, cfg)
+        if rise == 0.0:
+            lifted.append(obj)
+            continue
+        pose = obj.table_from_body.copy()
+        pose[2, 3] += rise
+        lifted.append(dataclasses.replace(
+            obj, table_from_body=pose, flags=sorted(set(obj.flags) | {FLAG_LIFTED}),
+            overlap_shift_table=obj.overlap_shift_table + np.array([0.0, 0.0, rise])))
+    return lifted
+
+
+def _lift_out_of_table(placement: _Placement, objects: list[SceneObject],
+                       cfg: SceneConfig) -> None:
+    """Exact first guess for the table (table_lift); records each body's lowest vertex after
+    the lift."""
     for i, obj in enumerate(objects):
         verts = obj.collision_vertices_table()
-        if len(verts) and verts[:, 2].min() < -placement.tolerance:
-            placement.shift[i, 2] = -verts[:, 2].min() + placement.slack
-            placement.lifted[i] = True
+        placement.shift[i, 2] = table_lift(obj, cfg)
+        placement.lifted[i] = placement.shift[i, 2] > 0.0
         placement.lowest[i] = (verts[:, 2].min() if len(verts) else 0.0) + placement.shift[i, 2]
 
 
 def _object_pair_normal(placement: _Placement, b1: int, b2: int, normal: np.ndarray,
-                        centres: np.ndarray, depth: float) -> np.ndarray:
+                        centres: np.ndarray) -> np.ndarray:
     """The separation direction (3,) of two objects whose deepest contact has `normal`.
 
     Interlocking part sets give contacts whose vertical normals disagree; lifting by each
     would make the pair climb over each other, so the body centres decide which is on top,
     once for the whole pair. A body that stands on the table cannot rest on another: such a
-    pair is separated sideways (horizontal normal, else centre to centre, else +x), unless the
-    overlap is shallower than SMALL_LIFT_M: that is an object resting on another that a lift
-    out of the table pressed into it (sim/trim.py already cut the deep overlaps), and moving
-    it sideways only slides it along its support, centimetres in the end.
+    pair is separated sideways (horizontal normal, else centre to centre, else +x).
     """
-    if abs(normal[2]) >= VERTICAL_NORMAL_Z and depth <= SMALL_LIFT_M:
-        return normal
     i, j = placement.index_of[b1], placement.index_of[b2]
     up = centres[j, 2] - centres[i, 2]
     upper = j if normal[2] > 0 else i
@@ -199,7 +220,7 @@ def _separate_along_normals(placement: _Placement) -> tuple[dict, set[int]]:
         centres = placement.centres()
         for (b1, b2), (depth, normal) in sorted(pairs.items()):
             if b1 in placement.index_of and b2 in placement.index_of:
-                normal = _object_pair_normal(placement, b1, b2, normal, centres, depth)
+                normal = _object_pair_normal(placement, b1, b2, normal, centres)
             move1, move2 = _shifts_for_pair(depth + placement.slack, normal)
             for body, move in ((b1, move1), (b2, move2)):
                 if body not in placement.index_of or not move.any():
@@ -269,7 +290,7 @@ def resolve_overlaps(objects: list[SceneObject], table: TablePlane, cfg: SceneCo
     if not objects:
         return []
     placement = _Placement.build(objects, table, cfg, statics)
-    _lift_out_of_table(placement, objects)
+    _lift_out_of_table(placement, objects, cfg)
     pairs, unresolved = _separate_along_normals(placement)
     if unresolved:
         unresolved = _separate_centres(placement, pairs)

@@ -24,6 +24,7 @@ import numpy as np
 import trimesh
 
 from real2sim.config import SceneConfig
+from real2sim.errors import GeometryError
 from real2sim.geometry.mass import hulls_mass_properties
 from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
@@ -92,7 +93,9 @@ def cut_hull(vertices: np.ndarray, normal: np.ndarray, point: np.ndarray
     if kept is None or len(kept.vertices) < 4:
         return None
     kept = trimesh.convex.convex_hull(np.round(np.asarray(kept.vertices, dtype=float), 9))
-    if not kept.is_volume or kept.volume < MIN_PART_VOLUME_M3:  # a sliver: nothing to keep
+    # A sliver: nothing to keep. Mass properties re-hull each part, so that hull must hold too.
+    if (not kept.is_volume or kept.volume < MIN_PART_VOLUME_M3
+            or not kept.convex_hull.is_volume):
         return None
     return np.round(np.asarray(kept.vertices, dtype=float), 9)
 
@@ -109,9 +112,11 @@ def _apply_to_object(obj, cuts: list[Cut]):
     if not hulls:  # nothing left: the overlap was the whole object; keep it, overlap pushes
         return obj
     mass = obj.geometry.mass
-    density = mass.mass / mass.volume_m3
-    geometry = dataclasses.replace(obj.geometry, collision_parts=hulls,
-                                   mass=hulls_mass_properties(hulls, density, obj.name))
+    try:
+        new_mass = hulls_mass_properties(hulls, mass.mass / mass.volume_m3, obj.name)
+    except GeometryError:  # a degenerate cut: keep the object whole, overlap pushes it
+        return obj
+    geometry = dataclasses.replace(obj.geometry, collision_parts=hulls, mass=new_mass)
     return dataclasses.replace(obj, geometry=geometry,
                                flags=sorted(set(obj.flags) | {FLAG_TRIMMED}))
 

@@ -9,7 +9,8 @@ import pytest
 import trimesh
 
 from real2sim.config import SceneConfig
-from real2sim.sim.overlap import resolve_overlaps
+from real2sim.sim.overlap import lift_out_of_table, resolve_overlaps
+from real2sim.sim.trim import trim_overlaps
 from real2sim.sim.spec import build_spec, compile_spec
 
 from sim_scenes import example_scene, object_from_mesh
@@ -115,8 +116,9 @@ def test_inputs_are_not_modified():
 def test_object_pressed_up_into_one_resting_on_it_is_lifted_not_slid():
     # A box sunk 1.5 mm into the table; a second object rests on it, with a leg that reaches
     # down to 5 mm above the table beside it (a completion that hangs down). Lifting the box
-    # out of the table presses it into the object above: a shallow vertical overlap that must
-    # lift the upper object, not push it sideways along its support.
+    # out of the table presses it into the object above; resolved after the lift, that overlap
+    # pushed the upper object 45 mm sideways along its support. Trimmed after the lift, the
+    # upper object stays.
     table = example_scene()[0]
     lower = _box("object_00", (0.1, 0.08, 0.04), _pose(0.0, 0.0, 0.02 - 0.0015))
     top = trimesh.creation.box((0.08, 0.06, 0.02))
@@ -127,8 +129,10 @@ def test_object_pressed_up_into_one_resting_on_it_is_lifted_not_slid():
     upper = object_from_mesh("object_01", upper_mesh, _pose(0.0, 0.0, 0.0385), 500.0,
                              (0.5, 0.5, 0.5, 1.0), collision_parts=[top.convex_hull,
                                                                     leg.convex_hull])
-    placed = resolve_overlaps([lower, upper], table, CFG)
+    # As the pipeline does: lift out of the table, trim what overlaps, then resolve.
+    lifted, _ = trim_overlaps(lift_out_of_table([lower, upper], CFG), table, CFG)
+    placed = resolve_overlaps(lifted, table, CFG)
+    assert placed[0].overlap_shift_table[2] == pytest.approx(0.0015, abs=CFG.overlap_tolerance_m)
     shift = placed[1].overlap_shift_table
-    assert np.linalg.norm(shift[:2]) < 1e-4
-    assert 0.001 < shift[2] < 0.003
+    assert np.linalg.norm(shift) < 1e-4  # the upper object stays where the photo shows it
     assert _deepest_penetration(placed) < CFG.overlap_tolerance_m

@@ -15,11 +15,13 @@ from real2sim_cli.main import app, err, handles_errors, out
 def robot_request(robot: Optional[Path], pose: Optional[str], keyframe: Optional[str]):
     """The RobotRequest of the --robot flags, or None without --robot."""
     from real2sim.errors import ConfigError
-    from real2sim.sim.robot import RobotRequest, parse_robot_pose
     if robot is None:
         if pose is not None or keyframe is not None:
             raise ConfigError("--robot-pose and --robot-keyframe need --robot ROBOT.xml")
         return None
+    # Only with --robot: sim.robot imports MuJoCo and its GL stack (~0.15 s), which a plain
+    # build needs first at its sim stage.
+    from real2sim.sim.robot import RobotRequest, parse_robot_pose
     return RobotRequest(Path(robot), None if pose is None else parse_robot_pose(pose), keyframe)
 
 

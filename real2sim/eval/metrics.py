@@ -57,7 +57,8 @@ def _raycasting_scene(parts: list[trimesh.Trimesh]):
     open3d is imported here, not at module level, to keep `import real2sim.eval` light; the
     runner imports it before any build so that coacd is never imported first (that order
     breaks open3d)."""
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
 
     scene = o3d.t.geometry.RaycastingScene()
     for part in parts:
@@ -69,7 +70,8 @@ def _raycasting_scene(parts: list[trimesh.Trimesh]):
 def distance_to_surface(points: np.ndarray, mesh_or_parts) -> np.ndarray:
     """(N,) exact distance, metres, of each point (N, 3) to the nearest triangle of a mesh or
     of any part (open3d RaycastingScene.compute_distance; memory O(N + F))."""
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
 
     points = _as_points(points, "distance_to_surface points")
     scene = _raycasting_scene(_as_mesh_list(mesh_or_parts, "distance_to_surface mesh"))
@@ -124,7 +126,8 @@ def inside_mesh(points: np.ndarray, mesh_or_parts, convex_parts: bool | None = N
     occupancy (3 ray directions, majority vote); trimesh's own ray test needs gigabytes of
     memory on a 16k-triangle scan.
     """
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
 
     points = np.asarray(points, float)
     inside = np.zeros(len(points), bool)

@@ -12,6 +12,11 @@ the normalised bounding box; measured worse for boxes (docs/decomposition.md), s
 Parts are deterministic: CoACD's seed comes from the config, vertices are rounded to
 VERTEX_ROUND_M and parts are sorted by centroid, so the same mesh and config give the same
 arrays (and the cache gives back exactly what a fresh run would).
+
+Pool workers run CoACD only (numpy arrays in, CoACD's raw parts out); hulls, sorting and the
+cache stay in the calling process. A worker therefore imports numpy and coacd and nothing else
+of weight: trimesh (scipy, networkx) is imported inside the functions that use it, and open3d
+not at all, which saves each worker ~1 s of CPU on a machine where perception is running.
 """
 from __future__ import annotations
 
@@ -25,13 +30,16 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from real2sim.config import DecompositionConfig
 from real2sim.native import load_coacd
 from real2sim.errors import ConfigError, GeometryError
+
+if TYPE_CHECKING:
+    import trimesh
 
 VERTEX_ROUND_M = 1e-7  # parts' vertices are rounded to this, metres
 CACHE_FORMAT = 1  # bump when the stored arrays change meaning
@@ -88,6 +96,7 @@ def cache_key(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> str:
 
 def load_cached(path: Path) -> list[trimesh.Trimesh] | None:
     """Parts stored at `path`, or None when absent or unreadable (then recomputed)."""
+    import trimesh  # local: see the module docstring (pool workers)
     try:
         with np.load(path) as data:
             count = int(data["count"])
@@ -128,6 +137,7 @@ def run_coacd(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple
 def to_valid_hull(points: np.ndarray, max_vertices: int) -> trimesh.Trimesh | None:
     """Convex hull of points (N, 3) with at most `max_vertices` vertices, rounded to
     VERTEX_ROUND_M; None when fewer than 4 non-coplanar points remain."""
+    import trimesh  # local: see the module docstring (pool workers)
     points = np.unique(np.round(np.asarray(points, float) / VERTEX_ROUND_M) * VERTEX_ROUND_M,
                        axis=0)
     if len(points) < 4 or np.linalg.matrix_rank(points - points.mean(0), tol=1e-9) < 3:
@@ -177,17 +187,28 @@ def hull_fallback(mesh: trimesh.Trimesh, max_vertices: int, name: str) -> list[t
     return [hull]
 
 
+def finish_decomposition(raw: list[tuple] | None, mesh: trimesh.Trimesh,
+                         cfg: DecompositionConfig, name: str = "object"
+                         ) -> tuple[list[trimesh.Trimesh], list[str]]:
+    """CoACD's raw output for `mesh` (None when CoACD failed) -> its parts and flags; the
+    hull fallback, flagged, when nothing usable is left."""
+    try:
+        parts = [] if raw is None else parts_from_coacd(raw, cfg.max_ch_vertex)
+    except Exception:  # raw parts that no hull can be made of, as run_coacd's own failures
+        parts = []
+    if parts:
+        return parts, []
+    return hull_fallback(mesh, cfg.max_ch_vertex, name), [HULL_FALLBACK]
+
+
 def decompose_uncached(mesh: trimesh.Trimesh, cfg: DecompositionConfig,
                        name: str = "object") -> tuple[list[trimesh.Trimesh], list[str]]:
     """CoACD on `mesh` without the cache; falls back to the hull and flags it."""
     try:
         raw = run_coacd(mesh.vertices, mesh.faces, coacd_arguments(cfg))
-        parts = parts_from_coacd(raw, cfg.max_ch_vertex)
     except Exception:  # CoACD's failures are C++ assertions surfacing as many types
-        parts = []
-    if parts:
-        return parts, []
-    return hull_fallback(mesh, cfg.max_ch_vertex, name), [HULL_FALLBACK]
+        raw = None
+    return finish_decomposition(raw, mesh, cfg, name)
 
 
 def decompose_convex(mesh: trimesh.Trimesh, cfg: DecompositionConfig,
@@ -215,7 +236,7 @@ def _worker_init(threads: int) -> None:
 
 
 def _warm_up() -> bool:
-    import coacd  # noqa: F401  (the import is the slow part of a worker's start)
+    load_coacd(with_open3d=False)  # the import is the slow part of a worker's start
     return True
 
 
@@ -249,18 +270,23 @@ def _discard_pool(cfg: DecompositionConfig) -> None:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _decompose_arrays(vertices: np.ndarray, faces: np.ndarray, cfg: DecompositionConfig,
-                      name: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
-    """Process-pool entry point: plain arrays in and out (cheap to pickle)."""
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
-    parts, flags = decompose_convex(mesh, cfg, name)
-    return [(np.asarray(p.vertices), np.asarray(p.faces)) for p in parts], flags
+def _coacd_in_worker(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple] | None:
+    """Process-pool entry point: CoACD's raw parts of (V, 3) vertices and (F, 3) faces, None
+    when CoACD fails (the caller makes the hull fallback). Plain arrays in and out."""
+    coacd = load_coacd(with_open3d=False)  # a worker never loads open3d (native.py)
+    try:
+        mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64),
+                          np.ascontiguousarray(faces, np.int32))
+        return [(np.asarray(v), np.asarray(f)) for v, f in coacd.run_coacd(mesh, **args)]
+    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
+        return None
 
 
 def _submit_all(pool: ProcessPoolExecutor, meshes: list[trimesh.Trimesh], indices: list[int],
-                cfg: DecompositionConfig, names: list[str]) -> dict:
-    return {i: pool.submit(_decompose_arrays, np.asarray(meshes[i].vertices),
-                           np.asarray(meshes[i].faces), cfg, names[i]) for i in indices}
+                cfg: DecompositionConfig) -> dict:
+    args = coacd_arguments(cfg)
+    return {i: pool.submit(_coacd_in_worker, np.asarray(meshes[i].vertices),
+                           np.asarray(meshes[i].faces), args) for i in indices}
 
 
 def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
@@ -288,21 +314,23 @@ def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
             results[i] = decompose_convex(meshes[i], cfg, names[i])
         return results
     try:
-        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg, names)
+        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg)
     except BrokenProcessPool:  # a worker died after the last build (e.g. killed): start over
         _discard_pool(cfg)
-        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg, names)
+        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg)
     broken = False
     for i, future in futures.items():
         try:
-            arrays, flags = future.result()
-            results[i] = ([trimesh.Trimesh(v, f, process=False) for v, f in arrays], flags)
-        except GeometryError:
-            raise
+            raw = future.result()
         except (BrokenProcessPool, OSError, RuntimeError):
             broken = True
             results[i] = (hull_fallback(meshes[i], cfg.max_ch_vertex, names[i]),
                           [HULL_FALLBACK])
+            continue
+        results[i] = finish_decomposition(raw, meshes[i], cfg, names[i])
+        if not results[i][1]:
+            store_cached(resolve_cache_dir(cfg) / f"{cache_key(meshes[i], cfg)}.npz",
+                         results[i][0])
     if broken:
         _discard_pool(cfg)  # the next build starts a fresh one
     return results

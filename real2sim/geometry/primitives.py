@@ -13,13 +13,16 @@ Mass properties of a primitive are MuJoCo's formulas for the same geom and densi
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from real2sim.config import CollisionConfig
 from real2sim.errors import ConfigError
 from real2sim.types import CollisionPrimitive, MassProperties
+
+if TYPE_CHECKING:
+    import trimesh
 
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
@@ -169,6 +172,7 @@ def primitive_mass_properties(primitive: CollisionPrimitive,
 def primitive_mesh(primitive: CollisionPrimitive) -> trimesh.Trimesh:
     """A convex triangle mesh of the primitive in the body frame (32 segments round), for the
     code that needs vertices (table extent, overlap bounds, evaluation)."""
+    import trimesh  # local: build_scene checks the collision config before its first stage
     kind, size = primitive.kind, np.asarray(primitive.size, dtype=float)
     if kind == "box":
         mesh = trimesh.creation.box(extents=2.0 * size[:3])

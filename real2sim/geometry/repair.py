@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import open3d as o3d
 import manifold3d
 import numpy as np
 import trimesh
@@ -16,6 +15,9 @@ import trimesh.smoothing
 
 from real2sim.config import MeshConfig
 from real2sim.errors import GeometryError, InputFileError
+from real2sim.native import load_open3d
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 VOXEL_REMESH_CELLS = 160  # voxels along the longest side when a scan must be rebuilt
 SLIVER_AREA_FRACTION = 1e-3  # faces below this share of the median face area are slivers

@@ -17,7 +17,8 @@ def filter_dbscan(points: np.ndarray, eps_m: float, min_points: int) -> np.ndarr
     frame through voxel centroids; the network's input is this filter on a random subset,
     the same at training and inference time, so the model sees the noise it was trained on.
     """
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
 
     if len(points) == 0:
         return np.zeros(0, dtype=bool)

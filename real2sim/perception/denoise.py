@@ -9,9 +9,11 @@ identical at training and inference time, so the network sees the noise it was t
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 
 from real2sim.config import PerceptionConfig
+from real2sim.native import load_open3d
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 DBSCAN_EPS_VOXELS = 2.5  # neighbourhood radius in voxels; a flat surface has ~19 voxels in it
 DBSCAN_MIN_POINTS = 4  # fewer neighbours than this: a flying pixel or far sensor noise

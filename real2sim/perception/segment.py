@@ -33,11 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import open3d as o3d
 from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
+from real2sim.native import load_open3d
 from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
@@ -45,6 +45,8 @@ from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
 from real2sim.perception.support import (STACK_GAP_M, classify_clusters, excluded_record,
                                          make_static_parts, support_outline)
 from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 RGB_UNIT = 0.5  # RGB distance that weighs like colour_weight x cluster_distance_m
 EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this much

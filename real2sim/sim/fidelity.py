@@ -68,7 +68,8 @@ def distance_to_parts(points_scene: np.ndarray, parts: list[trimesh.Trimesh]) ->
     points_scene = np.asarray(points_scene, dtype=float).reshape(-1, 3)
     if not len(points_scene) or not parts:
         return np.zeros(0) if not len(points_scene) else np.full(len(points_scene), np.inf)
-    import open3d as o3d  # ray-casting distances: ~100x faster than trimesh's proximity
+    from real2sim.native import load_open3d
+    o3d = load_open3d()  # ray-casting distances: ~100x faster than trimesh's proximity
 
     query = o3d.core.Tensor(points_scene.astype(np.float32))
     signed = []

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import open3d as o3d
 import numpy as np
 import trimesh
 
+from real2sim.native import load_open3d
 from real2sim.synth.appearance import Lighting, Material, lookup_texture, pattern_albedo
 from real2sim.synth.config import SynthConfig
 from real2sim.types import CameraIntrinsics
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 _SHADOW_FACTOR = 0.35  # diffuse light left in shadow (indirect light)
 _TABLE_ID, _FLOOR_ID = 0, 1

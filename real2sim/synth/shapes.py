@@ -218,7 +218,8 @@ def repair_mesh(mesh: trimesh.Trimesh, what: str = "mesh",
 
 
 def _remesh_signed_distance(mesh: trimesh.Trimesh, pitch_m: float) -> trimesh.Trimesh:
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
     from skimage import measure
 
     scene = o3d.t.geometry.RaycastingScene()
@@ -248,7 +249,8 @@ def _remesh_signed_distance(mesh: trimesh.Trimesh, pitch_m: float) -> trimesh.Tr
 
 
 def _decimate(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
-    import open3d as o3d
+    from real2sim.native import load_open3d
+    o3d = load_open3d()
 
     o3m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices),
                                     o3d.utility.Vector3iVector(mesh.faces))

@@ -3,8 +3,11 @@ and how much of each object a view sees."""
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 import trimesh
+
+from real2sim.native import load_open3d
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 TOUCH_GAP_M = 0.002  # objects closer than this touch
 _SURFACE_SAMPLES = 1500

@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import open3d as o3d
 
 from real2sim.config import PerceptionConfig
 from real2sim.errors import DataError
 from real2sim.model.completion import CompletionConfig
+from real2sim.native import load_open3d
 from real2sim.model.completion_backend import carving_in_cube, cube_edge
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.denoise import remove_outliers
@@ -31,6 +31,8 @@ from real2sim.perception.geometric import carve_object
 from real2sim.synth.dataset import load_dataset
 from real2sim.transforms import transform_points
 from real2sim.types import OrientedBox, RGBDFrame, TablePlane
+
+o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 CACHE_VERSION = 1
 CACHED_POINTS = 1024  # P observed points kept per object (sampled each step down to N)

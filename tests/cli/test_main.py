@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -117,3 +119,23 @@ def test_unknown_collision_mode_lists_choices(tmp_path):
                     "--out", tmp_path / "o")
     assert_one_line_error(result, 6, "hull", "auto, primitive, mesh")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_plain_build_imports_no_model_and_no_visualisation_stack(tmp_path):
+    # The default backend (geometric) runs no network: torch (~1 s to import) has no place in
+    # its process, nor open3d's plotly/dash viewer (native.load_open3d), nor the export and
+    # batch back-ends. A real build in a fresh process, so function-local imports count too.
+    heavy = ("torch", "dash", "plotly", "open3d.visualization", "ray", "pxr", "yourdfpy")
+    config = tmp_path / "small.toml"
+    cache = tmp_path / "cache"
+    config.write_text(f'[input]\nmax_image_side_px = 320\n[decomposition]\ncache_dir = "{cache}"\n')
+    probe = ("import sys\nfrom real2sim_cli.main import run\ncode = None\n"
+             "try:\n    run()\nexcept SystemExit as exc:\n    code = exc.code\n"
+             f"print(code, sorted(m for m in {heavy!r} if m in sys.modules))\n")
+    result = subprocess.run(
+        [sys.executable, "-c", probe, "build", str(EXAMPLE / "color.png"),
+         str(EXAMPLE / "depth.png"), "--camera", str(EXAMPLE / "camera.json"),
+         "--out", str(tmp_path / "out"), "--config", str(config), "--quiet"],
+        capture_output=True, text=True, timeout=300)
+    assert result.stdout.strip().splitlines()[-1:] == ["0 []"], result.stdout + result.stderr
+    assert (tmp_path / "out" / "scene.xml").is_file()

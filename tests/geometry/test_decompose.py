@@ -128,6 +128,19 @@ def test_decompose_many_keeps_input_order(l_mesh, dec_cfg, monkeypatch):
                                       np.vstack([p.vertices for p in b]))
 
 
+def test_pool_workers_run_coacd_without_trimesh_or_open3d(dec_cfg, tmp_path):
+    # A worker imports numpy and coacd only: trimesh (scipy, networkx) and open3d would cost
+    # each worker ~1 s of CPU next to the perception it overlaps (module docstring).
+    cfg = dataclasses.replace(dec_cfg, workers=2, cache_dir=str(tmp_path / "cache"))
+    boxes = [trimesh.creation.box([0.02 * (i + 1), 0.03, 0.04]) for i in range(3)]
+    assert [flags for _, flags in decompose_many(boxes, cfg)] == [[], [], []]
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 3  # stored by the caller
+    pool = decompose._POOL[cfg.workers]
+    loaded = list(pool.map(eval, ["sorted(__import__('sys').modules)"] * 4))
+    assert any("coacd" in modules for modules in loaded)
+    assert [sorted({"trimesh", "scipy", "open3d"} & set(m)) for m in loaded] == [[]] * 4
+
+
 def test_a_pool_whose_worker_died_between_builds_is_restarted(l_mesh, dec_cfg):
     import os
     import signal

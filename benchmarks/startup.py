@@ -1,0 +1,186 @@
+"""Start-up of `real2sim`: the import breakdown of a build, `real2sim --help`, the time from
+process start to a build's first stage, and the decomposition pool (workers 1 vs 2).
+
+    .venv/bin/python benchmarks/startup.py [--repeats 5] [--photo DIR] [--only help,imports,build]
+
+Every build runs `real2sim build` in a new process (the console-script entry point,
+real2sim_cli.main:run) on the same 640x480 photo with a new, empty decomposition cache, so
+CoACD always runs: the cost of a photo the machine has never seen. Without --photo a sparse
+5-object scene is generated once into --work-dir (seed --seed).
+
+Figures (medians of --repeats):
+- first stage: wall from spawning the process to the pipeline's first stage (`load`), read
+  from a wrapper of pipeline._Timer.stage that this script installs in the child only;
+- outside stages: the build's whole wall minus the sum of its timings.json stages (imports
+  between stages, the pool's start and shutdown, interpreter exit);
+- imports: `python -X importtime` of one build (workers = 1), the top-level modules by
+  cumulative time, split at the first stage. -X importtime itself adds ~20-40 %.
+The machine is shared: the load average (os.getloadavg, as `uptime`) is printed before and
+after each block.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+MARK = "real2sim-startup: first stage"
+
+# Run in the child: mark the first stage (time and a stderr line that splits -X importtime's
+# output), then the real console-script entry point with the given argv.
+DRIVER = f"""
+import os, sys, time
+import real2sim.pipeline as _pipeline
+_stage = _pipeline._Timer.stage
+_seen = []
+def _marked(self, name):
+    if not _seen:
+        _seen.append(time.time())
+        with open(os.environ["R2S_FIRST_STAGE"], "w") as f:
+            f.write(repr(_seen[0]))
+        sys.stderr.write({MARK!r} + "\\n")
+    return _stage(self, name)
+_pipeline._Timer.stage = _marked
+from real2sim_cli.main import run
+sys.argv = ["real2sim"] + sys.argv[1:]
+run()
+"""
+
+
+def load() -> str:
+    return ", ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def make_photo(work_dir: Path, seed: int) -> Path:
+    """A sparse 5-object 640x480 D435 view (real2sim synth); returns its view folder."""
+    import dataclasses
+    from real2sim.synth.config import SynthConfig
+    from real2sim.synth.generate import generate_dataset
+    data = work_dir / "photo"
+    view = data / "scene_00000" / "view_00"
+    if not (view / "depth.png").is_file():
+        cfg = SynthConfig(layout="sparse", sensors=("d435",), workers=1, min_objects=5,
+                          max_objects=5)
+        generate_dataset(data, 1, 1, seed, dataclasses.replace(cfg), overwrite=True)
+    return view
+
+
+def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = False) -> dict:
+    """One `real2sim build` in a new process with an empty cache; its wall figures."""
+    run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work_dir))
+    config = run_dir / "config.toml"
+    config.write_text(f'[decomposition]\nworkers = {workers}\ncache_dir = "{run_dir / "cache"}"\n')
+    mark = run_dir / "first_stage.txt"
+    cmd = [PYTHON, *(["-X", "importtime"] if importtime else []), "-c", DRIVER, "build",
+           str(view / "color.png"), str(view / "depth.png"), "--camera", str(view / "camera.json"),
+           "--out", str(run_dir / "out"), "--config", str(config), "--quiet"]
+    start = time.time()
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=run_dir,
+                          env={**os.environ, "R2S_FIRST_STAGE": str(mark)})
+    wall = time.time() - start
+    if proc.returncode != 0:
+        raise SystemExit(f"build failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    timings = json.loads((run_dir / "out" / "timings.json").read_text())["timings_s"]
+    stages = {k: v for k, v in timings.items() if "." not in k}
+    return {"wall": wall, "first_stage": float(mark.read_text()) - start,
+            "outside_stages": wall - sum(stages.values()), "stages": stages,
+            "stderr": proc.stderr, "out": run_dir / "out"}
+
+
+def import_breakdown(stderr: str, top: int) -> list[str]:
+    """Top-level modules of -X importtime's output by cumulative ms, before and after MARK."""
+    lines, phase = {"before": [], "after": []}, "before"
+    for line in stderr.splitlines():
+        if line.strip() == MARK:
+            phase = "after"
+        elif line.startswith("import time:") and "|" in line:
+            _, cumulative, name = line.split("|")
+            if not name.startswith("  ") and cumulative.strip().isdigit():
+                lines[phase].append((int(cumulative) / 1000, name.strip()))
+    out = []
+    for phase, label in (("before", "before the first stage"), ("after", "during the build")):
+        total = sum(ms for ms, _ in lines[phase])
+        out.append(f"imports {label}: {total:.0f} ms in all (cumulative, top-level modules)")
+        for ms, name in sorted(lines[phase], reverse=True)[:top]:
+            out.append(f"  {ms:8.1f} ms  {name}")
+    return out
+
+
+def scene_files(out: Path) -> dict:
+    """A written scene's content: scene.xml, meshes and preview.png as bytes, scene.json
+    without its "config" (which records workers and cache_dir)."""
+    files = {p.relative_to(out).as_posix(): p.read_bytes()
+             for p in sorted(out.rglob("*")) if p.is_file()
+             and p.name not in ("scene.json", "timings.json")}
+    scene = json.loads((out / "scene.json").read_text())
+    scene.pop("config")
+    return {**files, "scene.json": scene}
+
+
+def median(values) -> float:
+    return statistics.median(values)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--photo", type=Path, help="a folder with color.png, depth.png, camera.json")
+    parser.add_argument("--work-dir", type=Path, default=REPO / "build" / "bench_startup")
+    parser.add_argument("--seed", type=int, default=16)
+    parser.add_argument("--top", type=int, default=12, help="modules listed per import block")
+    parser.add_argument("--only", default="help,imports,build")
+    args = parser.parse_args(argv)
+    only = set(args.only.split(","))
+    args.work_dir.mkdir(parents=True, exist_ok=True)
+    view = args.photo or make_photo(args.work_dir, args.seed)
+    print(f"photo: {view}; python: {PYTHON}; cores: {os.cpu_count()}")
+
+    if "help" in only:
+        before = load()
+        walls = []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            subprocess.run([str(Path(PYTHON).parent / "real2sim"), "--help"],
+                           capture_output=True, check=True)
+            walls.append(time.perf_counter() - start)
+        print(f"real2sim --help: median {median(walls):.3f} s of {args.repeats} "
+              f"(min {min(walls):.3f}); load {before} -> {load()}")
+
+    if "imports" in only:
+        before = load()
+        run = build_once(view, args.work_dir, workers=1, importtime=True)
+        print(f"-X importtime of one build (workers = 1); load {before} -> {load()}")
+        print("\n".join(import_breakdown(run["stderr"], args.top)))
+
+    if "build" in only:
+        before = load()
+        runs: dict[int, list] = {1: [], 2: []}
+        for _ in range(args.repeats):  # alternated, so a load change hits both alike
+            for workers in (1, 2):
+                runs[workers].append(build_once(view, args.work_dir, workers))
+        print(f"build, new empty cache each, median of {args.repeats}; load {before} -> {load()}")
+        print("workers | first stage s | outside stages s | perception s | geometry s | total s")
+        for workers, rs in runs.items():
+            print(f"{workers:7d} | {median(r['first_stage'] for r in rs):13.3f} | "
+                  f"{median(r['outside_stages'] for r in rs):16.3f} | "
+                  f"{median(r['stages']['perception'] for r in rs):12.3f} | "
+                  f"{median(r['stages']['geometry'] for r in rs):10.3f} | "
+                  f"{median(r['wall'] for r in rs):7.3f}")
+        for rs in runs.values():  # keep the first of each for the comparison below
+            for r in rs[1:]:
+                shutil.rmtree(r["out"].parent, ignore_errors=True)
+        same = scene_files(runs[1][0]["out"]) == scene_files(runs[2][0]["out"])
+        print(f"scene.xml, meshes and scene.json (but its config) of workers 1 and 2 identical: {same}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""native.py: open3d without its visualisation stack, and the one place open3d and coacd are
+imported (see its module docstring)."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_load_open3d_gives_geometry_without_the_visualisation_stack():
+    probe = (
+        "import sys\n"
+        "from real2sim.native import load_open3d\n"
+        "o3d = load_open3d()\n"
+        "cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector([[0.0, 0, 0], [1, 0, 0]]))\n"
+        "scene = o3d.t.geometry.RaycastingScene()\n"
+        "print(len(cloud.points), sorted(m for m in ('dash', 'plotly', 'open3d.visualization')"
+        " if m in sys.modules))\n"
+        "import open3d.visualization\n"  # still importable on demand, the real package
+        "print(callable(open3d.visualization.draw_geometries), 'dash' in sys.modules)\n")
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                            timeout=120, cwd=REPO)
+    assert result.stdout.split("\n")[:2] == ["2 []", "True True"], result.stdout + result.stderr
+
+
+def test_open3d_and_coacd_are_imported_only_by_native():
+    # One direct `import open3d` brings its visualisation stack back into every build; coacd
+    # loaded before open3d breaks open3d.
+    direct = []
+    for path in sorted([*(REPO / "real2sim").rglob("*.py"), *(REPO / "cli").rglob("*.py")]):
+        if path == REPO / "real2sim" / "native.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level
+                     else [])
+            direct += [f"{path.relative_to(REPO)}:{node.lineno} imports {n}" for n in names
+                       if n.split(".")[0] in ("open3d", "coacd")]
+    assert not direct, "use real2sim.native.load_open3d / load_coacd:\n" + "\n".join(direct)

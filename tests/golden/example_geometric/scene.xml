@@ -56,7 +56,7 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00176823 0.00874166 -0.00894862" quat="0.634204 -0.260952 0.248643 0.684007" mass="0.0947495" diaginertia="6.26356e-05 5.73592e-05 4.50838e-05"/>
+      <inertial pos="0.0017664 0.00874057 -0.00894787" quat="0.634453 -0.261056 0.24854 0.683774" mass="0.0947442" diaginertia="6.26289e-05 5.73559e-05 4.50747e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
@@ -67,13 +67,13 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102647 0.00127217 -0.0101589" quat="-0.0419377 0.624663 -0.0222641 0.779449" mass="0.272688" diaginertia="0.00061645 0.000613328 0.00018621"/>
+      <inertial pos="0.0102657 0.00127429 -0.0101565" quat="-0.0396519 0.62474 -0.0204519 0.779557" mass="0.27267" diaginertia="0.00061642 0.00061331 0.000186181"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="3.05311e-16 -4.17418e-18 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="6.50521e-19 -4.55365e-18 2.98372e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="5.63785e-18 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0515045 0.0937507 0.029107" quat="0.994526 0 0 0.104494">
       <inertial pos="0.000533197 0.00200329 -0.00266901" quat="0.717461 0.0175871 -0.0894828 0.690604" mass="0.0448404" diaginertia="1.60025e-05 1.47812e-05 1.24772e-05"/>

@@ -184,7 +184,12 @@ def run_on_ray(todo: list[Capture], out_root: Path, cfg: BuildConfig, settings: 
 
 
 def _build_job(args: tuple) -> dict:
-    return build_capture(*args)
+    try:
+        return build_capture(*args)
+    except KeyboardInterrupt:
+        # pool.terminate()'s SIGTERM, raised inside the build, which has removed its temp
+        # folder: end this worker quietly (SystemExit prints no traceback).
+        raise SystemExit(130) from None
 
 
 def _init_pool_process() -> None:

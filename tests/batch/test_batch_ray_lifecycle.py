@@ -1,6 +1,7 @@
 """Ray's life cycle around a batch: a batch that starts Ray shuts it down (also when it is
-interrupted), a real Ctrl-C of `real2sim batch` keeps every finished scene and leaves no Ray
-process behind, and a plain `real2sim build` never imports ray."""
+interrupted), a real Ctrl-C of `real2sim batch` (Ray or the pool) exits 130 with one line,
+keeps every finished scene and leaves no worker process behind, and a plain `real2sim build`
+never imports ray."""
 from __future__ import annotations
 
 import json
@@ -72,19 +73,20 @@ def _wait_for(condition, what: str, limit_s: float = 300.0) -> None:
         time.sleep(0.2)
 
 
-def test_ctrl_c_keeps_finished_scenes_and_leaves_no_ray_process(tmp_path, make_capture,
-                                                                small_config):
+@pytest.mark.parametrize("backend", ["ray", "processes"])
+def test_ctrl_c_keeps_finished_scenes_and_leaves_no_worker_process(tmp_path, make_capture,
+                                                                   small_config, backend):
     for name in ("a", "b", "c", "d", "e", "f"):
         make_capture(tmp_path / "in" / name)
     out = tmp_path / "out"
     env = {**os.environ, "REAL2SIM_CACHE_DIR": str(tmp_path / "cache")}
     process = subprocess.Popen(
         [*CLI, "batch", str(tmp_path / "in"), "--out", str(out), "--fast", "--config",
-         str(small_config), "--workers", "1", "--quiet"],
+         str(small_config), "--workers", "1", "--backend", backend, "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: (out / "a").is_dir() or process.poll() is not None, "scene a")
-        ray_processes = psutil.Process(process.pid).children(recursive=True)
+        children = psutil.Process(process.pid).children(recursive=True)  # Ray's or the pool's
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=120)
     finally:
@@ -93,8 +95,8 @@ def test_ctrl_c_keeps_finished_scenes_and_leaves_no_ray_process(tmp_path, make_c
     assert process.returncode == 130, stderr
     assert "interrupted" in stderr and "rerun the same command" in stderr
     assert "Traceback" not in stderr
-    assert ray_processes, "the batch started no Ray processes"
-    _, alive = psutil.wait_procs(ray_processes, timeout=30)
+    assert children, "the batch started no worker processes"
+    _, alive = psutil.wait_procs(children, timeout=30)
     assert not alive, [p.info for p in alive]
     finished = _assert_only_complete_scenes(out)
     assert "a" in finished and len(finished) < 6

@@ -105,29 +105,14 @@ def test_three_scenes_and_one_recorded_failure(first_batch, cache_env):
     assert list(cache_env.glob("*.npz")), "the workers did not use the batch's CoACD cache"
 
 
-def _same_scene(a: Path, b: Path) -> bool:
-    """Equal within `real2sim diff`'s default tolerances (1 mm, 1 degree, 1 % mass/geometry).
-    Not bytes: open3d's RANSAC of the table plane threads its random draws on every core
-    whatever OMP_NUM_THREADS says, so two builds of one capture differ in the 7th digit of the
-    plane when the cores are busy (reported; not the batch's doing)."""
-    from real2sim.sim.diff import diff_scenes
-    return diff_scenes(a, b).equal and (
-        len(json.loads((a / "scene.json").read_text())["objects"])
-        == len(json.loads((b / "scene.json").read_text())["objects"]))
-
-
-def test_a_batch_scene_is_the_scene_real2sim_build_writes(first_batch, small_cfg, tmp_path,
-                                                          scene_bytes):
+def test_a_batch_scene_is_byte_identical_to_real2sim_build(first_batch, small_cfg, tmp_path,
+                                                           scene_bytes):
     from real2sim.pipeline import build_scene
     inp, out, _ = first_batch
     build_scene(inp / "a_table" / "color.png", inp / "a_table" / "depth.png",
                 tmp_path / "a_table", small_cfg, camera=str(inp / "a_table" / "camera.json"))
-    assert _same_scene(tmp_path / "a_table", out / "a_table")
-    # Same files, same config in scene.json: the batch ran build's own path and settings.
-    assert scene_bytes(tmp_path / "a_table").keys() == scene_bytes(out / "a_table").keys()
-    config = [json.loads((d / "scene.json").read_text())["config"]
-              for d in (tmp_path / "a_table", out / "a_table")]
-    assert config[0] == config[1]
+    assert scene_bytes(tmp_path / "a_table", timings=False) == scene_bytes(
+        out / "a_table", timings=False)
 
 
 def _dead_pid() -> int:
@@ -159,8 +144,9 @@ def test_resume_after_a_crash_skips_finished_scenes_untouched(first_batch, tmp_p
     assert (rows["a_table"]["objects"], rows["a_table"]["validation"]) == ("5", "passed")
     assert scene_bytes(out / "a_table") == before  # timings.json included
     assert (out / "a_table" / "scene.json").stat().st_mtime_ns == mtime_a
-    for name in ("c_table", "d_table"):  # rebuilt by another backend: the same scene
-        assert _same_scene(out / name, first_out / name)
+    for name in ("c_table", "d_table"):  # rebuilt by another backend: the same bytes
+        assert scene_bytes(out / name, timings=False) == scene_bytes(first_out / name,
+                                                                     timings=False)
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
 
 

@@ -11,8 +11,10 @@ CoACD always runs: the cost of a photo the machine has never seen. Without --pho
 Figures (medians of --repeats):
 - first stage: wall from spawning the process to the pipeline's first stage (`load`), read
   from a wrapper of pipeline._Timer.stage that this script installs in the child only;
-- outside stages: the build's whole wall minus the sum of its timings.json stages (imports
-  between stages, the pool's start and shutdown, interpreter exit);
+- between stages: the gaps between one stage's end and the next one's start (light imports,
+  the decomposition pool's start, scene.json); after last: the last stage's end to the
+  process's exit (interpreter shutdown, the pool's workers joined);
+- outside stages: the whole wall minus the stages' sum (the three above together);
 - imports: `python -X importtime` of one build (workers = 1), the top-level modules by
   cumulative time, split at the first stage. -X importtime itself adds ~20-40 %.
 The machine is shared: the load average (os.getloadavg, as `uptime`) is printed before and
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -35,21 +38,23 @@ REPO = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable
 MARK = "real2sim-startup: first stage"
 
-# Run in the child: mark the first stage (time and a stderr line that splits -X importtime's
-# output), then the real console-script entry point with the given argv.
+# Run in the child: record each pipeline stage's start and end (wall clock, one line each, so
+# a crash keeps what was written) and mark the first stage on stderr, which splits
+# -X importtime's output; then the real console-script entry point with the given argv.
 DRIVER = f"""
-import os, sys, time
+import contextlib, os, sys, time
 import real2sim.pipeline as _pipeline
 _stage = _pipeline._Timer.stage
-_seen = []
-def _marked(self, name):
-    if not _seen:
-        _seen.append(time.time())
-        with open(os.environ["R2S_FIRST_STAGE"], "w") as f:
-            f.write(repr(_seen[0]))
+_log = open(os.environ["R2S_STAGE_LOG"], "a", buffering=1)
+@contextlib.contextmanager
+def _logged(self, name):
+    if _log.tell() == 0:
         sys.stderr.write({MARK!r} + "\\n")
-    return _stage(self, name)
-_pipeline._Timer.stage = _marked
+    start = time.time()
+    with _stage(self, name):
+        yield
+    _log.write(f"{{name}} {{start!r}} {{time.time()!r}}\\n")
+_pipeline._Timer.stage = _logged
 from real2sim_cli.main import run
 sys.argv = ["real2sim"] + sys.argv[1:]
 run()
@@ -74,25 +79,36 @@ def make_photo(work_dir: Path, seed: int) -> Path:
     return view
 
 
+def children_cpu_s() -> float:
+    """User + system CPU seconds of this script's finished children and theirs (a build's
+    pool workers are reaped by the build, so they count)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = False) -> dict:
     """One `real2sim build` in a new process with an empty cache; its wall figures."""
     run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work_dir))
     config = run_dir / "config.toml"
     config.write_text(f'[decomposition]\nworkers = {workers}\ncache_dir = "{run_dir / "cache"}"\n')
-    mark = run_dir / "first_stage.txt"
+    log = run_dir / "stages.txt"
     cmd = [PYTHON, *(["-X", "importtime"] if importtime else []), "-c", DRIVER, "build",
            str(view / "color.png"), str(view / "depth.png"), "--camera", str(view / "camera.json"),
            "--out", str(run_dir / "out"), "--config", str(config), "--quiet"]
-    start = time.time()
+    start, cpu = time.time(), children_cpu_s()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=run_dir,
-                          env={**os.environ, "R2S_FIRST_STAGE": str(mark)})
-    wall = time.time() - start
+                          env={**os.environ, "R2S_STAGE_LOG": str(log)})
+    end, cpu = time.time(), children_cpu_s() - cpu
     if proc.returncode != 0:
         raise SystemExit(f"build failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    spans = sorted((float(a), float(b)) for _, a, b in
+                   (line.split() for line in log.read_text().splitlines()))
     timings = json.loads((run_dir / "out" / "timings.json").read_text())["timings_s"]
-    stages = {k: v for k, v in timings.items() if "." not in k}
-    return {"wall": wall, "first_stage": float(mark.read_text()) - start,
-            "outside_stages": wall - sum(stages.values()), "stages": stages,
+    return {"wall": end - start, "cpu": cpu, "first_stage": spans[0][0] - start,
+            "between_stages": sum(b[0] - a[1] for a, b in zip(spans, spans[1:])),
+            "after_last_stage": end - spans[-1][1],
+            "outside_stages": end - start - sum(b - a for a, b in spans),
+            "stages": {k: v for k, v in timings.items() if "." not in k},
             "stderr": proc.stderr, "out": run_dir / "out"}
 
 
@@ -168,13 +184,14 @@ def main(argv=None) -> None:
             for workers in (1, 2):
                 runs[workers].append(build_once(view, args.work_dir, workers))
         print(f"build, new empty cache each, median of {args.repeats}; load {before} -> {load()}")
-        print("workers | first stage s | outside stages s | perception s | geometry s | total s")
+        print("workers | first stage s | between stages s | after last s | outside stages s "
+              "| perception s | geometry s | total s | CPU s")
         for workers, rs in runs.items():
-            print(f"{workers:7d} | {median(r['first_stage'] for r in rs):13.3f} | "
-                  f"{median(r['outside_stages'] for r in rs):16.3f} | "
-                  f"{median(r['stages']['perception'] for r in rs):12.3f} | "
-                  f"{median(r['stages']['geometry'] for r in rs):10.3f} | "
-                  f"{median(r['wall'] for r in rs):7.3f}")
+            cells = [median(r[k] for r in rs) for k in ("first_stage", "between_stages",
+                                                         "after_last_stage", "outside_stages")]
+            cells += [median(r["stages"][k] for r in rs) for k in ("perception", "geometry")]
+            cells += [median(r["wall"] for r in rs), median(r["cpu"] for r in rs)]
+            print(f"{workers:7d} | " + " | ".join(f"{c:.3f}" for c in cells))
         for rs in runs.values():  # keep the first of each for the comparison below
             for r in rs[1:]:
                 shutil.rmtree(r["out"].parent, ignore_errors=True)

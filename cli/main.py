@@ -215,4 +215,11 @@ def run() -> None:
     from real2sim_cli import batch_commands  # noqa: F401  registers batch
     from real2sim_cli import export_commands  # noqa: F401  registers export
     from real2sim_cli import robot_commands  # noqa: F401  registers attach
-    app()
+    try:
+        app()
+    finally:
+        # The interpreter's last garbage collections walk every object a build leaves (~0.2 s
+        # with open3d, trimesh and MuJoCo loaded); frozen, they are skipped. atexit handlers,
+        # module teardown and the OS reclaiming the memory still run.
+        import gc
+        gc.freeze()

@@ -1,6 +1,7 @@
 """read_scene: the scene folder as links, and one clear error for what export cannot write."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,10 @@ def test_golden_scene_links(golden_scene_dir):
     obj = next(link for link in scene.links if link.name == "object_01")
     # five hulls and the footprint base collide; the visual mesh does not
     assert len(obj.colliders) == 6 and [s.name for s in obj.visuals] == ["object_01_visual"]
-    assert obj.mass == pytest.approx(0.0950008)
+    # the mass MuJoCo compiled is the one scene.json records (6 significant digits there)
+    recorded = {o["name"]: o["mass_kg"] for o in
+                json.loads((Path(golden_scene_dir) / "scene.json").read_text())["objects"]}
+    assert obj.mass == pytest.approx(recorded["object_01"], rel=1e-5)
 
 
 def test_static_parts_become_fixed_links(mixed_scene_dir):

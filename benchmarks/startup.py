@@ -86,11 +86,14 @@ def children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = False) -> dict:
-    """One `real2sim build` in a new process with an empty cache; its wall figures."""
+def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = False,
+               extra_config: str = "") -> dict:
+    """One `real2sim build` in a new process with an empty cache; its wall figures.
+    extra_config: more TOML sections for the build's --config (the smoke test's small input)."""
     run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work_dir))
     config = run_dir / "config.toml"
-    config.write_text(f'[decomposition]\nworkers = {workers}\ncache_dir = "{run_dir / "cache"}"\n')
+    config.write_text(f'[decomposition]\nworkers = {workers}\ncache_dir = "{run_dir / "cache"}"\n'
+                      + extra_config)
     log = run_dir / "stages.txt"
     cmd = [PYTHON, *(["-X", "importtime"] if importtime else []), "-c", DRIVER, "build",
            str(view / "color.png"), str(view / "depth.png"), "--camera", str(view / "camera.json"),

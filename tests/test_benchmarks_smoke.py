@@ -136,3 +136,20 @@ def test_naive_mjcf_loads_in_mujoco_with_one_body_per_object(tmp_path, monkeypat
     model = mujoco.MjModel.from_xml_path(str(xml_path))
     assert model.nbody == 2  # world + the one object that has hulls
     assert model.nmesh == 2 and model.ngeom == 3
+
+
+def test_startup_benchmark_splits_one_build_at_its_first_stage(tmp_path):
+    startup = _load("startup")
+    example = BENCH_DIR.parent / "assets" / "examples" / "tabletop"
+    run = startup.build_once(example, tmp_path, workers=2, importtime=True,
+                             extra_config="[input]\nmax_image_side_px = 320\n")
+    assert run["stages"]["load"] > 0 and "geometry" in run["stages"]
+    assert 0 < run["first_stage"] < run["wall"] and run["between_stages"] >= 0
+    assert run["outside_stages"] == pytest.approx(
+        run["first_stage"] + run["between_stages"] + run["after_last_stage"])
+    lines = startup.import_breakdown(run["stderr"], top=3)
+    # The CLI loads before the first stage; the stage modules (perception, geometry) after it.
+    before, after = lines[:lines.index(next(x for x in lines if "during the build" in x))], lines
+    assert any("real2sim_cli.main" in x for x in before), lines
+    assert not any("real2sim.geometry.object" in x for x in before), lines
+    assert any("real2sim.perception" in x or "real2sim.geometry" in x for x in after[len(before):])

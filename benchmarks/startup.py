@@ -2,6 +2,7 @@
 process start to a build's first stage, and the decomposition pool (workers 1 vs 2).
 
     .venv/bin/python benchmarks/startup.py [--repeats 5] [--photo DIR] [--only help,imports,build]
+        [--baseline-tree DIR]   # e.g. git archive c544d69 real2sim cli | tar -x -C DIR
 
 Every build runs `real2sim build` in a new process (the console-script entry point,
 real2sim_cli.main:run) on the same 640x480 photo with a new, empty decomposition cache, so
@@ -41,8 +42,12 @@ MARK = "real2sim-startup: first stage"
 # Run in the child: record each pipeline stage's start and end (wall clock, one line each, so
 # a crash keeps what was written) and mark the first stage on stderr, which splits
 # -X importtime's output; then the real console-script entry point with the given argv.
-DRIVER = f"""
-import contextlib, os, sys, time
+PRELUDE = """import os, sys
+if os.environ.get("R2S_TREE"):  # the baseline tree's code, not the editable install's
+    sys.meta_path[:] = [f for f in sys.meta_path if "Editable" not in getattr(f, "__name__", "")]
+"""
+DRIVER = PRELUDE + f"""
+import contextlib, time
 import real2sim.pipeline as _pipeline
 _stage = _pipeline._Timer.stage
 _log = open(os.environ["R2S_STAGE_LOG"], "a", buffering=1)
@@ -86,10 +91,20 @@ def children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def tree_env(tree: Path | None) -> dict:
+    """The environment that runs `tree`'s real2sim and real2sim_cli (None: this checkout)."""
+    if tree is None:
+        return dict(os.environ)
+    if not (tree / "real2sim_cli").exists():
+        (tree / "real2sim_cli").symlink_to(tree / "cli")
+    return {**os.environ, "PYTHONPATH": str(tree), "R2S_TREE": str(tree)}
+
+
 def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = False,
-               extra_config: str = "") -> dict:
+               extra_config: str = "", tree: Path | None = None) -> dict:
     """One `real2sim build` in a new process with an empty cache; its wall figures.
-    extra_config: more TOML sections for the build's --config (the smoke test's small input)."""
+    extra_config: more TOML sections for the build's --config (the smoke test's small input);
+    tree: run that source tree's code (see --baseline-tree)."""
     run_dir = Path(tempfile.mkdtemp(prefix="run-", dir=work_dir))
     config = run_dir / "config.toml"
     config.write_text(f'[decomposition]\nworkers = {workers}\ncache_dir = "{run_dir / "cache"}"\n'
@@ -100,7 +115,7 @@ def build_once(view: Path, work_dir: Path, workers: int, importtime: bool = Fals
            "--out", str(run_dir / "out"), "--config", str(config), "--quiet"]
     start, cpu = time.time(), children_cpu_s()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=run_dir,
-                          env={**os.environ, "R2S_STAGE_LOG": str(log)})
+                          env={**tree_env(tree), "R2S_STAGE_LOG": str(log)})
     end, cpu = time.time(), children_cpu_s() - cpu
     if proc.returncode != 0:
         raise SystemExit(f"build failed ({proc.returncode}): {proc.stderr[-2000:]}")
@@ -149,6 +164,15 @@ def median(values) -> float:
     return statistics.median(values)
 
 
+def help_wall(tree: Path | None) -> float:
+    """Wall seconds of `real2sim --help` in a new process."""
+    code = PRELUDE + "from real2sim_cli.main import run\nsys.argv = ['real2sim', '--help']\nrun()\n"
+    start = time.perf_counter()
+    subprocess.run([PYTHON, "-c", code], capture_output=True, check=True, cwd=tempfile.gettempdir(),
+                   env=tree_env(tree))
+    return time.perf_counter() - start
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -157,49 +181,58 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=16)
     parser.add_argument("--top", type=int, default=12, help="modules listed per import block")
     parser.add_argument("--only", default="help,imports,build")
+    parser.add_argument("--baseline-tree", type=Path,
+                        help="another revision's code, from `git archive REV real2sim cli | tar "
+                             "-x -C DIR`, measured in the same run, interleaved with this one")
     args = parser.parse_args(argv)
     only = set(args.only.split(","))
     args.work_dir.mkdir(parents=True, exist_ok=True)
     view = args.photo or make_photo(args.work_dir, args.seed)
+    trees = {"current": None, **({"baseline": args.baseline_tree.resolve()}
+                                 if args.baseline_tree else {})}
     print(f"photo: {view}; python: {PYTHON}; cores: {os.cpu_count()}")
 
     if "help" in only:
         before = load()
-        walls = []
+        walls: dict[str, list] = {name: [] for name in trees}
         for _ in range(args.repeats):
-            start = time.perf_counter()
-            subprocess.run([str(Path(PYTHON).parent / "real2sim"), "--help"],
-                           capture_output=True, check=True)
-            walls.append(time.perf_counter() - start)
-        print(f"real2sim --help: median {median(walls):.3f} s of {args.repeats} "
-              f"(min {min(walls):.3f}); load {before} -> {load()}")
+            for name, tree in trees.items():
+                walls[name].append(help_wall(tree))
+        for name, ws in walls.items():
+            print(f"{name}: real2sim --help: median {median(ws):.3f} s of {args.repeats} "
+                  f"(min {min(ws):.3f})")
+        print(f"  load {before} -> {load()}")
 
     if "imports" in only:
-        before = load()
-        run = build_once(view, args.work_dir, workers=1, importtime=True)
-        print(f"-X importtime of one build (workers = 1); load {before} -> {load()}")
-        print("\n".join(import_breakdown(run["stderr"], args.top)))
+        for name, tree in trees.items():
+            before = load()
+            run = build_once(view, args.work_dir, workers=1, importtime=True, tree=tree)
+            print(f"{name}: -X importtime of one build (workers = 1); load {before} -> {load()}")
+            print("\n".join(import_breakdown(run["stderr"], args.top)))
 
     if "build" in only:
         before = load()
-        runs: dict[int, list] = {1: [], 2: []}
-        for _ in range(args.repeats):  # alternated, so a load change hits both alike
-            for workers in (1, 2):
-                runs[workers].append(build_once(view, args.work_dir, workers))
+        runs: dict[tuple, list] = {(name, w): [] for name in trees for w in (1, 2)}
+        for _ in range(args.repeats):  # interleaved, so a load change hits every variant alike
+            for name, workers in runs:
+                runs[name, workers].append(build_once(view, args.work_dir, workers,
+                                                      tree=trees[name]))
         print(f"build, new empty cache each, median of {args.repeats}; load {before} -> {load()}")
-        print("workers | first stage s | between stages s | after last s | outside stages s "
-              "| perception s | geometry s | total s | CPU s")
-        for workers, rs in runs.items():
+        print("code, workers | first stage s | between stages s | after last s | outside stages s"
+              " | perception s | geometry s | total s | CPU s")
+        for (name, workers), rs in runs.items():
             cells = [median(r[k] for r in rs) for k in ("first_stage", "between_stages",
                                                          "after_last_stage", "outside_stages")]
             cells += [median(r["stages"][k] for r in rs) for k in ("perception", "geometry")]
             cells += [median(r["wall"] for r in rs), median(r["cpu"] for r in rs)]
-            print(f"{workers:7d} | " + " | ".join(f"{c:.3f}" for c in cells))
+            print(f"{name}, {workers} | " + " | ".join(f"{c:.3f}" for c in cells))
         for rs in runs.values():  # keep the first of each for the comparison below
             for r in rs[1:]:
                 shutil.rmtree(r["out"].parent, ignore_errors=True)
-        same = scene_files(runs[1][0]["out"]) == scene_files(runs[2][0]["out"])
-        print(f"scene.xml, meshes and scene.json (but its config) of workers 1 and 2 identical: {same}")
+        first = {key: scene_files(rs[0]["out"]) for key, rs in runs.items()}
+        same = all(files == first["current", 1] for files in first.values())
+        print(f"scene.xml, meshes, preview.png and scene.json (but its config) identical across "
+              f"{', '.join(f'{n} {w}' for n, w in runs)}: {same}")
 
 
 if __name__ == "__main__":

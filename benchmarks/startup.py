@@ -230,9 +230,12 @@ def main(argv=None) -> None:
             for r in rs[1:]:
                 shutil.rmtree(r["out"].parent, ignore_errors=True)
         first = {key: scene_files(rs[0]["out"]) for key, rs in runs.items()}
-        same = all(files == first["current", 1] for files in first.values())
-        print(f"scene.xml, meshes, preview.png and scene.json (but its config) identical across "
-              f"{', '.join(f'{n} {w}' for n, w in runs)}: {same}")
+        for name in trees:  # the pool must not change a byte
+            print(f"{name}: scene.xml, meshes, preview.png and scene.json (but its config) of "
+                  f"workers 1 and 2 identical: {first[name, 1] == first[name, 2]}")
+        if len(trees) > 1:  # expected only when the two revisions differ in start-up alone
+            print(f"current and baseline scenes identical: "
+                  f"{first['current', 1] == first['baseline', 1]}")
 
 
 if __name__ == "__main__":

@@ -209,6 +209,11 @@ def _mesh_arrays(model: mujoco.MjModel, mesh: int, hull: bool) -> tuple[np.ndarr
     faces = model.mesh_face[f0:f0 + nf].astype(np.int64)
     if not hull:
         return vertices, faces
+    graph = int(model.mesh_graphadr[mesh])
+    if graph >= 0:  # MuJoCo's own hull (mesh_graph: numvert, numface, edgeadr[], globalid[]):
+        # qhull with MuJoCo's tolerances may drop a nearly coplanar point that trimesh keeps
+        numvert = int(model.mesh_graph[graph])
+        vertices = vertices[model.mesh_graph[graph + 2 + numvert:graph + 2 + 2 * numvert]]
     convex = trimesh.convex.convex_hull(vertices)
     return np.asarray(convex.vertices, dtype=float), np.asarray(convex.faces, dtype=np.int64)
 

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -127,3 +129,42 @@ def test_an_address_ray_cannot_use_is_one_config_error(tmp_path, make_capture, s
         run_batch(discover_captures(tmp_path / "in"), tmp_path / "out", small_cfg,
                   BatchOptions(address="bogus"))
     assert not (tmp_path / "out" / "a").exists()
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_batch_runs_on_an_existing_cluster_through_the_ray_client(tmp_path, make_capture,
+                                                                     small_config):
+    # A head node started as a user would (`ray start --head`), reached with ray://. The
+    # client port must lie outside Ray's default worker ports (10002-19999).
+    ray_cli = str(Path(sys.executable).with_name("ray"))
+    gcs, client = _free_port(), 23000 + _free_port() % 1000
+    # Ray's session folder holds unix sockets, whose paths may not exceed 107 bytes: not
+    # under pytest's long tmp_path.
+    ray_tmp = tempfile.mkdtemp(prefix="r2s_ray_", dir="/tmp")
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": ray_tmp}
+    subprocess.run([ray_cli, "start", "--head", "--port", str(gcs), "--ray-client-server-port",
+                    str(client), "--num-cpus", "1", "--include-dashboard", "false"],
+                   env=env, check=True, capture_output=True, timeout=120)
+    try:
+        for name in ("a", "b"):
+            make_capture(tmp_path / "in" / name)
+        result = subprocess.run(
+            [*CLI, "batch", str(tmp_path / "in"), "--out", str(tmp_path / "out"), "--address",
+             f"ray://127.0.0.1:{client}", "--fast", "--config", str(small_config)],
+            env={**env, "REAL2SIM_CACHE_DIR": str(tmp_path / "cache")}, capture_output=True,
+            text=True, timeout=300)
+        assert result.returncode == 0, result.stdout + result.stderr
+        document = json.loads((tmp_path / "out" / "batch.json").read_text())
+        assert [(c["name"], c["status"]) for c in document["captures"]] == [("a", "ok"),
+                                                                              ("b", "ok")]
+        assert _assert_only_complete_scenes(tmp_path / "out") == ["a", "b"]
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(ray_tmp, ignore_errors=True)

@@ -121,8 +121,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                 allow_empty: bool, robot=None) -> BuildResult:
     # The heavy stage modules (trimesh, open3d, MuJoCo) are imported in the stage that first
     # uses them: timings.json charges each stage its imports and the first stage starts early.
-    from real2sim.sim.scene import SceneObject
-    from real2sim.scene_report import object_names, scene_summary
+    from real2sim.scene_report import scene_summary
 
     from real2sim.geometry.decompose import start_decomposition_pool
 
@@ -136,27 +135,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
             "no object found on the table; check --depth-scale and the camera, lower "
             "perception.min_object_points, or pass --allow-empty to write the empty table scene")
 
-    names = object_names(len(perception.objects))
-    params = [cfg.scene.object_params(name, i) for i, name in enumerate(names)]
-    with timer.stage("geometry"):
-        from real2sim.geometry.object import build_objects_geometry
-        geometries = build_objects_geometry(
-            [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
-            [density for density, _ in params], cfg.collision,
-            [transform_points(np.linalg.inv(o.box.table_from_box()), o.points_table)
-             for o in perception.objects])
-    objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
-                           geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)),
-                           friction=None if friction == cfg.scene.friction else friction)
-               for name, obj, geom, (_, friction) in zip(names, perception.objects, geometries,
-                                                         params)]
-
-    with timer.stage("trim"):
-        from real2sim.sim.overlap import lift_out_of_table  # the first import of MuJoCo
-        from real2sim.sim.trim import trim_overlaps
-        objects, statics = trim_overlaps(lift_out_of_table(objects, cfg.scene), perception.table,
-                                         cfg.scene, perception.statics)
-        perception = dataclasses.replace(perception, statics=statics)
+    objects, perception = _scene_objects(perception, cfg, timer)
 
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
     scene_from_table = (None if frame.scene_from_cam is None
@@ -175,24 +154,8 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                               prepare=prepare, statics=perception.statics)
     with timer.stage("mjcf"):
         xml_path, objects = write(objects=objects)
-    with timer.stage("validation"):
-        from real2sim.sim.stability import check_stability
-        stability = check_stability(xml_path, cfg.validation)
-    checks: dict = {"repaired": False}
-    if cfg.validation.settle:
-        from real2sim.sim.stability import apply_settled_poses
-        with timer.stage("settle"):
-            objects = apply_settled_poses(objects, stability, scene_from_table)
-            xml_path, objects = write(objects=objects)
-            stability = check_stability(xml_path, cfg.validation)
-    elif cfg.validation.repair and not stability.passed:
-        with timer.stage("repair"):
-            xml_path, objects, stability, checks = _repair(xml_path, objects, stability, write,
-                                                           cfg, scene_from_table)
-    if cfg.validation.push_test:
-        from real2sim.sim.repair import push_test
-        with timer.stage("push_test"):
-            checks["push"] = push_test(xml_path, cfg.validation)
+    xml_path, objects, stability, checks = _validate(xml_path, objects, write, cfg,
+                                                     scene_from_table, timer)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -214,13 +177,71 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
         scene["robot"] = robot_record
     _write_json(out_dir / "scene.json", scene)
     _write_json(out_dir / "timings.json", {"timings_s": timings})
+    warnings = _build_warnings(stability, checks)
+    return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
+
+
+def _scene_objects(perception, cfg: BuildConfig, timer: _Timer):
+    """(SceneObjects at their photographed box poses with geometry, lifted out of the table
+    and with deep overlaps cut away; perception with its static parts cut the same way)."""
+    from real2sim.scene_report import object_names
+    from real2sim.sim.scene import SceneObject
+
+    names = object_names(len(perception.objects))
+    params = [cfg.scene.object_params(name, i) for i, name in enumerate(names)]
+    with timer.stage("geometry"):
+        from real2sim.geometry.object import build_objects_geometry
+        geometries = build_objects_geometry(
+            [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
+            [density for density, _ in params], cfg.collision,
+            [transform_points(np.linalg.inv(o.box.table_from_box()), o.points_table)
+             for o in perception.objects])
+    objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
+                           geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)),
+                           friction=None if friction == cfg.scene.friction else friction)
+               for name, obj, geom, (_, friction) in zip(names, perception.objects, geometries,
+                                                         params)]
+    with timer.stage("trim"):
+        from real2sim.sim.overlap import lift_out_of_table  # the first import of MuJoCo
+        from real2sim.sim.trim import trim_overlaps
+        objects, statics = trim_overlaps(lift_out_of_table(objects, cfg.scene), perception.table,
+                                         cfg.scene, perception.statics)
+    return objects, dataclasses.replace(perception, statics=statics)
+
+
+def _validate(xml_path: Path, objects: list, write: Callable, cfg: BuildConfig,
+              scene_from_table, timer: _Timer) -> tuple[Path, list, StabilityReport, dict]:
+    """Settle check, then --settle or the bounded repair, then the push test; returns the
+    scene as written and the checks merged into scene.json's "validation"."""
+    with timer.stage("validation"):
+        from real2sim.sim.stability import check_stability
+        stability = check_stability(xml_path, cfg.validation)
+    checks: dict = {"repaired": False}
+    if cfg.validation.settle:
+        from real2sim.sim.stability import apply_settled_poses
+        with timer.stage("settle"):
+            objects = apply_settled_poses(objects, stability, scene_from_table)
+            xml_path, objects = write(objects=objects)
+            stability = check_stability(xml_path, cfg.validation)
+    elif cfg.validation.repair and not stability.passed:
+        with timer.stage("repair"):
+            xml_path, objects, stability, checks = _repair(xml_path, objects, stability, write,
+                                                           cfg, scene_from_table)
+    if cfg.validation.push_test:
+        from real2sim.sim.repair import push_test
+        with timer.stage("push_test"):
+            checks["push"] = push_test(xml_path, cfg.validation)
+    return xml_path, objects, stability, checks
+
+
+def _build_warnings(stability: StabilityReport, checks: dict) -> list[str]:
     warnings = [] if stability.passed else ["scene did not pass validation (see scene.json)"]
     if not checks.get("push", {}).get("passed", True):
         warnings.append("scene did not pass the push test (see scene.json 'validation.push')")
     if not checks.get("default_options", {}).get("passed", True):
         warnings.append("scene stands only with its own physics options, not MuJoCo's defaults "
                         "(see scene.json 'validation.default_options' and docs/robots.md)")
-    return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
+    return warnings
 
 
 def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Callable,

@@ -60,7 +60,8 @@ class MeshConfig:
 
 @dataclass(frozen=True)
 class DecompositionConfig:
-    """Mirrors CoACD's own arguments (coacd.run_coacd) one to one."""
+    """Mirrors CoACD's own arguments (coacd.run_coacd) one to one, plus how we run it
+    (single_hull_fill, workers, cache_dir)."""
 
     threshold: float = 0.08  # CoACD concavity, bbox-relative (default 0.05); docs/decomposition.md
     max_convex_hull: int = 16  # cap on parts per object; -1 no cap; measured enough on blurred grids
@@ -79,6 +80,9 @@ class DecompositionConfig:
     apx_mode: str = "ch"  # CoACD default
     seed: int = 0  # CoACD's own random seed, fixed for determinism
     real_metric: bool = False  # CoACD >= 1.0.9: True reads `threshold` as metres, not bbox-relative
+    # Not CoACD's: a mesh filling at least this share of its convex hull is that one hull (CoACD
+    # would cut it into near-copies of it, at 0.2-1 s an object); 1.0 or more: always CoACD.
+    single_hull_fill: float = 0.97
     workers: int = 2  # parallel processes over objects; 1 runs in-process
     cache_dir: str = ""  # content-hash cache of decompositions; "" uses ~/.cache/real2sim
 

@@ -46,7 +46,7 @@ CACHE_FORMAT = 1  # bump when the stored arrays change meaning
 MIN_HULL_VOLUME_M3 = 1e-12  # a hull below this is flat for MuJoCo's purposes
 HULL_FALLBACK = "hull_fallback"
 # Only these fields change CoACD's result; workers/cache_dir must not change the cache key.
-_NOT_IN_KEY = ("workers", "cache_dir")
+_NOT_IN_KEY = ("workers", "cache_dir", "single_hull_fill")
 
 
 def check_decomposition_config(cfg: DecompositionConfig) -> None:
@@ -63,6 +63,9 @@ def check_decomposition_config(cfg: DecompositionConfig) -> None:
         raise ConfigError(f"decomposition.max_ch_vertex = {cfg.max_ch_vertex} must be >= 4")
     if cfg.workers < 1:
         raise ConfigError(f"decomposition.workers = {cfg.workers} must be >= 1")
+    if not cfg.single_hull_fill > 0:
+        raise ConfigError(f"decomposition.single_hull_fill = {cfg.single_hull_fill} must be > 0 "
+                          "(e.g. 0.97; 1.0 or more always runs CoACD)")
 
 
 def coacd_arguments(cfg: DecompositionConfig) -> dict:
@@ -289,13 +292,24 @@ def _submit_all(pool: ProcessPoolExecutor, meshes: list[trimesh.Trimesh], indice
                            np.asarray(meshes[i].faces), args) for i in indices}
 
 
+def single_hull(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> list | None:
+    """[the mesh's convex hull] when the mesh fills at least cfg.single_hull_fill of it (a
+    box, a can, a completed convex shape), else None: CoACD is not needed."""
+    if cfg.single_hull_fill >= 1.0 or not mesh.is_volume:
+        return None
+    if mesh.volume < cfg.single_hull_fill * mesh.convex_hull.volume:
+        return None
+    hull = to_valid_hull(mesh.vertices, cfg.max_ch_vertex)
+    return None if hull is None else [hull]
+
+
 def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
                    names: list[str] | None = None
                    ) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
     """decompose_convex for each mesh, cfg.workers spawned processes at a time.
 
-    Returns (parts, flags) per mesh in input order. Cache hits are served in this process
-    first; workers = 1 (or a single miss) runs in-process. A crashed worker gives that
+    Returns (parts, flags) per mesh in input order. A nearly convex mesh is its own hull
+    (single_hull); cache hits are served in this process next; workers = 1 (or a single miss) runs in-process. A crashed worker gives that
     object the hull fallback instead of failing the scene.
     """
     check_decomposition_config(cfg)
@@ -303,6 +317,10 @@ def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
     results: list = [None] * len(meshes)
     misses = []
     for i, mesh in enumerate(meshes):
+        single = single_hull(mesh, cfg)
+        if single is not None:
+            results[i] = (single, [])
+            continue
         cached = load_cached(resolve_cache_dir(cfg) / f"{cache_key(mesh, cfg)}.npz")
         if cached:
             results[i] = (cached, [])

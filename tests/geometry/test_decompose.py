@@ -1,4 +1,5 @@
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,7 +132,9 @@ def test_decompose_many_keeps_input_order(l_mesh, dec_cfg, monkeypatch):
 def test_pool_workers_run_coacd_without_trimesh_or_open3d(dec_cfg, tmp_path):
     # A worker imports numpy and coacd only: trimesh (scipy, networkx) and open3d would cost
     # each worker ~1 s of CPU next to the perception it overlaps (module docstring).
-    cfg = dataclasses.replace(dec_cfg, workers=2, cache_dir=str(tmp_path / "cache"))
+    # single_hull_fill 1.0: boxes would otherwise skip CoACD (and the pool) as their own hull
+    cfg = dataclasses.replace(dec_cfg, workers=2, cache_dir=str(tmp_path / "cache"),
+                              single_hull_fill=1.0)
     boxes = [trimesh.creation.box([0.02 * (i + 1), 0.03, 0.04]) for i in range(3)]
     assert [flags for _, flags in decompose_many(boxes, cfg)] == [[], [], []]
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 3  # stored by the caller
@@ -146,7 +149,7 @@ def test_a_pool_whose_worker_died_between_builds_is_restarted(l_mesh, dec_cfg):
     import signal
     import time
 
-    cfg = dataclasses.replace(dec_cfg, workers=2)
+    cfg = dataclasses.replace(dec_cfg, workers=2, single_hull_fill=1.0)  # the box uses CoACD
     pool = decompose.start_decomposition_pool(cfg)
     for future in [pool.submit(os.getpid) for _ in range(2)]:
         future.result()
@@ -160,3 +163,24 @@ def test_a_pool_whose_worker_died_between_builds_is_restarted(l_mesh, dec_cfg):
     assert [flags for _, flags in results] == [[], []]  # decomposed, not hull fallbacks
     assert decompose._POOL[cfg.workers] is not pool
     decompose._discard_pool(cfg)
+
+
+def test_a_nearly_convex_mesh_is_its_own_hull_without_coacd(l_mesh, dec_cfg, monkeypatch,
+                                                           tmp_path):
+    forbid_coacd(monkeypatch)
+    cfg = dataclasses.replace(dec_cfg, cache_dir=str(tmp_path / "cache"))
+    cylinder = trimesh.creation.cylinder(0.03, 0.1, sections=32)
+    (parts, flags), = decompose_many([cylinder], cfg)
+    assert flags == [] and len(parts) == 1
+    assert parts[0].volume == pytest.approx(cylinder.convex_hull.volume, rel=1e-6)
+    assert not list(Path(cfg.cache_dir).glob("*.npz"))  # nothing to cache
+    # The L shape fills far less of its hull: CoACD is asked (here it fails, as forbidden,
+    # so the part is the flagged hull fallback, not a silent single hull).
+    assert l_mesh.volume < 0.9 * l_mesh.convex_hull.volume
+    assert decompose_many([l_mesh], cfg)[0][1] == ["hull_fallback"]
+
+
+def test_single_hull_fill_must_be_positive(dec_cfg):
+    with pytest.raises(ConfigError, match="single_hull_fill"):
+        decompose_many([trimesh.creation.box((0.1, 0.1, 0.1))],
+                       dataclasses.replace(dec_cfg, single_hull_fill=0.0))

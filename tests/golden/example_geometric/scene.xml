@@ -33,11 +33,9 @@
     <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
     <mesh name="object_03_collision_00" content_type="model/obj" file="object_03_collision_00.obj"/>
-    <mesh name="object_03_collision_01" content_type="model/obj" file="object_03_collision_01.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
     <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
-    <mesh name="object_04_collision_01" content_type="model/obj" file="object_04_collision_01.obj"/>
     <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
   </asset>
 
@@ -75,21 +73,19 @@
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="5.63785e-18 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.029107" quat="0.994526 0 0 0.104494">
-      <inertial pos="0.000533197 0.00200329 -0.00266901" quat="0.717461 0.0175871 -0.0894828 0.690604" mass="0.0448404" diaginertia="1.60025e-05 1.47812e-05 1.24772e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.0291023" quat="0.994526 0 0 0.104494">
+      <inertial pos="0.000442126 0.00174526 -0.00274379" quat="0.7074 0.00871653 -0.0632758 0.703922" mass="0.0450554" diaginertia="1.59428e-05 1.4805e-05 1.26226e-05"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
       <geom name="object_03_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_00"/>
-      <geom name="object_03_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_01"/>
-      <geom name="object_03_base" class="collision" pos="-1.4962e-17 -2.21177e-17 2.70617e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+      <geom name="object_03_base" class="collision" pos="-9.1073e-18 -1.69136e-17 2.35922e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736072 0.047063" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00168807 0.00501217 -0.0042317" quat="0.719901 0.00905989 -0.133752 0.681007" mass="0.235171" diaginertia="0.000250205 0.000226288 0.000207188"/>
+      <inertial pos="0.00155447 0.00450476 -0.00446046" quat="0.710435 -0.00650451 -0.101565 0.696365" mass="0.238122" diaginertia="0.000251858 0.000229664 0.000213235"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
       <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
-      <geom name="object_04_collision_01" class="collision" pos="-2.64545e-17 -7.45931e-17 3.67761e-16" quat="1 0 0 0" type="mesh" mesh="object_04_collision_01"/>
-      <geom name="object_04_base" class="collision" pos="-2.12504e-17 -5.81132e-17 3.88578e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+      <geom name="object_04_base" class="collision" pos="-2.55872e-17 -5.11743e-17 3.88578e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

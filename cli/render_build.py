@@ -17,6 +17,10 @@ from rich.table import Table
 from real2sim.types import StabilityReport
 
 
+def _hulls(count: int) -> str:
+    return f"{count} hull" if count == 1 else f"{count} hulls"
+
+
 def _mm(values, sep: str, signed: bool = False) -> str:
     return sep.join(f"{1000 * v:{'+' if signed else ''}.0f}" for v in values)
 
@@ -32,7 +36,7 @@ def build_summary_table(scene: dict, title: str) -> Table:
         moved = obj.get("displacement_from_photo", {})
         table.add_row(obj["name"], _mm(obj["position"], ",", signed=True),
                       _mm(obj["box_extents"], "x"), f"{obj['mass_kg']:.3f}",
-                      f"{obj['convex_parts']} hulls" if kind == "mesh" else kind,
+                      _hulls(obj["convex_parts"]) if kind == "mesh" else kind,
                       f"{1000 * moved.get('translation_m', 0):.1f}/"
                       f"{moved.get('rotation_deg', 0):.1f}")
     return table

@@ -35,6 +35,7 @@ from real2sim.types import StaticPart, TablePlane
 # pushed in cascades of up to 100 small moves, 5-6 cm in all.
 TRIM_MIN_DEPTH_M = 0.001
 TRIM_ROUNDS = 4  # a cut can expose another pair; each round cuts every deep pair once
+CUT_GRID_M = 1e-5  # cut hulls' vertices are snapped to this grid (10 um)
 MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
 FLAG_TRIMMED = "trimmed_overlap"
 
@@ -92,7 +93,14 @@ def cut_hull(vertices: np.ndarray, normal: np.ndarray, point: np.ndarray
     kept = trimesh.intersections.slice_mesh_plane(hull, -normal, point, cap=True)
     if kept is None or len(kept.vertices) < 4:
         return None
-    kept = trimesh.convex.convex_hull(np.round(np.asarray(kept.vertices, dtype=float), 9))
+    # Snap to a CUT_GRID_M grid and drop duplicates: the cap adds vertices a few nanometres
+    # from the hull's own, and near-coincident points make qhull (in MuJoCo's compiler too)
+    # fall back to joggling with a random seed, so the same file simulated differently.
+    snapped = np.unique(np.round(np.asarray(kept.vertices, dtype=float) / CUT_GRID_M)
+                        * CUT_GRID_M, axis=0)
+    if len(snapped) < 4:
+        return None
+    kept = trimesh.convex.convex_hull(snapped)
     # A sliver: nothing to keep. Mass properties re-hull each part, so that hull must hold too.
     if (not kept.is_volume or kept.volume < MIN_PART_VOLUME_M3
             or not kept.convex_hull.is_volume):

@@ -6,6 +6,8 @@ mesh files are written in sorted order and no path is absolute.
 """
 from __future__ import annotations
 
+import dataclasses
+
 
 from pathlib import Path
 from typing import Callable, Sequence
@@ -94,6 +96,9 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
     carrying their overlap_shift_table and flags). prepare: applied to the placed objects
     before the spec is built (the pipeline infers supports and adds footprint bases there)."""
+    # Bases and pads are derived from the placement: drop those of an earlier one (a repair
+    # re-places written objects), or overlap resolution would push against stale ones.
+    objects = [dataclasses.replace(o, base_part=None, pads=[]) for o in objects]
     placed = resolve_overlaps(objects, table, cfg, statics)
     if prepare is not None:
         placed = prepare(placed)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import mujoco
 import numpy as np
@@ -92,3 +93,30 @@ def test_mesh_geoms_match_input_geometry(tmp_path):
     verts_scene = verts @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
     np.testing.assert_allclose(verts_scene.max(0) - verts_scene.min(0), [0.06, 0.06, 0.06],
                                atol=1e-6)
+
+
+def test_a_rewritten_scene_reloads_its_new_meshes(tmp_path):
+    # A repair rewrites the scene folder under the same file names within the same second;
+    # MuJoCo's asset cache (keyed by name and modification time) must not hand back the old
+    # meshes (real2sim.sim disables it).
+    table, objects, intrinsics, cam = example_scene()
+    xml = write_scene(build_spec(table, objects, intrinsics, cam, SceneConfig()), tmp_path)
+    before = load_model(xml)
+    grown = [dataclasses.replace(
+        objects[0], geometry=dataclasses.replace(
+            objects[0].geometry,
+            collision_parts=[p.copy().apply_scale(1.5) for p in objects[0].geometry.collision_parts]))
+        ] + list(objects[1:])
+    stat = xml.stat()
+    xml = write_scene(build_spec(table, grown, intrinsics, cam, SceneConfig()), tmp_path)
+    mesh = f"{objects[0].name}_collision_00"
+    for path in (tmp_path / "meshes").glob("*.obj"):  # the same mtime, as within one second
+        os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    after = load_model(xml)
+    assert _mesh_size(after, mesh) == pytest.approx(1.5 * _mesh_size(before, mesh), rel=1e-3)
+
+
+def _mesh_size(model: mujoco.MjModel, name: str) -> float:
+    """Largest extent (m) of a compiled mesh's vertices."""
+    start, count = model.mesh_vertadr[model.mesh(name).id], model.mesh_vertnum[model.mesh(name).id]
+    return float(np.ptp(model.mesh_vert[start:start + count], axis=0).max())

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco
 import pytest
 from typer.testing import CliRunner
 
@@ -39,7 +40,11 @@ def test_manifest_lists_links_and_what_the_format_drops(golden_scene_dir, tmp_pa
     manifest = json.loads((tmp_path / "out" / "export.json").read_text())
     assert manifest["format"] == "sdf" and manifest["entry"] == "scene.sdf"
     assert [link["name"] for link in manifest["links"]][:2] == ["floor", "table"]
-    assert sum(link["colliders"] for link in manifest["links"]) == result.colliders == 20
+    # every collision geom MuJoCo compiles from the scene is one collider of the export
+    model = mujoco.MjModel.from_xml_path(str(Path(golden_scene_dir) / "scene.xml"))
+    colliding = sum(bool(model.geom_contype[g] or model.geom_conaffinity[g])
+                    for g in range(model.ngeom))
+    assert sum(link["colliders"] for link in manifest["links"]) == result.colliders == colliding
     assert manifest["kept"] and any("camera" in item for item in manifest["dropped"])
 
 

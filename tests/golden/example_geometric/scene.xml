@@ -54,7 +54,7 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.0017664 0.00874057 -0.00894787" quat="0.634453 -0.261056 0.24854 0.683774" mass="0.0947442" diaginertia="6.26289e-05 5.73559e-05 4.50747e-05"/>
+      <inertial pos="0.00176701 0.00874073 -0.0089475" quat="0.634399 -0.260988 0.248569 0.68384" mass="0.0947505" diaginertia="6.26323e-05 5.73594e-05 4.50783e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
@@ -65,13 +65,13 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102657 0.00127429 -0.0101565" quat="-0.0396519 0.62474 -0.0204519 0.779557" mass="0.27267" diaginertia="0.00061642 0.00061331 0.000186181"/>
+      <inertial pos="0.0102657 0.00127412 -0.0101563" quat="-0.0396759 0.624741 -0.0204694 0.779555" mass="0.272674" diaginertia="0.000616417 0.000613305 0.000186184"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="3.05311e-16 -4.17418e-18 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="2.63678e-16 -3.41524e-18 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="5.63785e-18 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="5.31259e-18 -4.87891e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0515045 0.0937507 0.0291023" quat="0.994526 0 0 0.104494">
       <inertial pos="0.000442126 0.00174526 -0.00274379" quat="0.7074 0.00871653 -0.0632758 0.703922" mass="0.0450554" diaginertia="1.59428e-05 1.4805e-05 1.26226e-05"/>

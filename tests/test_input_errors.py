@@ -340,10 +340,12 @@ def test_coacd_failure_falls_back_to_the_hull_and_flags_it(build_config, tmp_pat
 
     monkeypatch.setattr(decompose, "run_coacd", broken_coacd)
     config = tmp_path / "nocache.toml"  # a cache hit would never call CoACD; the box would
-    # get a box primitive (no CoACD) with the default --collision auto
+    # get a box primitive (no CoACD) with the default --collision auto, and one
+    # hull (no CoACD) with the default decomposition.single_hull_fill
     config.write_text("[render]\npreview = false\nfidelity = false\n[collision]\n"
                       "mode = \"mesh\"\n[decomposition]\n"
-                      f"workers = 1\ncache_dir = \"{tmp_path / 'cache'}\"\n")
+                      "workers = 1\nsingle_hull_fill = 1.0\n"
+                      f"cache_dir = \"{tmp_path / 'cache'}\"\n")
     capture = write_capture(tmp_path / "in")
     out = tmp_path / "o"
     result = build(config, capture / "color.png", capture / "depth.png", out)

@@ -56,6 +56,9 @@ THIN_WINDOW_PX = 7  # the averaging window, pixels
 THIN_RING_PX = 4  # width of the support ring a low component is compared with
 THIN_STEP_M = 0.003  # a low component rises this much above its ring
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
+INSIDE_GAP_M = 0.02  # a hollow object's inside comes this close to its outside (the rim)
+INSIDE_TOP_M = 0.01  # and reaches the same top (the rim), within this
+INSIDE_MIN_POINTS = 20  # points of the inside that close, at least
 NORMAL_NEIGHBOURS = 10  # open3d normal estimation neighbours (small keeps creases sharp)
 SKIRT_BAND_M = 0.025  # base band where table ripple and depth-edge bleeding join objects
 SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are a skirt
@@ -310,7 +313,44 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     reasons, flags = classify_clusters(comps, pts, touch, at_border,
                                        support_outline(points_table, on_support))
     comps = hand_band_to_stacked(comps, flags, touch, pts)
+    comps, reasons, flags, touch = merge_hollow_insides(comps, reasons, flags, touch, pts)
     return _assemble(comps, reasons, flags, selected, pts, normals, touch)
+
+
+def merge_hollow_insides(comps: list[np.ndarray], reasons: list, flags: list[list[str]],
+                         touch: np.ndarray, pts: np.ndarray):
+    """Join the inside of a hollow object (a bowl, a cup seen from above) to its outside.
+
+    The rim between them is often lost (a depth edge in front, a thin band at the sides), so
+    the inside is a cluster that nothing visible holds up (flag contact_hidden). It is the
+    same object as a grounded cluster whose points come within INSIDE_GAP_M of it in 3D,
+    whose top it reaches (tops within INSIDE_TOP_M: the shared rim) and which it does not
+    rest on (its lowest points are below that top). Returns the lists without the joined
+    insides, and the touch matrix to match."""
+    from scipy.spatial import cKDTree
+
+    alive = [True] * len(comps)
+    low = [float(np.percentile(pts[c, 2], 2)) for c in comps]
+    top = [float(np.percentile(pts[c, 2], 98)) for c in comps]
+    for k in range(len(comps)):
+        if reasons[k] is not None or "contact_hidden" not in flags[k]:
+            continue
+        for j in range(len(comps)):
+            if (j == k or not alive[j] or reasons[j] is not None or "contact_hidden" in flags[j]
+                    or "stacked" in flags[j] or abs(top[k] - top[j]) > INSIDE_TOP_M
+                    or low[k] > top[j] - STACK_GAP_M):
+                continue
+            gap, _ = cKDTree(pts[comps[j]]).query(pts[comps[k]], k=1,
+                                                   distance_upper_bound=INSIDE_GAP_M)
+            if np.isfinite(gap).sum() >= INSIDE_MIN_POINTS:
+                comps[j] = np.sort(np.concatenate([comps[j], comps[k]]))
+                touch[j] |= touch[k]
+                touch[:, j] |= touch[:, k]
+                alive[k] = False
+                break
+    keep = [k for k in range(len(comps)) if alive[k]]
+    return ([comps[k] for k in keep], [reasons[k] for k in keep], [flags[k] for k in keep],
+            touch[np.ix_(keep, keep)])
 
 
 def reaches_in_from_border(pixels: np.ndarray, z: np.ndarray, shape: tuple[int, int],

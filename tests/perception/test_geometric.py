@@ -63,8 +63,9 @@ def test_bare_table_gives_no_objects():
 
 
 # ucn_demo_000004: 5 since issue 11 (thin objects): the flat red toy (13 mm) is found too
+# sixdofgn_green_bowl: one bowl, its inside joined to its outside (segment.merge_hollow_insides)
 REAL_COUNTS = {"sixdofgn_mustard": 1, "sixdofgn_cheezit": 1, "ucn_demo_000004": 5,
-               "deepim_demo_000001": 5}
+               "deepim_demo_000001": 5, "sixdofgn_green_bowl": 1}
 
 
 @pytest.mark.parametrize("name", sorted(REAL_COUNTS))
@@ -76,7 +77,7 @@ def test_real_scene_object_count(name):
         assert obj.box.center[2] - obj.box.extents[2] / 2 == pytest.approx(0.0, abs=0.01)
 
 
-@pytest.mark.parametrize("name", ["sixdofgn_mustard", "sixdofgn_cheezit"])
+@pytest.mark.parametrize("name", ["sixdofgn_mustard", "sixdofgn_cheezit", "sixdofgn_green_bowl"])
 def test_real_single_object_mask_iou(name):
     frame = load_real(name)
     gt = np.array(Image.open(SHARED_REAL / name / "gt" / "object_mask.png")) > 0

@@ -23,16 +23,13 @@ import numpy as np
 import trimesh
 
 from real2sim.sim.scene import SceneObject
-from real2sim.sim.support import COM_MARGIN_M, convex_outline, footprint_base, point_inside
+from real2sim.sim.support import (COM_MARGIN_M, com_disc, com_table, convex_outline,
+                                  footprint_base, outline_prism, point_inside)
 from real2sim.transforms import transform_points
 
 PAD_THICKNESS_M = 0.002  # the prism's height
 TOP_BAND_M = 0.006  # lower-object vertices this close below the contact height form its top
 FLAG_PADDED = "support_pad"  # on the lower object: it got a pad under an object above
-
-
-def _com_table(obj: SceneObject) -> np.ndarray:
-    return transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))
 
 
 def support_pad(lower: SceneObject, upper: SceneObject) -> trimesh.Trimesh | None:
@@ -41,22 +38,14 @@ def support_pad(lower: SceneObject, upper: SceneObject) -> trimesh.Trimesh | Non
     height = upper.collision_vertices_table()[:, 2].min()
     verts = lower.collision_vertices_table()
     top = verts[(verts[:, 2] >= height - TOP_BAND_M), :2]
-    com_xy = _com_table(upper)[:2]
+    com_xy = com_table(upper)[:2]
     outline = convex_outline(top)
     if outline is not None and point_inside(outline, com_xy, COM_MARGIN_M):
         return None
-    outline = convex_outline(np.concatenate([top, _disc(com_xy)], axis=0))
+    outline = convex_outline(np.concatenate([top, com_disc(com_xy)], axis=0))
     if outline is None:
         return None
-    prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
-                                  for z in (height - PAD_THICKNESS_M, height)], axis=0)
-    prism_body = transform_points(np.linalg.inv(lower.table_from_body), prism_table)
-    return trimesh.convex.convex_hull(np.round(prism_body, 7))
-
-
-def _disc(center_xy: np.ndarray) -> np.ndarray:
-    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
-    return center_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    return outline_prism(lower, outline, height - PAD_THICKNESS_M, height)
 
 
 def widen_base(lower: SceneObject, upper: SceneObject) -> SceneObject:
@@ -66,17 +55,14 @@ def widen_base(lower: SceneObject, upper: SceneObject) -> SceneObject:
     if lower.base_part is None:
         return lower
     masses = [lower.geometry.mass.mass, upper.geometry.mass.mass]
-    com_xy = (masses[0] * _com_table(lower)[:2] + masses[1] * _com_table(upper)[:2]) / sum(masses)
+    com_xy = (masses[0] * com_table(lower)[:2] + masses[1] * com_table(upper)[:2]) / sum(masses)
     base_table = transform_points(lower.table_from_body, np.asarray(lower.base_part.vertices))
     outline = convex_outline(base_table[:, :2])
     if outline is None or point_inside(outline, com_xy, COM_MARGIN_M):
         return lower
-    outline = convex_outline(np.concatenate([outline, _disc(com_xy)], axis=0))
-    low, high = base_table[:, 2].min(), base_table[:, 2].max()
-    prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
-                                  for z in (low, high)], axis=0)
-    prism_body = transform_points(np.linalg.inv(lower.table_from_body), prism_table)
-    return dataclasses.replace(lower, base_part=trimesh.convex.convex_hull(np.round(prism_body, 7)))
+    outline = convex_outline(np.concatenate([outline, com_disc(com_xy)], axis=0))
+    base = outline_prism(lower, outline, base_table[:, 2].min(), base_table[:, 2].max())
+    return dataclasses.replace(lower, base_part=base)
 
 
 def add_support_pads(objects: list[SceneObject]) -> list[SceneObject]:

@@ -81,20 +81,37 @@ def footprint_base(obj: SceneObject, points_table: np.ndarray,
         near.append(points_table[points_table[:, 2] <= OBSERVED_BAND_M, :2])
     near = np.concatenate(near, axis=0)
     outline = convex_outline(near)
-    com_xy = transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))[:2]
+    com_xy = com_table(obj)[:2]
     # A bottom that is a line (a faceted can lying on its side) spans no outline: the disc
     # around the centre of mass gives it one.
     extended = may_extend and (outline is None or not point_inside(outline, com_xy, COM_MARGIN_M))
     if extended:
-        angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
-        disc = com_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        outline = convex_outline(np.concatenate([near, disc], axis=0))
+        outline = convex_outline(np.concatenate([near, com_disc(com_xy)], axis=0))
     if outline is None:
         return None, False
+    return outline_prism(obj, outline, bottom, bottom + BASE_THICKNESS_M), extended
+
+
+def com_table(obj: SceneObject) -> np.ndarray:
+    """(3,) the object's centre of mass, table frame, metres."""
+    return transform_points(obj.table_from_body, np.asarray(obj.geometry.mass.com, float))
+
+
+def com_disc(center_xy: np.ndarray) -> np.ndarray:
+    """(12, 2) points on a circle of 2 * COM_MARGIN_M around center_xy (table xy, metres):
+    what an outline takes in to reach a centre of mass."""
+    angles = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    return center_xy + 2 * COM_MARGIN_M * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+
+
+def outline_prism(obj: SceneObject, outline: np.ndarray, low_z: float, high_z: float
+                  ) -> trimesh.Trimesh:
+    """The convex prism over a table-frame (P, 2) outline between heights low_z and high_z,
+    in obj's body frame (a base or a pad of obj)."""
     prism_table = np.concatenate([np.column_stack([outline, np.full(len(outline), z)])
-                                  for z in (bottom, bottom + BASE_THICKNESS_M)], axis=0)
+                                  for z in (low_z, high_z)], axis=0)
     prism_body = transform_points(np.linalg.inv(obj.table_from_body), prism_table)
-    return trimesh.convex.convex_hull(np.round(prism_body, 7)), extended
+    return trimesh.convex.convex_hull(np.round(prism_body, 7))
 
 
 def rests_on_static(obj: SceneObject) -> bool:

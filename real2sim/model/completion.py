@@ -55,6 +55,7 @@ class CompletionConfig:
     triplane_channels: int = 16  # C of the latent's tri-planes
     carve_channels: int = 8  # C of the carving's tri-plane channels
     decoder_hidden: int = 64  # width of the residual MLP
+    volume_channels: int = 0  # C_v of the 3D conv over the carving (0 = none, session-2 nets)
     prior_logit: float = 3.0  # carving prior: sigma = SIGMA_HALF + prior_logit * (2c - 1)
     occupancy_threshold: float = 0.5  # phi_T of the box refit
     box_margin: float = 1.15  # cube edge = margin x the box's largest extent
@@ -117,6 +118,35 @@ class CarvePlanes(nn.Module):
         return torch.stack(planes, dim=1)
 
 
+class CarveVolume(nn.Module):
+    """3D convolutions over the carved grid (B, G_c^3) -> features (B, C_v, G_c/2, ...).
+
+    The tri-plane projections lose where along a plane's normal the carving is full; these
+    features give each query its carved neighbourhood in 3D (receptive field about 2/3 of the
+    cube), so the residual can reason about local shape: a box's missing back face, a cup's
+    inside.
+    """
+
+    def __init__(self, channels: int):
+        super().__init__()
+        half = max(channels // 2, 1)
+        self.net = nn.Sequential(
+            nn.Conv3d(1, half, 3, padding=1), nn.LeakyReLU(0.1),
+            nn.Conv3d(half, channels, 3, stride=2, padding=1), nn.LeakyReLU(0.1),
+            nn.Conv3d(channels, channels, 3, padding=1), nn.LeakyReLU(0.1),
+            nn.Conv3d(channels, channels, 3, padding=2, dilation=2))
+
+    def forward(self, carved: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """carved (B, G_c^3), points (B, Q, 3) canonical -> features (B, Q, C_v)."""
+        b, n = carved.shape
+        g = round(n ** (1.0 / 3.0))
+        vol = self.net(carved.view(b, 1, g, g, g))  # (B, C_v, x, y, z)
+        grid = points.flip(-1).view(b, 1, 1, -1, 3)  # grid_sample reads (z, y, x)
+        out = F.grid_sample(vol, grid, mode="bilinear", padding_mode="border",
+                            align_corners=False)  # (B, C_v, 1, 1, Q)
+        return out.flatten(2).transpose(1, 2)
+
+
 class ResidualGRAF(nn.Module):
     """Tri-plane GRAF whose occupancy logit is a residual on the carving's prior logit."""
 
@@ -131,6 +161,14 @@ class ResidualGRAF(nn.Module):
         self.mlp = make_mlp([width + 4, cfg.decoder_hidden, cfg.decoder_hidden, 1])
         nn.init.zeros_(self.mlp[-1].weight)  # residual 0 at initialisation: the carving
         nn.init.zeros_(self.mlp[-1].bias)
+        self.carve_volume = None
+        if cfg.volume_channels > 0:  # a second residual, zero at initialisation, so a net
+            # warm-started from tri-plane-only weights begins at their answer
+            self.carve_volume = CarveVolume(cfg.volume_channels)
+            self.volume_mlp = make_mlp([cfg.volume_channels + width + 4, cfg.decoder_hidden,
+                                        cfg.decoder_hidden, 1])
+            nn.init.zeros_(self.volume_mlp[-1].weight)
+            nn.init.zeros_(self.volume_mlp[-1].bias)
 
     def make_planes(self, latent: torch.Tensor, carved: torch.Tensor) -> torch.Tensor:
         """latent (B, L), carved (B, G_c^3) in [0, 1] -> planes (B, 3, C + C_c, R, R)."""
@@ -142,7 +180,11 @@ class ResidualGRAF(nn.Module):
         (B, Q); OUTSIDE_SIGMA outside the cube."""
         feat = sample_triplane(planes, points).sum(dim=1)  # (B, Q, C')
         c = interpolate_voxels(carved, points)  # (B, Q)
-        residual = self.mlp(torch.cat([feat, c.unsqueeze(-1), points], dim=-1))[..., 0]
+        local = torch.cat([feat, c.unsqueeze(-1), points], dim=-1)  # (B, Q, C' + 4)
+        residual = self.mlp(local)[..., 0]
+        if self.carve_volume is not None:
+            vol = self.carve_volume(carved, points)  # (B, Q, C_v)
+            residual = residual + self.volume_mlp(torch.cat([vol, local], dim=-1))[..., 0]
         sigma = SIGMA_HALF + self.prior_logit * (2.0 * c - 1.0) + residual
         inside = (points.abs() <= 1.0).all(dim=-1)
         return torch.where(inside, sigma, torch.full_like(sigma, self.OUTSIDE_SIGMA))

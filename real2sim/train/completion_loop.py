@@ -6,6 +6,7 @@ out_dir/best.pt (weights only) of the best validation volume IoU.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -17,10 +18,11 @@ import numpy as np
 import torch
 
 from real2sim.config import PerceptionConfig, load_config
+from real2sim.errors import ConfigError
 from real2sim.model.completion import CompletionConfig, CompletionNet, cube_boxes
 from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
-from real2sim.model.weights import save_weights
+from real2sim.model.weights import parse_checkpoint_config, read_checkpoint, save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples,
                                             build_completion_cache)
@@ -58,6 +60,9 @@ class CompletionTrainConfig:
     time_budget_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = off
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     threads: int = 1  # torch CPU threads (the team shares two cores)
+    init_from: str = ""  # a fresh run starts from these weights (a checkpoint of a net
+    # without the 3D carving branch); the added branch starts at zero, so at step 0 the net
+    # answers what those weights answered
 
 
 def config_task(path: str | Path) -> str:
@@ -161,6 +166,24 @@ def resume_state(path: Path, model: CompletionNet, optimizer: torch.optim.Optimi
     return step, float(state.get("best_val_iou", -1.0))
 
 
+def init_weights(path: str | Path, model: CompletionNet, cfg: CompletionTrainConfig,
+                 device: torch.device) -> None:
+    """Warm start: load path's weights; only the 3D carving branch (absent there) may be
+    missing, and the two model configs may differ only in volume_channels."""
+    data = read_checkpoint(path, map_location=device)
+    theirs = parse_checkpoint_config(data, path, partial(config_from_json,
+                                                         CompletionTrainConfig)).model
+    if dataclasses.replace(theirs, volume_channels=cfg.model.volume_channels) != cfg.model:
+        raise ConfigError(f"init_from {path}: its model config differs from this run's in "
+                          "more than volume_channels; warm start needs the same net")
+    result = model.load_state_dict(data["state_dict"], strict=False)
+    added = ("carve_volume.", "volume_mlp.")
+    wrong = list(result.unexpected_keys) + [k for k in result.missing_keys
+                                            if not any(a in k for a in added)]
+    if wrong:
+        raise ConfigError(f"init_from {path}: weights do not fit this net ({wrong[:3]})")
+
+
 class CompletionBatchLosses(torch.nn.Module):
     """The completion net's forward and losses as one module (DistributedDataParallel must
     see the whole graph; the losses query the net outside its forward)."""
@@ -191,6 +214,8 @@ def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: 
     step, best_iou = 0, -1.0
     if resume and ckpt.is_file():
         step, best_iou = resume_state(ckpt, model, optimizer, cfg, device)
+    elif cfg.init_from:
+        init_weights(cfg.init_from, model, cfg, device)
     model.train()
     losses = data_parallel(CompletionBatchLosses(model, cfg.losses))
     start = time.monotonic()

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from real2sim.model.compose import make_voxel_centres
-from real2sim.model.completion import (CarvePlanes, CompletionInputs, CompletionNet,
-                                       cube_boxes, tiny_completion_config)
+from real2sim.model.completion import (CarvePlanes, CarveVolume, CompletionInputs,
+                                       CompletionNet, cube_boxes, tiny_completion_config)
 from real2sim.model.triplane import sample_triplane
 
 
@@ -23,15 +24,16 @@ def make_inputs(cfg, b: int = 2, seed: int = 0) -> CompletionInputs:
                             cube_boxes(center, torch.eye(3).expand(b, 3, 3), ext, cfg), carved)
 
 
-def untrained(b: int):
+def untrained(b: int, **overrides):
     """(tiny config, a seeded untrained CompletionNet in eval mode, make_inputs of B objects)."""
-    cfg = tiny_completion_config()
+    cfg = tiny_completion_config(**overrides)
     torch.manual_seed(0)
     return cfg, CompletionNet(cfg).eval(), make_inputs(cfg, b=b)
 
 
-def test_residual_at_initialisation_reproduces_the_carving():
-    cfg, model, inputs = untrained(b=2)
+@pytest.mark.parametrize("volume_channels", [0, 4])
+def test_residual_at_initialisation_reproduces_the_carving(volume_channels):
+    cfg, model, inputs = untrained(b=2, volume_channels=volume_channels)
     centres = make_voxel_centres(cfg.carve_res).expand(2, -1, -1)  # (B, G_c^3, 3)
     with torch.no_grad():
         out = model(inputs)
@@ -58,6 +60,27 @@ def test_carving_planes_read_the_right_coordinate_pairs():
         moved[0, 0, axis] = c[6]
         lit = sample_triplane(proj, moved)[0, :, 0, 1] > 0.5
         assert lit.tolist() == [axis == 2, axis == 1, axis == 0]
+
+
+@torch.no_grad()
+def test_carving_volume_features_follow_the_carving_in_3d():
+    torch.manual_seed(0)
+    volume = CarveVolume(4)
+    g = 32  # receptive field about 21 cells
+    vol = torch.zeros(1, g, g, g)
+    vol[0, 2, 20, 12] = 1.0  # x index 2, y index 20, z index 12
+    c = (torch.arange(g) + 0.5) / g * 2 - 1
+    near = torch.tensor([[[c[2], c[20], c[12]]]])
+    far = torch.tensor([[[c[29], c[20], c[12]]]])  # same y and z, 27 cells along x
+    def change(points):  # the features' change when the voxel is carved
+        return (volume(vol.reshape(1, -1), points) - volume(torch.zeros(1, g ** 3), points)
+                ).abs().max()
+
+    seen = float(change(near))
+    assert seen > 1e-6  # it sees the voxel where it is (default init: small weights)
+    # and not 27 cells away along x (exactly 0 in float64; float32 convolutions round)
+    assert float(change(far)) < 0.01 * seen
+    # (the x-y and x-z planes would both see it there; a 3D field does not)
 
 
 @torch.no_grad()

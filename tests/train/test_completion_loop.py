@@ -10,11 +10,12 @@ import torch
 import trimesh
 from tiny_dataset import write_tiny_dataset
 
-from real2sim.errors import DataError
-from real2sim.model.completion import tiny_completion_config
+from real2sim.errors import ConfigError, DataError
+from real2sim.model.completion import CompletionNet, tiny_completion_config
+from real2sim.model.completion_backend import load_completion_model
 from real2sim.train.completion_data import LabelConfig, build_completion_cache, label_queries
 from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
-                                            split_samples, train_completion)
+                                            init_weights, split_samples, train_completion)
 from real2sim.train.distributed import launch_training
 from real2sim.types import OrientedBox
 
@@ -112,6 +113,28 @@ def test_collate_shapes_and_the_config_task(object_data, tmp_path):
     assert int(batch.uniform.sum()) == cfg.queries
     assert config_task("configs/completion_cpu.toml") == "completion"
     assert config_task("configs/small_cpu.toml") == ""
+
+
+def test_a_warm_start_adds_the_volume_branch_and_answers_as_before(object_data, tmp_path):
+    base = tiny_train_cfg(steps=2, checkpoint_every=2)
+    ckpt = train_completion(object_data, base, tmp_path / "base")
+    grown = tiny_train_cfg(steps=0, init_from=str(ckpt),
+                           model=tiny_completion_config(volume_channels=4))
+    samples = build_completion_cache(object_data, base.model, base.perception, base.labels,
+                                     tmp_path / "cache")
+    batch = collate(samples, [0, 1], base, np.random.default_rng(0), torch.device("cpu"))
+    old = load_completion_model(ckpt)
+    new = CompletionNet(grown.model).eval()
+    init_weights(ckpt, new, grown, torch.device("cpu"))
+    assert new.shape_graf.carve_volume is not None
+    with torch.no_grad():
+        a, b = old(batch.inputs()), new(batch.inputs())
+        assert torch.allclose(old.object_occupancy(a, batch.queries),
+                              new.object_occupancy(b, batch.queries), atol=1e-6)
+    wider = tiny_train_cfg(init_from=str(ckpt),
+                           model=tiny_completion_config(volume_channels=4, latent_dim=12))
+    with pytest.raises(ConfigError, match="more than volume_channels"):
+        init_weights(ckpt, CompletionNet(wider.model), wider, torch.device("cpu"))
 
 
 @pytest.mark.slow  # spawns two ranks: ~10-20 s on a 2-core CPU

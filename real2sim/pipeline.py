@@ -95,7 +95,9 @@ class _Timer:
         try:
             yield
         finally:
-            self.timings[name] = round(time.perf_counter() - start, 4)
+            # a stage run again (the carving fallback rebuilds) adds to its time
+            self.timings[name] = round(self.timings.get(name, 0.0)
+                                       + time.perf_counter() - start, 4)
 
 
 def _rgba(obj) -> tuple[float, float, float, float]:
@@ -135,27 +137,15 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
             "no object found on the table; check --depth-scale and the camera, lower "
             "perception.min_object_points, or pass --allow-empty to write the empty table scene")
 
-    objects, perception = _scene_objects(perception, cfg, timer)
-
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
     scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
-    points_table = [o.points_table for o in perception.objects]
-
-    from real2sim.sim.placement import prepare_contacts
-    from real2sim.sim.write import place_and_write_scene
-    prepare = functools.partial(prepare_contacts, table=perception.table, cfg=cfg.scene,
-                                statics=perception.statics, points_table=points_table)
-
-    write = functools.partial(place_and_write_scene, perception.table,
-                              intrinsics=frame.intrinsics,
-                              table_from_cam=perception.table.table_from_cam, cfg=cfg.scene,
-                              out_dir=out_dir, scene_from_table=scene_from_table,
-                              prepare=prepare, statics=perception.statics)
-    with timer.stage("mjcf"):
-        xml_path, objects = write(objects=objects)
-    xml_path, objects, stability, checks = _validate(xml_path, objects, write, cfg,
-                                                     scene_from_table, timer)
+    assemble = functools.partial(_assemble, frame=frame, cfg=cfg, out_dir=out_dir,
+                                 scene_from_table=scene_from_table, timer=timer)
+    perception, xml_path, objects, stability, checks = assemble(perception)
+    if not stability.passed:
+        perception, xml_path, objects, stability, checks = _carving_fallback(
+            perception, (xml_path, objects, stability, checks), assemble, cfg)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -179,6 +169,72 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     _write_json(out_dir / "timings.json", {"timings_s": timings})
     warnings = _build_warnings(stability, checks)
     return BuildResult(perception, objects, stability, fidelity, timings, scene, out_dir, warnings)
+
+
+def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scene_from_table,
+              timer: _Timer):
+    """Geometry, contacts, MJCF and validation of perceived objects: (perception with its
+    static parts as written, scene.xml, the objects as written, stability, checks)."""
+    objects, perception = _scene_objects(perceived, cfg, timer)
+    points_table = [o.points_table for o in perception.objects]
+
+    from real2sim.sim.placement import prepare_contacts
+    from real2sim.sim.write import place_and_write_scene
+    prepare = functools.partial(prepare_contacts, table=perception.table, cfg=cfg.scene,
+                                statics=perception.statics, points_table=points_table)
+
+    write = functools.partial(place_and_write_scene, perception.table,
+                              intrinsics=frame.intrinsics,
+                              table_from_cam=perception.table.table_from_cam, cfg=cfg.scene,
+                              out_dir=out_dir, scene_from_table=scene_from_table,
+                              prepare=prepare, statics=perception.statics)
+    with timer.stage("mjcf"):
+        xml_path, objects = write(objects=objects)
+    xml_path, objects, stability, checks = _validate(xml_path, objects, write, cfg,
+                                                     scene_from_table, timer)
+    return perception, xml_path, objects, stability, checks
+
+
+CARVING_FALLBACK = "learned_shape_unstable"  # flag of an object rebuilt from its carving
+
+
+def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig):
+    """A learned scene that fails validation: rebuild the moved objects from the carving the
+    completion replaced (ObjectEstimate.carved), then, if it still fails, every learned
+    object; keep the first that passes, else the all-carving scene (the geometric answer,
+    which docs/results.md measures as the more stable). A scene without learned shapes, or
+    whose moved objects have none, is returned as it was."""
+    from real2sim.scene_report import object_names
+    names = object_names(len(perceived.objects))
+    learned = {n for n, o in zip(names, perceived.objects) if o.carved is not None}
+    moved = set(_moved_names(first[2], cfg)) | set(first[3].get("moved", []))
+    attempts = [moved & learned, learned]
+    result, tried = (perceived, *first), set()
+    for revert in attempts:
+        if not revert or revert == tried:
+            continue
+        tried = revert
+        objects = [_to_carving(o) if n in revert else o
+                   for n, o in zip(names, perceived.objects)]
+        result = assemble(dataclasses.replace(perceived, objects=objects))
+        result[4]["carving_fallback"] = sorted(revert)
+        if result[3].passed:
+            break
+    return result
+
+
+def _to_carving(obj):
+    """A copy of an ObjectEstimate with the box and grid its learned completion replaced."""
+    box, grid = obj.carved
+    flags = sorted((set(obj.flags) - {"learned_completion"}) | {CARVING_FALLBACK})
+    return dataclasses.replace(obj, box=box, grid=grid, latent=None, flags=flags, carved=None)
+
+
+def _moved_names(stability: StabilityReport, cfg: BuildConfig) -> list[str]:
+    """Objects whose settle moved them beyond the validation bounds."""
+    return sorted(name for name in stability.translation_m
+                  if not (stability.translation_m[name] < cfg.validation.max_translation_m
+                          and stability.rotation_deg[name] < cfg.validation.max_rotation_deg))
 
 
 def _scene_objects(perception, cfg: BuildConfig, timer: _Timer):
@@ -255,9 +311,7 @@ def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Ca
     from real2sim.sim.repair import settle_bounded
     from real2sim.sim.stability import apply_settled_poses, check_stability
 
-    moving = sorted(name for name in stability.translation_m
-                    if not (stability.translation_m[name] < cfg.validation.max_translation_m
-                            and stability.rotation_deg[name] < cfg.validation.max_rotation_deg))
+    moving = _moved_names(stability, cfg)
     settled = settle_bounded(xml_path, cfg.validation)
     if settled.within_bounds:
         repaired = [dataclasses.replace(o, repair_table=(settled.translation_m.get(o.name, 0.0),

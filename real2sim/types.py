@@ -121,6 +121,8 @@ class ObjectEstimate:
     pixel_indices: (N,) flat indices into the (H, W) input image of those points.
     latent: the learned object latent z_k (dreamup3d backend), else None.
     flags: documented strings, e.g. "cut_by_border", "small", "hull_fallback".
+    carved: the geometric (box, grid) a learned completion replaced, kept so that the build
+    can fall back to it for an object whose learned shape does not stand; else None.
     """
 
     points_table: np.ndarray
@@ -130,6 +132,7 @@ class ObjectEstimate:
     grid: OccupancyGrid  # box frame
     latent: np.ndarray | None = None
     flags: list[str] = field(default_factory=list)
+    carved: tuple[OrientedBox, OccupancyGrid] | None = None
 
     @property
     def mean_color(self) -> np.ndarray:

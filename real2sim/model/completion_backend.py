@@ -142,6 +142,7 @@ def complete_objects(objects: list[ObjectEstimate], model: CompletionNet,
             obj.flags = sorted(set(obj.flags) | {FALLBACK})
             continue
         boxes = out.object_boxes
+        obj.carved = (obj.box, obj.grid)
         obj.box = OrientedBox(center=boxes.center[i, 0].cpu().numpy().astype(float),
                               rotation=boxes.rotation[i, 0].cpu().numpy().astype(float),
                               extents=boxes.extents[i, 0].cpu().numpy().astype(float))

@@ -57,6 +57,16 @@ def _asset_files(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
     return sorted(files)
 
 
+def _remove_stale_meshes(out_dir: Path, meshdir: Path, written: set[Path]) -> None:
+    """Delete mesh files an earlier write of this folder left (a rebuilt object may have fewer
+    parts), so the folder holds exactly what scene.xml names."""
+    if meshdir.resolve() == out_dir.resolve():
+        return  # meshdir "." is the scene folder itself: other outputs live there
+    for path in meshdir.rglob("*"):
+        if path.is_file() and path not in written:
+            path.unlink()
+
+
 def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
     """Write out_dir/scene.xml and out_dir/<meshdir>/*.obj from `spec`, then load it back.
 
@@ -79,6 +89,7 @@ def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
             (out_dir / folder / name).write_bytes(spec.assets[name])
         xml_path = out_dir / SCENE_FILE
         xml_path.write_text(xml, encoding="utf-8")
+        _remove_stale_meshes(out_dir, out_dir / meshdir, {out_dir / folder / name for folder, name in files})
     except OSError as exc:
         raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
                           "check the folder's permissions and free space") from None

@@ -1,0 +1,88 @@
+"""The learned backend's fallback to the carving for objects whose learned shape does not
+stand (pipeline._carving_fallback), with a stand-in for the geometry-to-validation chain."""
+from __future__ import annotations
+
+import numpy as np
+
+from real2sim.config import BuildConfig
+from real2sim.pipeline import CARVING_FALLBACK, _carving_fallback
+from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
+                            StabilityReport)
+
+
+def estimate(tag: float, learned: bool) -> ObjectEstimate:
+    """An object whose box centre x is `tag` (learned) or `tag + 100` (its carving)."""
+    def box(x):
+        return OrientedBox(center=np.array([x, 0.0, 0.0]), rotation=np.eye(3),
+                           extents=np.full(3, 0.05))
+    grid = OccupancyGrid(occupancy=np.ones((2, 2, 2), np.float32), origin_box=np.zeros(3),
+                         voxel_size=0.01)
+    return ObjectEstimate(points_table=np.zeros((1, 3)), colors=np.zeros((1, 3)),
+                          pixel_indices=np.zeros(1, int), box=box(tag), grid=grid,
+                          flags=["learned_completion"] if learned else [],
+                          carved=(box(tag + 100.0), grid) if learned else None)
+
+
+def report(moved: set[str]) -> StabilityReport:
+    names = [f"object_{i:02d}" for i in range(3)]
+    return StabilityReport(passed=not moved, seconds=2.0,
+                           translation_m={n: 0.05 if n in moved else 0.0 for n in names},
+                           rotation_deg={n: 0.0 for n in names}, max_penetration_m=0.0,
+                           warnings=[], has_nan=False, settled_poses={})
+
+
+def fake_assemble(stands_when_carved: set[int], calls: list):
+    """Stand-in for pipeline._assemble: object i moves unless it is carved (x >= 100) or
+    not in stands_when_carved."""
+    def assemble(perceived):
+        carved = {i for i, o in enumerate(perceived.objects) if o.box.center[0] >= 100}
+        calls.append(carved)
+        moved = {f"object_{i:02d}" for i in stands_when_carved - carved}
+        return perceived, "scene.xml", perceived.objects, report(moved), {"repaired": False}
+    return assemble
+
+
+def perceived(learned=(True, True, True)) -> PerceptionResult:
+    return PerceptionResult(table=None, objects=[estimate(i, ok) for i, ok in enumerate(learned)],
+                            labels=np.zeros((1, 1), np.int32))
+
+
+def test_only_the_moved_learned_object_is_rebuilt_from_its_carving():
+    calls = []
+    first = perceived()
+    assemble = fake_assemble({1}, calls)
+    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    perception, _, objects, stability, checks = result
+    assert stability.passed and calls == [set(), {1}]
+    assert checks["carving_fallback"] == ["object_01"]
+    assert CARVING_FALLBACK in objects[1].flags and "learned_completion" not in objects[1].flags
+    assert objects[1].carved is None and objects[1].latent is None
+    assert objects[0].flags == ["learned_completion"]  # the others keep their learned shape
+    assert first.objects[1].box.center[0] == 1  # the input is not changed in place
+
+
+def test_every_learned_object_is_reverted_when_the_moved_ones_are_not_enough():
+    calls = []
+    first = perceived()
+    # object 2 moves until object 0 (which itself stands) is carved too: a neighbour's shape
+    assemble = fake_assemble({2}, calls)
+
+    def coupled(p):
+        out = assemble(p)
+        carved = calls[-1]
+        moved = set() if {0, 2} <= carved else {"object_02"}
+        return (*out[:3], report(moved), out[4])
+
+    result = _carving_fallback(first, coupled(first)[1:], coupled, BuildConfig())
+    assert calls == [set(), {2}, {0, 1, 2}]
+    assert result[3].passed and result[4]["carving_fallback"] == ["object_00", "object_01",
+                                                                   "object_02"]
+
+
+def test_a_scene_without_learned_shapes_is_left_as_it_was():
+    calls = []
+    first = perceived(learned=(False, False, False))
+    assemble = fake_assemble({1}, calls)
+    original = assemble(first)
+    result = _carving_fallback(first, original[1:], assemble, BuildConfig())
+    assert calls == [set()] and not result[3].passed and result[1:] == original[1:]

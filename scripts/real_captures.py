@@ -4,7 +4,8 @@
 
 Per capture: objects found, validation verdict and drift, the distance from the observed
 object points to the built collision geometry (mean / 95th percentile), the depth error of a
-render from input_camera, and the build time. Previews go to build/real/<capture>/preview.png.
+render from input_camera, and the build time. Previews go to
+build/real/<backend>/<capture>/preview.png.
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def main() -> None:
     for capture in sorted(p for p in args.data.iterdir() if (p / "color.png").is_file()):
         start = time.perf_counter()
         result = build_scene(capture / "color.png", capture / "depth.png",
-                             ROOT / "build" / "real" / capture.name, cfg,
+                             ROOT / "build" / "real" / args.backend / capture.name, cfg,
                              camera=str(capture / "intrinsics.json"), overwrite=True)
         seconds = time.perf_counter() - start
         scene, fid = result.scene, result.scene["fidelity"]
@@ -51,7 +52,7 @@ def main() -> None:
         f"{os.cpu_count()} cores (1-minute load {load:.1f} at the end; times are pessimistic "
         "when the load is above ~1; a rebuild of the same meshes reuses the CoACD cache, so "
         "set REAL2SIM_CACHE_DIR to an empty folder for cold times). Previews: "
-        "`build/real/<capture>/preview.png`.",
+        f"`build/real/{args.backend}/<capture>/preview.png`.",
         "",
         "| capture | objects | passes validation | max drift | points to collision geometry "
         "(mean / p95) | depth MAE of render | build time |",

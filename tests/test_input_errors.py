@@ -294,8 +294,7 @@ def test_object_cut_by_border_is_kept_and_flagged(build_config, tmp_path):
 
 
 def test_small_object_is_kept_and_flagged(build_config, tmp_path):
-    # With the default min_object_points (150 voxels of 4 mm; 50 for an object nothing
-    # touches) no object under 3 cm survives
+    # With the default min_object_points (150 voxels of 4 mm) no object under 3 cm survives
     # segmentation, so "small" needs a lower threshold; the flag is the point here.
     scene = Scene(shapes=[Box((0.0, 0.0), (0.025, 0.025, 0.025), 15.0, (0.8, 0.2, 0.2))],
                   size=(400, 300), focal_px=360.0)

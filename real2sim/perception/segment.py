@@ -24,12 +24,7 @@ mean height exceeds that of a THIN_RING_PX ring of support pixels around it by T
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
 its largest extent is below min_object_size_m (both after trimming the skirt, see
-trim_skirt), or when it is a low component without that step. A component that no other
-above-table point touches in the image needs only min_isolated_object_points voxels (50 =
-8 cm^2): a chess piece lying alone 1 m from the camera shows 10-14 cm^2, while the
-fragments an over-segmented object leaves always touch the rest of it (on the issue-10
-held-out scenes the one threshold of 60 for all raised recall 0.66 -> 0.74 but cut
-precision 0.91 -> 0.83 and stability 93 -> 83 %: fragments became bodies). What remains is classified
+trim_skirt), or when it is a low component without that step. What remains is classified
 against the support region by perception/support.py (objects, and excluded clusters with
 their reason).
 """
@@ -170,19 +165,6 @@ def is_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
     return float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m
 
 
-def is_small_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
-    """The noise rule's lower bar for a component nothing touches (module docstring)."""
-    return (count_voxels(points, cfg.voxel_size_m) >= cfg.min_isolated_object_points
-            and float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m)
-
-
-def isolated_components(labels: np.ndarray, edges: np.ndarray) -> set[int]:
-    """Labels none of whose points is an image-grid neighbour of another label's point."""
-    a, b = labels[edges[:, 0]], labels[edges[:, 1]]
-    touching = set(np.unique(np.r_[a[a != b], b[a != b]]).tolist())
-    return set(np.unique(labels).tolist()) - touching
-
-
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
                           edges: np.ndarray, colour_only: np.ndarray, cfg: PerceptionConfig
                           ) -> np.ndarray:
@@ -312,12 +294,10 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     support_height = np.full(shape[0] * shape[1], np.nan)
     support_height[pixel_indices[on_support]] = points_table[on_support, 2]
     comps = []
-    alone = isolated_components(labels, edges)
     for comp in np.unique(labels):
         members = np.flatnonzero(labels == comp)
         members = members[trim_skirt(pts[members])]
-        if not (is_object_sized(pts[members], cfg)
-                or (comp in alone and is_small_object_sized(pts[members], cfg))):
+        if not is_object_sized(pts[members], cfg):
             continue
         z = pts[members, 2]
         if np.percentile(z, 90) < FLAT_HEIGHT_M and not steps_up_from_support(

@@ -84,22 +84,3 @@ def test_real_single_object_mask_iou(name):
     result = perceive_geometric(frame, CFG)
     predicted = result.labels == 1
     assert (gt & predicted).sum() / (gt | predicted).sum() > 0.7
-
-
-def test_a_small_object_alone_is_kept_by_the_lower_bar():
-    # a chess-piece-sized box (3 x 3 x 2 cm) 0.95 m from the camera: 90-110 voxels of 4 mm,
-    # under the 150 an object needs, over the 50 one that nothing touches needs
-    # (segment.py docstring)
-    scene = Scene(shapes=[Box((0.05, 0.05), (0.03, 0.03, 0.02), 20.0, (0.6, 0.4, 0.2))],
-                  size=(400, 300), focal_px=360.0, eye=(0.0, -0.7, 0.65))
-    frame = render_scene(scene, noise_m=0.0005)[0]
-    assert len(perceive_geometric(frame, CFG).objects) == 1
-    one_bar = PerceptionConfig(min_isolated_object_points=CFG.min_object_points)
-    assert perceive_geometric(frame, one_bar).objects == []
-
-
-def test_isolated_components_are_those_no_other_label_touches():
-    from real2sim.perception.segment import isolated_components
-    labels = np.array([0, 0, 1, 1, 2, 2])
-    edges = np.array([[0, 1], [1, 2], [2, 3], [4, 5]])  # 0 touches 1; 2 is alone
-    assert isolated_components(labels, edges) == {2}

@@ -142,10 +142,10 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                         else scene_from_table_frame(frame, perception.table))
     assemble = functools.partial(_assemble, frame=frame, cfg=cfg, out_dir=out_dir,
                                  scene_from_table=scene_from_table, timer=timer)
-    perception, xml_path, objects, stability, checks = assemble(perception)
-    if not stability.passed:
-        perception, xml_path, objects, stability, checks = _carving_fallback(
-            perception, (xml_path, objects, stability, checks), assemble, cfg)
+    perceived = perception
+    perception, xml_path, objects, stability, checks = assemble(perceived)
+    perception, xml_path, objects, stability, checks = _carving_fallback(
+        perceived, (xml_path, objects, stability, checks), assemble, cfg)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -195,32 +195,60 @@ def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scen
     return perception, xml_path, objects, stability, checks
 
 
-CARVING_FALLBACK = "learned_shape_unstable"  # flag of an object rebuilt from its carving
+CARVING_FALLBACK = "learned_shape_reverted"  # flag of an object rebuilt from its carving
 
 
 def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig):
-    """A learned scene that fails validation: rebuild the moved objects from the carving the
-    completion replaced (ObjectEstimate.carved), then, if it still fails, every learned
-    object; keep the first that passes, else the all-carving scene (the geometric answer,
-    which docs/results.md measures as the more stable). A scene without learned shapes, or
-    whose moved objects have none, is returned as it was."""
+    """Learned shapes that do not stand as photographed fall back to the carving their
+    completion replaced (ObjectEstimate.carved). Wrong: the scene fails validation (the
+    objects that moved), or a learned object had to be pushed from its photographed pose
+    beyond the repair bounds to clear a neighbour (a completion grown into it). Those
+    objects are rebuilt from the carving first; if the scene is still wrong, every learned
+    object is; the first right scene is kept, else the all-carving one (the geometric
+    answer). A scene with nothing wrong, or no learned shape to revert, is returned as it
+    was. first: (scene.xml, objects, stability, checks) of the learned scene."""
     from real2sim.scene_report import object_names
     names = object_names(len(perceived.objects))
+
+    def wrong(result, estimates) -> set[str]:
+        """Learned objects of estimates that moved in validation or were pushed away."""
+        _, _, objects, stability, checks = result
+        bad = set(_pushed_names(objects, estimates, names, cfg))
+        if not stability.passed:
+            bad |= set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
+        return bad & {n for n, o in zip(names, estimates) if o.carved is not None}
+
     learned = {n for n, o in zip(names, perceived.objects) if o.carved is not None}
-    moved = set(_moved_names(first[2], cfg)) | set(first[3].get("moved", []))
-    attempts = [moved & learned, learned]
-    result, tried = (perceived, *first), set()
-    for revert in attempts:
-        if not revert or revert == tried:
+    result = (perceived, *first)
+    bad = wrong(result, perceived.objects)
+    if not bad and result[3].passed:
+        return result
+    for revert in [bad] + ([learned] if learned != bad else []):
+        if not revert:
             continue
-        tried = revert
-        objects = [_to_carving(o) if n in revert else o
-                   for n, o in zip(names, perceived.objects)]
-        result = assemble(dataclasses.replace(perceived, objects=objects))
+        estimates = [_to_carving(o) if n in revert else o
+                     for n, o in zip(names, perceived.objects)]
+        result = assemble(dataclasses.replace(perceived, objects=estimates))
         result[4]["carving_fallback"] = sorted(revert)
-        if result[3].passed:
+        if result[3].passed and not wrong(result, estimates):
             break
     return result
+
+
+def _pushed_names(objects: list, estimates: list, names: list[str], cfg: BuildConfig
+                  ) -> list[str]:
+    """Objects the overlap resolution moved from their photographed box pose beyond the
+    repair bounds."""
+    from real2sim.scene_report import displacement_from_photo
+    by_name = dict(zip(names, estimates))
+    out = []
+    for obj in objects:
+        moved = displacement_from_photo(by_name[obj.name].box.table_from_box(),
+                                        obj.table_from_body)
+        if (moved["translation_m"] > cfg.validation.repair_max_translation_m
+                or moved["rotation_deg"] > cfg.validation.repair_max_rotation_deg):
+            out.append(obj.name)
+    return out
 
 
 def _to_carving(obj):

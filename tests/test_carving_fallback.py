@@ -2,6 +2,8 @@
 stand (pipeline._carving_fallback), with a stand-in for the geometry-to-validation chain."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from real2sim.config import BuildConfig
@@ -31,14 +33,26 @@ def report(moved: set[str]) -> StabilityReport:
                            warnings=[], has_nan=False, settled_poses={})
 
 
-def fake_assemble(stands_when_carved: set[int], calls: list):
+def placed(perceived, pushed: set[int] = frozenset()) -> list[SimpleNamespace]:
+    """Scene objects at their boxes' poses; those in pushed 5 cm further along y."""
+    out = []
+    for i, est in enumerate(perceived.objects):
+        pose = est.box.table_from_box()
+        if i in pushed:
+            pose[1, 3] += 0.05
+        out.append(SimpleNamespace(name=f"object_{i:02d}", table_from_body=pose))
+    return out
+
+
+def fake_assemble(stands_when_carved: set[int], calls: list, pushed_when_learned=()):
     """Stand-in for pipeline._assemble: object i moves unless it is carved (x >= 100) or
-    not in stands_when_carved."""
+    not in stands_when_carved; objects of pushed_when_learned are pushed 5 cm while learned."""
     def assemble(perceived):
         carved = {i for i, o in enumerate(perceived.objects) if o.box.center[0] >= 100}
         calls.append(carved)
         moved = {f"object_{i:02d}" for i in stands_when_carved - carved}
-        return perceived, "scene.xml", perceived.objects, report(moved), {"repaired": False}
+        objects = placed(perceived, set(pushed_when_learned) - carved)
+        return perceived, "scene.xml", objects, report(moved), {"repaired": False}
     return assemble
 
 
@@ -52,13 +66,23 @@ def test_only_the_moved_learned_object_is_rebuilt_from_its_carving():
     first = perceived()
     assemble = fake_assemble({1}, calls)
     result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
-    perception, _, objects, stability, checks = result
+    perception, _, _, stability, checks = result
     assert stability.passed and calls == [set(), {1}]
     assert checks["carving_fallback"] == ["object_01"]
-    assert CARVING_FALLBACK in objects[1].flags and "learned_completion" not in objects[1].flags
-    assert objects[1].carved is None and objects[1].latent is None
-    assert objects[0].flags == ["learned_completion"]  # the others keep their learned shape
+    estimates = perception.objects
+    assert CARVING_FALLBACK in estimates[1].flags
+    assert "learned_completion" not in estimates[1].flags
+    assert estimates[1].carved is None and estimates[1].latent is None
+    assert estimates[0].flags == ["learned_completion"]  # the others keep their learned shape
     assert first.objects[1].box.center[0] == 1  # the input is not changed in place
+
+
+def test_a_learned_object_pushed_from_its_photographed_pose_is_reverted():
+    calls = []
+    first = perceived()
+    assemble = fake_assemble(set(), calls, pushed_when_learned={2})
+    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    assert calls == [set(), {2}] and result[4]["carving_fallback"] == ["object_02"]
 
 
 def test_every_learned_object_is_reverted_when_the_moved_ones_are_not_enough():

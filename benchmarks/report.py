@@ -82,6 +82,7 @@ def make_tables(results: dict) -> list[dict]:
     return [timing_table(scenes), substage_table(scenes), model_table(results),
             naive_table(scenes), quality_table(scenes),
             *[curve_table(mode, c) for mode, c in results["curve"].items()],
+            *([pixel_table(results["pixel_curve"])] if results.get("pixel_curve") else []),
             make_target_table(results)]
 
 
@@ -194,6 +195,19 @@ def curve_table(mode: str, curve: dict) -> dict:
             "rows": rows, "notes": [fit_note(curve["fit"])]}
 
 
+def pixel_table(pixels: dict) -> dict:
+    """The pixel curve: one row per image size."""
+    rows = [[f"{p['width']}x{p['height']}", fmt(p["megapixels"], 2), str(p["objects"]),
+             fmt(p["stages"]["perception"]), fmt(p["stages"]["decomposition"]),
+             fmt(p["stages"]["total"])] for p in pixels["points"]]
+    note = (f"line: {pixels['intercept_s']:.2f} s + {pixels['slope_s_per_megapixel']:.2f} s "
+            f"per megapixel; time ratio {pixels['time_ratio']:.2f} for "
+            f"{pixels['pixel_ratio']:.2f}x the pixels")
+    return {"title": f"Pixel curve, {pixels['mode']} mode, seconds (median of the runs)",
+            "headers": ["image", "megapixels", "built", "perception", "decomposition", "total"],
+            "rows": rows, "notes": [note]}
+
+
 def make_target_table(results: dict) -> dict:
     """The issue's targets (2 cores, 640x480, 5 objects) against what was measured."""
     five = [(s["scene"], s["modes"]) for s in results["scenes"]
@@ -222,6 +236,12 @@ def make_target_table(results: dict) -> dict:
         rows.append([f"linear growth ({mode})", f"t ratio {f['time_ratio']:.1f} for "
                      f"{f['object_ratio']:.0f}x objects, exponent {f['exponent']:.2f}",
                      "yes" if f["time_ratio"] <= f["object_ratio"] else "no"])
+    pixels = results.get("pixel_curve")
+    if pixels:
+        rows.append([f"linear in pixels ({pixels['mode']})",
+                     f"t ratio {pixels['time_ratio']:.2f} for {pixels['pixel_ratio']:.2f}x "
+                     "the pixels", "yes" if pixels["time_ratio"] <= pixels["pixel_ratio"]
+                     else "no"])
     return {"title": "Targets", "headers": ["target", "measured", "met"], "rows": rows}
 
 

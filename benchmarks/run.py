@@ -17,7 +17,8 @@ The naive pipeline (benchmarks/naive.py) runs on the same perception result; bot
 against the ground-truth meshes (volume IoU of the collision parts, part volume / gt volume)
 and against their own mesh (hull excess = part volume / mesh volume, geometry/quality.py).
 The curve builds scenes of k = 1, 2, 4, 6, 8, 10, 12 objects and fits time against the
-number of objects built. Writes --out (markdown) and <work-dir>/results.json.
+number of objects built; the pixel curve builds one 5-object scene at 640x480, 960x720 and
+1280x720 (stages.PIXEL_SIZES); both are drawn in --plot (benchmarks/plot.py). Writes --out (markdown) and <work-dir>/results.json.
 
 This file is the command line; the measuring is in stages.py, the tables and markdown in
 report.py.
@@ -36,8 +37,9 @@ sys.path[:0] = [str(REPO), str(Path(__file__).resolve().parent)]
 from real2sim.config import BuildConfig  # noqa: E402
 from report import (NOTES_MARKER, command_line, describe_machine, make_tables,  # noqa: E402
                     print_tables, render_markdown)
-from stages import (MODES, bench_curve, bench_scene, load_example_scene,  # noqa: E402
-                    make_synth_scenes, time_model)
+from plot import write_scaling_plot  # noqa: E402
+from stages import (MODES, bench_curve, bench_pixel_curve, bench_scene,  # noqa: E402
+                    load_example_scene, make_synth_scenes, time_model)
 
 
 def log(message: str) -> None:
@@ -60,6 +62,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="object counts of the curve; empty string skips it")
     p.add_argument("--curve-modes", type=words, default=["default", "fast"])
     p.add_argument("--curve-repeats", type=int, default=1)
+    p.add_argument("--pixel-curve", action=argparse.BooleanOptionalAction, default=True,
+                   help="also time one 5-object scene at 640x480, 960x720 and 1280x720")
+    p.add_argument("--plot", type=Path, default=REPO / "docs" / "benchmarks_scaling.png",
+                   help="where the scaling plot (objects and pixels curves) is written")
     p.add_argument("--budget", type=float, default=120.0,
                    help="seconds per scene and mode after which no further repeat starts")
     p.add_argument("--naive-timeout", type=float, default=300.0,
@@ -95,6 +101,7 @@ def run_benchmarks(args: argparse.Namespace, argv: list[str], log=print) -> dict
     results["model"] = {name: m for name, m in model if m is not None}
     results["model_checkpoint"] = str(args.checkpoint) if results["model"] else None
     results["curve"] = bench_curve(args, log) if args.curve else {}
+    results["pixel_curve"] = bench_pixel_curve(args, log) if args.pixel_curve else {}
     results["load_end"] = list(os.getloadavg())
     (args.work_dir / "results.json").write_text(json.dumps(results, indent=1, default=float))
     return results
@@ -109,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     kept = args.out.read_text().partition(NOTES_MARKER)[2] if args.out.is_file() else ""
     args.out.write_text(render_markdown(results, tables) + "\n" + NOTES_MARKER + kept)
-    log(f"wrote {args.out} and {args.work_dir / 'results.json'}")
+    plot = write_scaling_plot(results, args.plot)
+    log(f"wrote {args.out}, {args.work_dir / 'results.json'}" + (f" and {plot}" if plot else ""))
     return 0
 
 

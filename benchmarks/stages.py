@@ -67,13 +67,21 @@ def load_example_scene(folder: Path = EXAMPLE) -> BenchScene:
                       np.asarray(camera["world_from_camera"], float), masks)
 
 
-def make_synth_scenes(root: Path, counts: list[int], seed: int, tag: str) -> list[BenchScene]:
+# Image sizes of the pixel curve: width, height and the focal length as SynthConfig.fx reads
+# it (pixels at 640x480; the generator scales it by width / 640). 1280x720 gets the D435's
+# wider 1280x720 field (fx 920 at that size), so the 16:9 frame still holds the scene.
+PIXEL_SIZES = ((640, 480, 615.0), (960, 720, 615.0), (1280, 720, 460.0))
+PIXEL_CURVE_OBJECTS = 5
+
+
+def make_synth_scenes(root: Path, counts: list[int], seed: int, tag: str,
+                      synth: SynthConfig = SYNTH) -> list[BenchScene]:
     """One generated scene of exactly k objects per k (the generator may drop objects that
     fall off the table; BenchScene.gt_meshes has what it kept)."""
     scenes = []
     for k in counts:
         data = generate_dataset(root / f"{tag}_k{k:02d}", 1, 1, seed,
-                                dataclasses.replace(SYNTH, min_objects=k, max_objects=k),
+                                dataclasses.replace(synth, min_objects=k, max_objects=k),
                                 overwrite=True)
         scene = load_scene_dir(data / "scene_00000")
         view = scene.views[0]
@@ -273,6 +281,31 @@ def fit_growth(objects: list[int], seconds: list[float]) -> dict:
     return {"slope_s_per_object": float(slope), "intercept_s": float(intercept),
             "exponent": exponent, "time_ratio": float(t[hi] / t[lo]),
             "object_ratio": float(n[hi] / n[lo])}
+
+
+def bench_pixel_curve(args: argparse.Namespace, log) -> dict:
+    """Build time against image size: one PIXEL_CURVE_OBJECTS-object scene (same seed, a
+    custom sensor of each PIXEL_SIZES size) in the first curve mode; a line t = a + b
+    megapixels."""
+    mode = args.curve_modes[0]
+    points = []
+    for width, height, focal in PIXEL_SIZES:
+        synth = dataclasses.replace(SYNTH, sensors=("custom",), width=width, height=height,
+                                    fx=focal, fy=focal)
+        scene, = make_synth_scenes(args.work_dir / "data", [PIXEL_CURVE_OBJECTS],
+                                   args.seed + 2, f"pixels_{width}x{height}", synth)
+        first, runs, _, _ = time_repeats(scene, MODES[mode](BuildConfig()), args.curve_repeats,
+                                         args.budget, args.work_dir, log,
+                                         f"pixels {mode} {width}x{height}", warm=False)
+        points.append({"width": width, "height": height, "megapixels": width * height / 1e6,
+                       "objects": len(first.objects), "runs": len(runs),
+                       "stages": median_stages(runs)})
+    mp = [p["megapixels"] for p in points]
+    totals = [p["stages"]["total"] for p in points]
+    slope, intercept = np.polyfit(mp, totals, 1)
+    return {"mode": mode, "points": points, "slope_s_per_megapixel": float(slope),
+            "intercept_s": float(intercept),
+            "time_ratio": totals[-1] / totals[0], "pixel_ratio": mp[-1] / mp[0]}
 
 
 def bench_curve(args: argparse.Namespace, log) -> dict:

@@ -89,11 +89,13 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, stages_modu
                                                                     image_scale=0.5))
     monkeypatch.setitem(stages_module.MODES, "fast", tiny_config)
     monkeypatch.setattr(stages_module, "IOU_SAMPLES", 2000)  # 20000 takes ~10 s per object
-    out = tmp_path / "bench.md"
+    monkeypatch.setattr(stages_module, "PIXEL_SIZES", ((640, 480, 615.0), (960, 720, 615.0)))
+    monkeypatch.setattr(stages_module, "PIXEL_CURVE_OBJECTS", 1)
+    out, plot = tmp_path / "bench.md", tmp_path / "scaling.png"
     argv = ["--scenes", "synth", "--synth-counts", "1", "--modes", "fast", "--repeats", "1",
             "--curve", "1", "--curve-modes", "fast", "--naive-timeout", "1",
             "--checkpoint", str(tmp_path / "absent.pt"), "--work-dir", str(tmp_path / "work"),
-            "--out", str(out)]
+            "--out", str(out), "--plot", str(plot)]
     out.write_text("stale tables\n" + report_module.NOTES_MARKER + "\nhand-written finding\n")
     assert run_module.main(argv) == 0
     results = json.loads((tmp_path / "work" / "results.json").read_text())
@@ -106,6 +108,10 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, stages_modu
     assert scene["modes"]["fast"]["quality"], "no perceived object was matched to the gt one"
     assert scene["naive"]["timed_out"] == 1 and scene["naive"]["notes"]
     assert results["curve"]["fast"]["points"][0]["objects"] >= 1
+    sizes = [(p["width"], p["height"]) for p in results["pixel_curve"]["points"]]
+    assert sizes == [(640, 480), (960, 720)] and results["pixel_curve"]["mode"] == "fast"
+    from PIL import Image
+    assert Image.open(plot).size == (920, 340)
     tables = report_module.make_tables(results)
     timing = tables[0]
     for stage in report_module.STAGE_COLUMNS:
@@ -113,7 +119,7 @@ def test_benchmark_writes_every_stage_for_one_tiny_scene(run_module, stages_modu
     assert len(timing["rows"]) == 1 and len(timing["rows"][0]) == len(timing["headers"])
     titles = [t["title"] for t in tables]
     for word in ("Stage timings", "Perception sub-stages", "Model", "Naive", "Quality",
-                 "curve", "Targets"):
+                 "Objects curve", "Pixel curve", "Targets"):
         assert sum(word in t for t in titles) == 1, (word, titles)
     text = out.read_text()
     assert "benchmarks/run.py --scenes synth" in text

@@ -67,7 +67,7 @@ def batch(
     fast: bool = typer.Option(False, help="every build as `real2sim build --fast`"),
     seed: Optional[int] = typer.Option(None, help="seed of every build (default 0)"),
     build_backend: Optional[str] = typer.Option(
-        None, help="perception backend of every build (build's --backend; default geometric)"),
+        None, help="perception backend of every build (build's --backend; default dreamup3d_completion)"),
     depth_scale: Optional[float] = typer.Option(None, help="metres per depth unit"),
     density: Optional[float] = typer.Option(None, help="object density, kg/m^3"),
     friction: Optional[float] = typer.Option(None, help="sliding friction"),

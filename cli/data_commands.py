@@ -56,8 +56,8 @@ def synth(
 def evaluate(
     data: Path = typer.Argument(..., help="a data set made by `real2sim synth`"),
     backend: Optional[List[str]] = typer.Option(
-        None, help="backend(s) to evaluate; repeat the flag (default geometric; dreamup3d "
-                   "with --matching)"),
+        None, help="backend(s) to evaluate; repeat the flag (default: build's default "
+                   "backend; dreamup3d with --matching)"),
     views: str = typer.Option("first", help="'first' or a view index to build from"),
     out_json: Optional[Path] = typer.Option(None, "--out", help="write metrics JSON here"),
     compare: bool = typer.Option(False, help="one table, backends as rows (paper Tables I/III)"),
@@ -94,7 +94,8 @@ def evaluate(
             write_eval_json(result, out_json)
         print_matching_report(result, out)
         return
-    backend = backend or ["geometric"]
+    from real2sim.config import BuildConfig
+    backend = backend or [BuildConfig().backend]
     view = "first" if views == "first" else int(views)
     with Progress(disable=quiet, console=out) as bar:
         task = bar.add_task("evaluating", total=None)

@@ -84,7 +84,9 @@ def build(
     extrinsics: Optional[str] = typer.Option(
         None, help="4x4 world_from_camera, JSON or .npy: the scene is written in that frame"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="output folder [default: ./<colour name>]"),
-    backend: Optional[str] = typer.Option(None, help="geometric | obs_only | dreamup3d | dreamup3d_shape | dreamup3d_completion"),
+    backend: Optional[str] = typer.Option(
+        None, help="dreamup3d_completion (default; --fast: geometric) | geometric | obs_only | "
+                   "dreamup3d | dreamup3d_shape"),
     config: Optional[Path] = typer.Option(None, help="TOML/JSON config overrides"),
     depth_scale: Optional[float] = typer.Option(None, help="metres per depth unit [default 0.001]"),
     density: Optional[float] = typer.Option(None, help="object density, kg/m^3 [default 500]"),

@@ -157,7 +157,9 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class BuildConfig:
-    backend: str = "geometric"  # see real2sim.pipeline.BACKENDS
+    # see real2sim.pipeline.BACKENDS; the default was chosen by the per-layout table of
+    # docs/results.md (learned completion over the geometric segmentation and carving)
+    backend: str = "dreamup3d_completion"
     seed: int = 0  # global seed for every random choice of the build
     input: InputConfig = field(default_factory=InputConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
@@ -171,10 +173,10 @@ class BuildConfig:
 
 
 def fast_config(cfg: BuildConfig) -> BuildConfig:
-    """`--fast`: fewer, coarser convex parts, a shorter settle check, no preview render.
-    Measured in docs/benchmarks.md."""
+    """`--fast`: the geometric backend (no torch import or forward pass), fewer, coarser
+    convex parts, a shorter settle check, no preview render. Measured in docs/benchmarks.md."""
     return dataclasses.replace(
-        cfg,
+        cfg, backend="geometric",
         # In-process: at this size a worker's start-up costs more than it saves.
         decomposition=dataclasses.replace(cfg.decomposition, threshold=0.12, max_convex_hull=8,
                                           mcts_iterations=30, mcts_max_depth=2, workers=1),

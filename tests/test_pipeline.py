@@ -24,11 +24,23 @@ def run_build(out: Path, cache: Path, *extra: str) -> subprocess.CompletedProces
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
 
 
+# The default backend (no flag) and the geometric one it builds on; every test below runs on
+# both. BACKEND_FLAGS[backend] are the build's extra arguments.
+BACKEND_FLAGS = {"dreamup3d_completion": (), "geometric": ("--backend", "geometric")}
+
+
+@pytest.fixture(scope="module", params=sorted(BACKEND_FLAGS))
+def backend(request) -> str:
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def example_build(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("example")
-    result = run_build(root / "scene", root / "cache")
+def example_build(tmp_path_factory, backend) -> Path:
+    root = tmp_path_factory.mktemp(f"example_{backend}")
+    result = run_build(root / "scene", root / "cache", *BACKEND_FLAGS[backend])
     assert result.returncode == 0, result.stderr
+    scene = json.loads((root / "scene" / "scene.json").read_text())
+    assert scene["config"]["backend"] == backend
     return root / "scene"
 
 
@@ -88,9 +100,9 @@ def test_every_gt_object_becomes_one_body_with_a_good_box(example_build):
     assert max(centre_errors) <= 0.025, centre_errors
 
 
-def test_build_is_byte_identical_across_processes(example_build, tmp_path):
+def test_build_is_byte_identical_across_processes(example_build, backend, tmp_path):
     # A fresh cache, so the second build really recomputes the decomposition.
-    result = run_build(tmp_path / "again", tmp_path / "cache")
+    result = run_build(tmp_path / "again", tmp_path / "cache", *BACKEND_FLAGS[backend])
     assert result.returncode == 0, result.stderr
     compare = filecmp.dircmp(example_build, tmp_path / "again", ignore=["timings.json"])
     files = ["scene.xml", "scene.json", "preview.png"] + [
@@ -101,5 +113,6 @@ def test_build_is_byte_identical_across_processes(example_build, tmp_path):
     assert compare.left_only == [] and compare.right_only == []
 
 
-def test_example_matches_golden_scene(example_build, golden_scene):
-    golden_scene(example_build, "example_geometric", pos_tol=0.002, rot_tol=2.0, mass_rtol=0.05)
+def test_example_matches_golden_scene(example_build, backend, golden_scene):
+    golden_scene(example_build, f"example_{backend}", pos_tol=0.002, rot_tol=2.0,
+                 mass_rtol=0.05)

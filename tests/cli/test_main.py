@@ -121,10 +121,14 @@ def test_unknown_collision_mode_lists_choices(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_a_plain_build_imports_no_model_and_no_visualisation_stack(tmp_path):
-    # The default backend (geometric) runs no network: torch (~1 s to import) has no place in
-    # its process, nor open3d's plotly/dash viewer (native.load_open3d), nor the export and
-    # batch back-ends. A real build in a fresh process, so function-local imports count too.
+@pytest.mark.parametrize("flags, expected", [
+    (("--backend", "geometric"), []), (("--fast",), []), ((), ["torch"])])
+def test_a_build_imports_only_what_its_backend_runs(tmp_path, flags, expected):
+    # The geometric backend (and --fast, which uses it) runs no network: torch (~1 s to
+    # import) has no place in its process; the default (dreamup3d_completion) needs torch and
+    # nothing else heavy. No build imports open3d's plotly/dash viewer (native.load_open3d)
+    # or the export and batch back-ends. A real build in a fresh process, so function-local
+    # imports count too.
     heavy = ("torch", "dash", "plotly", "open3d.visualization", "ray", "pxr", "yourdfpy")
     config = tmp_path / "small.toml"
     cache = tmp_path / "cache"
@@ -135,7 +139,8 @@ def test_a_plain_build_imports_no_model_and_no_visualisation_stack(tmp_path):
     result = subprocess.run(
         [sys.executable, "-c", probe, "build", str(EXAMPLE / "color.png"),
          str(EXAMPLE / "depth.png"), "--camera", str(EXAMPLE / "camera.json"),
-         "--out", str(tmp_path / "out"), "--config", str(config), "--quiet"],
+         "--out", str(tmp_path / "out"), "--config", str(config), "--quiet", *flags],
         capture_output=True, text=True, timeout=300)
-    assert result.stdout.strip().splitlines()[-1:] == ["0 []"], result.stdout + result.stderr
+    assert result.stdout.strip().splitlines()[-1:] == [f"0 {expected}"], \
+        result.stdout + result.stderr
     assert (tmp_path / "out" / "scene.xml").is_file()

@@ -1,0 +1,92 @@
+<mujoco model="real2sim_scene">
+  <compiler angle="radian" meshdir="meshes" inertiafromgeom="false"/>
+
+  <option impratio="10" integrator="implicitfast" cone="elliptic"/>
+
+  <visual>
+    <global offheight="640"/>
+  </visual>
+
+  <default>
+    <default class="visual">
+      <geom contype="0" conaffinity="0" group="2" density="0"/>
+    </default>
+    <default class="collision">
+      <geom group="3" friction="0.8"/>
+    </default>
+  </default>
+
+  <asset>
+    <mesh name="object_00_visual" content_type="model/obj" file="object_00_visual.obj"/>
+    <mesh name="object_01_visual" content_type="model/obj" file="object_01_visual.obj"/>
+    <mesh name="object_01_collision_00" content_type="model/obj" file="object_01_collision_00.obj"/>
+    <mesh name="object_01_collision_01" content_type="model/obj" file="object_01_collision_01.obj"/>
+    <mesh name="object_01_collision_02" content_type="model/obj" file="object_01_collision_02.obj"/>
+    <mesh name="object_01_collision_03" content_type="model/obj" file="object_01_collision_03.obj"/>
+    <mesh name="object_01_collision_04" content_type="model/obj" file="object_01_collision_04.obj"/>
+    <mesh name="object_01_collision_05" content_type="model/obj" file="object_01_collision_05.obj"/>
+    <mesh name="object_01_collision_06" content_type="model/obj" file="object_01_collision_06.obj"/>
+    <mesh name="object_01_base" content_type="model/obj" file="object_01_base.obj"/>
+    <mesh name="object_02_visual" content_type="model/obj" file="object_02_visual.obj"/>
+    <mesh name="object_02_collision_00" content_type="model/obj" file="object_02_collision_00.obj"/>
+    <mesh name="object_02_collision_01" content_type="model/obj" file="object_02_collision_01.obj"/>
+    <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
+    <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
+    <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
+    <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
+    <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
+    <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
+    <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
+  </asset>
+
+  <worldbody>
+    <geom name="floor" size="0 0 0.05" pos="0 0 -0.75" type="plane" rgba="0.35 0.35 0.38 1"/>
+    <geom name="table_visual" class="visual" size="0.437626 0.36617 0.02" pos="0.00180282 0.0763952 -0.02" type="box" rgba="0.62 0.5 0.38 1"/>
+    <geom name="table_collision" class="collision" size="0.437626 0.36617 0.02" pos="0.00180282 0.0763952 -0.02" type="box"/>
+    <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
+    <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
+    <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
+    <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
+      <inertial pos="0.000189467 0.00197735 -0.000383111" quat="0.5 0.5 0.5 0.5" mass="0.0716227" diaginertia="5.57364e-05 5.53455e-05 1.95291e-05"/>
+      <joint name="object_00_free" type="free"/>
+      <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
+      <geom name="object_00_collision" class="collision" size="0.0437881 0.0200203 0.0204251" pos="0.000189467 0.00197734 -0.000383111" type="box"/>
+    </body>
+    <body name="object_01" pos="-0.0890496 -0.041106 0.0334859" quat="0.96682 0 0 0.255457">
+      <inertial pos="0.00232488 0.0128929 -0.00348632" quat="0.270008 0.666307 -0.607476 0.337791" mass="0.0552697" diaginertia="2.71157e-05 2.2449e-05 1.9141e-05"/>
+      <joint name="object_01_free" type="free"/>
+      <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
+      <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
+      <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
+      <geom name="object_01_collision_02" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
+      <geom name="object_01_collision_03" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
+      <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
+      <geom name="object_01_collision_05" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
+      <geom name="object_01_collision_06" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_06"/>
+      <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
+    </body>
+    <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
+      <inertial pos="0.0104381 0.00104479 -0.010098" quat="-9.39134e-05 0.620781 -0.0064869 0.783957" mass="0.205942" diaginertia="0.000415169 0.000407453 0.000115105"/>
+      <joint name="object_02_free" type="free"/>
+      <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
+      <geom name="object_02_collision_00" class="collision" pos="3.26128e-16 -1.27936e-17 2.04697e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_01" class="collision" pos="-3.40006e-16 -7.69784e-18 1.42247e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_collision_02" class="collision" pos="-2.91434e-16 -6.50521e-18 -1.21431e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
+      <geom name="object_02_base" class="collision" pos="-2.33103e-18 -4.87891e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+    </body>
+    <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
+      <inertial pos="0.000878517 0.0013124 -0.000881559" mass="0.0364375" diaginertia="1.11873e-05 1.11873e-05 9.00824e-06"/>
+      <joint name="object_03_free" type="free"/>
+      <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
+      <geom name="object_03_collision" class="collision" size="0.0222362 0.0234573" pos="0.000878517 0.0013124 -0.000881559" type="cylinder"/>
+      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+    </body>
+    <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">
+      <inertial pos="0.00215731 0.00609178 -0.00166207" quat="0.690479 -0.136913 -0.309594 0.639254" mass="0.179513" diaginertia="0.000153552 0.000139662 0.000134699"/>
+      <joint name="object_04_free" type="free"/>
+      <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
+      <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
+      <geom name="object_04_base" class="collision" pos="-2.0383e-17 -3.98986e-17 3.53884e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+    </body>
+  </worldbody>
+</mujoco>

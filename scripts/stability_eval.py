@@ -4,7 +4,8 @@
         [--out build/stability.json] [--config configs/eval.toml]
 
 Builds every scene of DATA (a `real2sim synth` data set) from its first view through
-`real2sim.eval` (geometric backend), then every real capture through `build_scene`, and prints
+`real2sim.eval` (--backend, default the config's: the build default), then every real
+capture through `build_scene` with that backend, and prints
 one markdown row per layout: scenes, share passing validation, worst drift in the settle check,
 largest repair displacement from the photographed pose, scenes repaired, median matched-centre
 error, and the primitive-choice rate and collision volume IoU of the gt boxes and cylinders.
@@ -65,8 +66,8 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None) -
             stream.flush()
         return result
 
-    result = evaluate_dataset(data, ["geometric"], cfg=cfg, limit=limit, build_fn=build_fn)
-    records = result["backends"]["geometric"]["scenes"]
+    result = evaluate_dataset(data, [cfg.backend], cfg=cfg, limit=limit, build_fn=build_fn)
+    records = result["backends"][cfg.backend]["scenes"]
     kinds = _gt_kinds(data)
     rows, b = [], 0
     for record in records:
@@ -136,14 +137,19 @@ def main() -> None:
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "eval.toml")
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "stability.json")
     parser.add_argument("--no-real", action="store_true")
+    parser.add_argument("--backend", default=None, help="default: the config's backend")
     args = parser.parse_args()
+
+    import dataclasses
 
     from real2sim.config import load_config
     cfg = load_config(args.config)
+    backend = args.backend or cfg.backend
+    cfg = dataclasses.replace(cfg, backend=backend)
     start = time.perf_counter()
     rows = run_synthetic(args.data, cfg, args.limit, args.out)
     if not args.no_real:
-        rows += run_real(args.real, load_config(None))
+        rows += run_real(args.real, dataclasses.replace(load_config(None), backend=backend))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1, default=str))
     print(table(rows))

@@ -213,11 +213,13 @@ def make_target_table(results: dict) -> dict:
     five = [(s["scene"], s["modes"]) for s in results["scenes"]
             if any(m["objects"] == 5 for m in s["modes"].values())]
     rows = []
-    for mode, limit in (("default", 10.0), ("fast", 3.0)):
+    # issue 16's limits are for the whole command (start-up included: compare_builds.py);
+    # these totals are the library call, so meeting them here is necessary, not sufficient
+    for mode, limit in (("default", 3.0), ("fast", 1.5)):
         totals = [(n, m[mode]["stages"]["total"]) for n, m in five if mode in m]
-        rows.append([f"{mode} build, 5 objects < {limit:.0f} s",
+        rows.append([f"{mode} build (library call), 5 objects <= {limit:.1f} s",
                      ", ".join(f"{n} {t:.1f} s" for n, t in totals) or "-",
-                     ("yes" if all(t < limit for _, t in totals) else "no") if totals else "-"])
+                     ("yes" if all(t <= limit for _, t in totals) else "no") if totals else "-"])
     quality = [r for s in results["scenes"] for r in s["modes"].get("default", {}).get("quality", [])
                if r["volume_mesh"] is not None]
     ok = [r for r in quality if abs(r["volume_mesh"] - 1) <= 0.1 and r["iou_mesh"] >= 0.9]

@@ -77,6 +77,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=1, help="synthetic scenes' seed (curve: seed+1)")
     p.add_argument("--work-dir", type=Path, default=REPO / "build" / "bench")
     p.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks.md")
+    p.add_argument("--render-only", action="store_true",
+                   help="measure nothing: rewrite --out and --plot from <work-dir>/results.json")
     args = p.parse_args(argv)
     bad = [m for m in args.modes + args.curve_modes if m not in MODES]
     unknown = [s for s in args.scenes if s not in ("example", "synth")]
@@ -110,7 +112,10 @@ def run_benchmarks(args: argparse.Namespace, argv: list[str], log=print) -> dict
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
-    results = run_benchmarks(args, argv, log=log)
+    if args.render_only:  # the tables of an earlier run, e.g. after a change of report.py
+        results = json.loads((args.work_dir / "results.json").read_text())
+    else:
+        results = run_benchmarks(args, argv, log=log)
     tables = make_tables(results)
     print_tables(tables)
     args.out.parent.mkdir(parents=True, exist_ok=True)

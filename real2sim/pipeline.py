@@ -144,8 +144,12 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                                  scene_from_table=scene_from_table, timer=timer)
     perceived = perception
     perception, xml_path, objects, stability, checks = assemble(perceived)
+    default_check = None
+    if cfg.validation.default_options:
+        from real2sim.sim.stability import check_stability
+        default_check = functools.partial(check_stability, cfg=cfg.validation, options="default")
     perception, xml_path, objects, stability, checks = _carving_fallback(
-        perceived, (xml_path, objects, stability, checks), assemble, cfg)
+        perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -198,31 +202,43 @@ def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scen
 CARVING_FALLBACK = "learned_shape_reverted"  # flag of an object rebuilt from its carving
 
 
-def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig):
+def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig,
+                      default_check: Callable | None = None):
     """Learned shapes that do not stand as photographed fall back to the carving their
-    completion replaced (ObjectEstimate.carved). Wrong: the scene fails validation (the
-    objects that moved), or a learned object had to be pushed from its photographed pose
-    beyond the repair bounds to clear a neighbour (a completion grown into it). Those
-    objects are rebuilt from the carving first; if the scene is still wrong, every learned
-    object is; the first right scene is kept, else the all-carving one (the geometric
-    answer). A scene with nothing wrong, or no learned shape to revert, is returned as it
-    was. first: (scene.xml, objects, stability, checks) of the learned scene."""
+    completion replaced (ObjectEstimate.carved). Wrong, worst first: the scene fails
+    validation (the objects that moved), or a learned object had to be pushed from its
+    photographed pose beyond the repair bounds to clear a neighbour (a completion grown into
+    it); then, a scene that stands only with our physics options (default_check(xml) -> the
+    StabilityReport under MuJoCo's defaults; None skips it). Those objects are rebuilt from
+    the carving first, then every learned object; the least wrong scene is kept, the learned
+    one on a tie, rebuilt again when a later attempt was written last. first: (scene.xml,
+    objects, stability, checks) of the learned scene."""
     from real2sim.scene_report import object_names
     names = object_names(len(perceived.objects))
 
-    def wrong(result, estimates) -> set[str]:
-        """Learned objects of estimates that moved in validation or were pushed away."""
-        _, _, objects, stability, checks = result
+    def problems(result, estimates) -> tuple[int, set[str]]:
+        """(severity 0 right / 1 default options only / 2 wrong, the learned objects to blame)."""
+        _, xml_path, objects, stability, checks = result
+        learned = {n for n, o in zip(names, estimates) if o.carved is not None}
         bad = set(_pushed_names(objects, estimates, names, cfg))
         if not stability.passed:
             bad |= set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
-        return bad & {n for n, o in zip(names, estimates) if o.carved is not None}
+        if bad or not stability.passed:
+            return 2, bad & learned
+        if default_check is not None:  # the all-carving scene is judged the same way
+            under_defaults = default_check(xml_path)
+            if not under_defaults.passed:
+                return 1, set(_moved_names(under_defaults, cfg)) & learned
+        return 0, set()
 
     learned = {n for n, o in zip(names, perceived.objects) if o.carved is not None}
     result = (perceived, *first)
-    bad = wrong(result, perceived.objects)
-    if not bad and result[3].passed:
+    if not learned:  # nothing to revert (a geometric build pays for no extra check)
         return result
+    severity, bad = problems(result, perceived.objects)
+    if severity == 0:
+        return result
+    best, best_severity, best_estimates, best_revert = result, severity, perceived.objects, None
     for revert in [bad] + ([learned] if learned != bad else []):
         if not revert:
             continue
@@ -230,9 +246,16 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
                      for n, o in zip(names, perceived.objects)]
         result = assemble(dataclasses.replace(perceived, objects=estimates))
         result[4]["carving_fallback"] = sorted(revert)
-        if result[3].passed and not wrong(result, estimates):
+        severity, _ = problems(result, estimates)
+        if severity < best_severity:
+            best, best_severity, best_estimates, best_revert = result, severity, estimates, revert
+        if severity == 0:
             break
-    return result
+    if best is not result:  # the files on disk are the last attempt's: write the best again
+        best = assemble(dataclasses.replace(perceived, objects=best_estimates))
+        if best_revert:
+            best[4]["carving_fallback"] = sorted(best_revert)
+    return best
 
 
 def _pushed_names(objects: list, estimates: list, names: list[str], cfg: BuildConfig

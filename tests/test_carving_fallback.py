@@ -110,3 +110,32 @@ def test_a_scene_without_learned_shapes_is_left_as_it_was():
     original = assemble(first)
     result = _carving_fallback(first, original[1:], assemble, BuildConfig())
     assert calls == [set()] and not result[3].passed and result[1:] == original[1:]
+
+
+def test_a_scene_that_stands_only_with_our_options_reverts_what_moves_under_the_defaults():
+    calls = []
+    first = perceived()
+    assemble = fake_assemble(set(), calls)
+
+    def under_defaults(xml_path):  # object 0 tips under MuJoCo's defaults while learned
+        return report(set() if 0 in calls[-1] else {"object_00"})
+
+    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig(),
+                               under_defaults)
+    assert calls == [set(), {0}] and result[4]["carving_fallback"] == ["object_00"]
+
+
+def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
+    calls = []
+    first = perceived()
+    assemble = fake_assemble(set(), calls)
+
+    def under_defaults(xml_path):  # something tips under the defaults whatever is carved
+        return report({"object_01"})
+
+    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig(),
+                               under_defaults)
+    # tried object 1, then all three; kept the learned scene, written again last
+    assert calls == [set(), {1}, {0, 1, 2}, set()]
+    assert "carving_fallback" not in result[4]
+    assert all(o.carved is not None for o in result[0].objects)

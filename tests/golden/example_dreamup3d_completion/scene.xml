@@ -24,8 +24,6 @@
     <mesh name="object_01_collision_02" content_type="model/obj" file="object_01_collision_02.obj"/>
     <mesh name="object_01_collision_03" content_type="model/obj" file="object_01_collision_03.obj"/>
     <mesh name="object_01_collision_04" content_type="model/obj" file="object_01_collision_04.obj"/>
-    <mesh name="object_01_collision_05" content_type="model/obj" file="object_01_collision_05.obj"/>
-    <mesh name="object_01_collision_06" content_type="model/obj" file="object_01_collision_06.obj"/>
     <mesh name="object_01_base" content_type="model/obj" file="object_01_base.obj"/>
     <mesh name="object_02_visual" content_type="model/obj" file="object_02_visual.obj"/>
     <mesh name="object_02_collision_00" content_type="model/obj" file="object_02_collision_00.obj"/>
@@ -52,27 +50,25 @@
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
       <geom name="object_00_collision" class="collision" size="0.0437881 0.0200203 0.0204251" pos="0.000189467 0.00197734 -0.000383111" type="box"/>
     </body>
-    <body name="object_01" pos="-0.0890496 -0.041106 0.0334859" quat="0.96682 0 0 0.255457">
-      <inertial pos="0.00232488 0.0128929 -0.00348632" quat="0.270008 0.666307 -0.607476 0.337791" mass="0.0552697" diaginertia="2.71157e-05 2.2449e-05 1.9141e-05"/>
+    <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
+      <inertial pos="0.00183729 0.00878189 -0.00894643" quat="0.63 -0.257192 0.253251 0.687616" mass="0.0949542" diaginertia="6.29211e-05 5.74478e-05 4.53609e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
       <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
       <geom name="object_01_collision_02" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
-      <geom name="object_01_collision_03" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
+      <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
-      <geom name="object_01_collision_05" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
-      <geom name="object_01_collision_06" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_06"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
-      <inertial pos="0.0104381 0.00104479 -0.010098" quat="-9.39134e-05 0.620781 -0.0064869 0.783957" mass="0.205942" diaginertia="0.000415169 0.000407453 0.000115105"/>
+      <inertial pos="0.0104707 0.00109032 -0.0100932" quat="-0.00106219 0.620738 -0.00772561 0.783979" mass="0.205649" diaginertia="0.000414678 0.000407251 0.000114799"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="3.26128e-16 -1.27936e-17 2.04697e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="2.70617e-16 -1.17094e-17 1.70003e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-3.40006e-16 -7.69784e-18 1.42247e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.91434e-16 -6.50521e-18 -1.21431e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="-2.33103e-18 -4.87891e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="-2.43945e-18 -5.20417e-18 3.33067e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
       <inertial pos="0.000878517 0.0013124 -0.000881559" mass="0.0364375" diaginertia="1.11873e-05 1.11873e-05 9.00824e-06"/>

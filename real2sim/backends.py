@@ -55,4 +55,4 @@ def perceive_dreamup3d_completion(frame: RGBDFrame, cfg: BuildConfig) -> Percept
     per-object completion and box refit."""
     from real2sim.model.completion_backend import complete_perception
     return complete_perception(perceive_geometric_completed(frame, cfg), cfg.model,
-                               cfg.perception, cfg.mesh, seed=cfg.seed)
+                               cfg.perception, cfg.mesh, seed=cfg.seed, frame=frame)

@@ -152,6 +152,8 @@ class ModelConfig:
     checkpoint: str = "assets/models/dreamup3d_small.pt"  # relative to the repo or absolute
     # the per-object completion net of the dreamup3d_completion backend (model/completion.py)
     completion_checkpoint: str = "assets/models/dreamup3d_completion.pt"
+    # empty the learned grid where the camera saw through (model/completion_backend.py)
+    empty_seen_free: bool = True
     device: str = "auto"  # "auto" | "cpu" | "cuda"
 
 

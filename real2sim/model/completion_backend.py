@@ -24,7 +24,8 @@ from real2sim.model.completion import (CompletionConfig, CompletionInputs, Compl
                                        CompletionOutput, cube_boxes)
 from real2sim.model.triplane import occupancy_from_sigma
 from real2sim.model.weights import parse_checkpoint_config, read_checkpoint
-from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
+from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
+                            RGBDFrame, TablePlane)
 
 MIN_GRID, MAX_GRID = 48, 64  # inference grid cells per cube edge
 LEARNED = "learned_completion"
@@ -127,10 +128,22 @@ def learned_grid(model: CompletionNet, out: CompletionOutput, i: int, voxel_m: f
                          origin_box=np.full(3, -size / 2 + voxel / 2), voxel_size=voxel)
 
 
+def empty_seen_free(grid: OccupancyGrid, box: OrientedBox, table: TablePlane,
+                    frame: RGBDFrame) -> OccupancyGrid:
+    """The grid with every voxel the camera saw through set to 0: the net may complete what
+    the photo hides, never what it shows empty (the carving's own rule, applied after)."""
+    from real2sim.perception.completion import seen_free
+    centers_table = grid.centers_box() @ box.rotation.T + box.center
+    free = seen_free(centers_table, table, frame, grid.voxel_size).reshape(grid.occupancy.shape)
+    return OccupancyGrid(np.where(free, 0.0, grid.occupancy).astype(np.float32),
+                         grid.origin_box, grid.voxel_size)
+
+
 def complete_objects(objects: list[ObjectEstimate], model: CompletionNet,
                      device: torch.device, cfg: PerceptionConfig, mesh_cfg: MeshConfig,
-                     seed: int = 0) -> None:
-    """Replace each object's box and grid by the learned ones, in place (module docstring)."""
+                     seed: int = 0, seen: tuple[TablePlane, RGBDFrame] | None = None) -> None:
+    """Replace each object's box and grid by the learned ones, in place (module docstring).
+    seen: (table, frame) to empty the voxels the camera saw through (empty_seen_free)."""
     from real2sim.model.backend import grid_is_usable
     if not objects:
         return
@@ -138,27 +151,32 @@ def complete_objects(objects: list[ObjectEstimate], model: CompletionNet,
         out = model(object_inputs(objects, model.cfg, seed, device))
     for i, obj in enumerate(objects):
         grid = learned_grid(model, out, i, cfg.completion_voxel_m)
+        boxes = out.object_boxes
+        box = OrientedBox(center=boxes.center[i, 0].cpu().numpy().astype(float),
+                          rotation=boxes.rotation[i, 0].cpu().numpy().astype(float),
+                          extents=boxes.extents[i, 0].cpu().numpy().astype(float))
+        if seen is not None:
+            grid = empty_seen_free(grid, box, *seen)
         if not grid_is_usable(grid, mesh_cfg):
             obj.flags = sorted(set(obj.flags) | {FALLBACK})
             continue
-        boxes = out.object_boxes
         obj.carved = (obj.box, obj.grid)
-        obj.box = OrientedBox(center=boxes.center[i, 0].cpu().numpy().astype(float),
-                              rotation=boxes.rotation[i, 0].cpu().numpy().astype(float),
-                              extents=boxes.extents[i, 0].cpu().numpy().astype(float))
+        obj.box = box
         obj.grid = grid
         obj.latent = out.z_mu[i].cpu().numpy().astype(np.float32)
         obj.flags = sorted(set(obj.flags) | {LEARNED})
 
 
 def complete_perception(result: PerceptionResult, model_cfg: ModelConfig,
-                        cfg: PerceptionConfig, mesh_cfg: MeshConfig, seed: int = 0
-                        ) -> PerceptionResult:
+                        cfg: PerceptionConfig, mesh_cfg: MeshConfig, seed: int = 0,
+                        frame: RGBDFrame | None = None) -> PerceptionResult:
     """The per-object stage after segmentation: a geometric PerceptionResult (its objects'
-    pixels, boxes and carvings) completed in place by the net; returns it."""
+    pixels, boxes and carvings) completed in place by the net; returns it. With the frame
+    (and model_cfg.empty_seen_free) the learned grids keep out of the seen free space."""
     t0 = time.perf_counter()
     model, device = get_completion_model(model_cfg)
-    complete_objects(result.objects, model, device, cfg, mesh_cfg, seed)
+    seen = (result.table, frame) if frame is not None and model_cfg.empty_seen_free else None
+    complete_objects(result.objects, model, device, cfg, mesh_cfg, seed, seen)
     result.timings_s["learned_completion"] = time.perf_counter() - t0
     return result
 
@@ -169,4 +187,4 @@ def perceive_dreamup3d_completion(frame: RGBDFrame, model_cfg: ModelConfig,
     """Geometric segmentation, boxes and carving, then the learned completion per object."""
     from real2sim.perception.geometric import perceive_geometric
     return complete_perception(perceive_geometric(frame, cfg, complete=True), model_cfg, cfg,
-                               mesh_cfg, seed)
+                               mesh_cfg, seed, frame)

@@ -58,6 +58,22 @@ def mirror_union(mask: np.ndarray) -> np.ndarray:
     return mask | mask[::-1] | mask[:, ::-1] | mask[::-1, ::-1]
 
 
+def seen_free(points_table: np.ndarray, table: TablePlane, frame: RGBDFrame,
+              voxel_size: float) -> np.ndarray:
+    """(N,) bool: the input camera saw through these table-frame points (its pixel's depth
+    lies FREE_MARGIN_VOXELS voxels beyond them), so no object fills them."""
+    centers_cam = transform_points(np.linalg.inv(table.table_from_cam), points_table)
+    u, v = project_points(centers_cam, frame)
+    h, w = frame.depth_m.shape
+    in_image = np.isfinite(u) & (u > -0.5) & (u < w - 0.5) & (v > -0.5) & (v < h - 0.5)
+    depth_at = np.zeros(len(u))
+    rows = np.round(v[in_image]).astype(np.int64)
+    cols = np.round(u[in_image]).astype(np.int64)
+    depth_at[in_image] = frame.depth_m[rows, cols]
+    return in_image & (depth_at > 0) & (
+        depth_at > centers_cam[:, 2] + FREE_MARGIN_VOXELS * voxel_size)
+
+
 def complete_geometric(points_table: np.ndarray, box: OrientedBox, table: TablePlane,
                        frame: RGBDFrame, cfg: PerceptionConfig) -> OccupancyGrid:
     """Occupancy of one object from its observed points and the camera's free space.
@@ -73,18 +89,7 @@ def complete_geometric(points_table: np.ndarray, box: OrientedBox, table: TableP
     grid = OccupancyGrid(np.zeros(shape, np.float32), origin_box, voxel_size)
     centers_box = grid.centers_box()
     centers_table = centers_box @ box.rotation.T + box.center
-    cam_from_table = np.linalg.inv(table.table_from_cam)
-    centers_cam = transform_points(cam_from_table, centers_table)
-    u, v = project_points(centers_cam, frame)
-    h, w = frame.depth_m.shape
-    in_image = np.isfinite(u) & (u > -0.5) & (u < w - 0.5) & (v > -0.5) & (v < h - 0.5)
-    depth_at = np.zeros(len(u))
-    rows = np.round(v[in_image]).astype(np.int64)
-    cols = np.round(u[in_image]).astype(np.int64)
-    depth_at[in_image] = frame.depth_m[rows, cols]
-    free = in_image & (depth_at > 0) & (
-        depth_at > centers_cam[:, 2] + FREE_MARGIN_VOXELS * voxel_size)
-    free = free.reshape(shape)
+    free = seen_free(centers_table, table, frame, voxel_size).reshape(shape)
     observed = voxelize_observed(to_box_frame(points_table, box), shape, origin_box, voxel_size)
     half = np.asarray(box.extents) / 2 + 1e-9
     in_box = np.all(np.abs(centers_box) <= half, axis=1).reshape(shape)

@@ -62,3 +62,26 @@ def test_a_scene_checkpoint_is_refused(setup, tmp_path):
     missing = replace(cfg.model, completion_checkpoint=str(tmp_path / "none.pt"))
     with pytest.raises(ModelError, match="not found"):
         perceive_dreamup3d_completion(frame, missing, cfg.perception, cfg.mesh)
+
+
+def test_voxels_the_camera_saw_through_are_emptied():
+    from real2sim.model.completion_backend import empty_seen_free
+    from real2sim.types import CameraIntrinsics, OccupancyGrid, OrientedBox, RGBDFrame, TablePlane
+    # camera 1 m above the table looking straight down; the photo shows a surface 0.95 m away
+    # (5 cm above the table) everywhere, so a full 10 cm cube on the table keeps its lower
+    # half and loses the upper half the camera saw through
+    intr = CameraIntrinsics(100.0, 100.0, 49.5, 49.5, 100, 100)
+    frame = RGBDFrame(color=np.zeros((100, 100, 3), np.uint8),
+                      depth_m=np.full((100, 100), 0.95, np.float32), intrinsics=intr)
+    table_from_cam = np.diag([1.0, -1.0, -1.0, 1.0])  # camera z (down) = -table z
+    table_from_cam[2, 3] = 1.0
+    table = TablePlane(table_from_cam=table_from_cam, extent_table=(-1, 1, -1, 1),
+                       plane_cam=np.array([0.0, 0.0, -1.0, 1.0]), inlier_count=0)
+    box = OrientedBox(center=np.array([0.0, 0.0, 0.05]), rotation=np.eye(3),
+                      extents=np.full(3, 0.1))
+    voxel = 0.01
+    grid = OccupancyGrid(np.ones((10, 10, 10), np.float32), np.full(3, -0.045), voxel)
+    out = empty_seen_free(grid, box, table, frame).occupancy
+    heights = grid.centers_box()[:, 2].reshape(10, 10, 10) + 0.05  # above the table
+    assert np.all(out[heights < 0.04] == 1.0)  # behind the seen surface (with a voxel margin)
+    assert np.all(out[heights > 0.06] == 0.0)  # in front of it

@@ -139,6 +139,10 @@ class ValidationConfig:
     # also step the scene under MuJoCo's default options (what our bodies get inside a host
     # scene: MjSpec.attach keeps the host's options); scene.json validation.default_options
     default_options: bool = True
+    # learned objects that move under MuJoCo's default options are rebuilt from their carving
+    # (pipeline._carving_fallback; needs default_options). Costs a rebuild where it acts: the
+    # bundled example 9.8 s instead of 7.3 s (docs/benchmarks.md)
+    revert_on_default_options: bool = True
 
 
 @dataclass(frozen=True)

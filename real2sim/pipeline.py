@@ -145,7 +145,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     perceived = perception
     perception, xml_path, objects, stability, checks = assemble(perceived)
     default_check = None
-    if cfg.validation.default_options:
+    if cfg.validation.default_options and cfg.validation.revert_on_default_options:
         from real2sim.sim.stability import check_stability
         default_check = functools.partial(check_stability, cfg=cfg.validation, options="default")
     perception, xml_path, objects, stability, checks = _carving_fallback(

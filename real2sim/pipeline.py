@@ -148,7 +148,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     if cfg.validation.default_options and cfg.validation.revert_on_default_options:
         from real2sim.sim.stability import check_stability
         default_check = functools.partial(check_stability, cfg=cfg.validation, options="default")
-    perception, xml_path, objects, stability, checks = _carving_fallback(
+    (perception, xml_path, objects, stability, checks), under_defaults = _carving_fallback(
         perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
@@ -161,9 +161,13 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                                        scene_from_table, cfg.validation)
         stability, hold, robot_record = added.stability, added.hold, added.record
     if cfg.validation.default_options:
-        from real2sim.sim.stability import default_options_check
+        from real2sim.sim.stability import default_options_check, default_options_record
         with timer.stage("default_options"):
-            checks["default_options"] = default_options_check(xml_path, cfg.validation, hold)
+            if robot is None and under_defaults is not None:  # the fallback stepped this scene
+                checks["default_options"] = default_options_record(under_defaults)
+            else:
+                checks["default_options"] = default_options_check(xml_path, cfg.validation,
+                                                                  hold)
 
     timings = {**{f"perception.{k}": v for k, v in perception.timings_s.items()}, **timer.timings}
     scene = scene_summary(frame, perception, objects, stability, fidelity, cfg, checks)
@@ -212,33 +216,37 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     StabilityReport under MuJoCo's defaults; None skips it). Those objects are rebuilt from
     the carving first, then every learned object; the least wrong scene is kept, the learned
     one on a tie, rebuilt again when a later attempt was written last. first: (scene.xml,
-    objects, stability, checks) of the learned scene."""
+    objects, stability, checks) of the learned scene. Returns (the kept scene as _assemble
+    returns it, its StabilityReport under MuJoCo's defaults or None when not stepped)."""
     from real2sim.scene_report import object_names
     names = object_names(len(perceived.objects))
 
-    def problems(result, estimates) -> tuple[int, set[str]]:
-        """(severity 0 right / 1 default options only / 2 wrong, the learned objects to blame)."""
+    def problems(result, estimates) -> tuple[int, set[str], StabilityReport | None]:
+        """(severity 0 right / 1 default options only / 2 wrong, the learned objects to blame,
+        the report under MuJoCo's defaults when it was stepped)."""
         _, xml_path, objects, stability, checks = result
         learned = {n for n, o in zip(names, estimates) if o.carved is not None}
         bad = set(_pushed_names(objects, estimates, names, cfg))
         if not stability.passed:
             bad |= set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
         if bad or not stability.passed:
-            return 2, bad & learned
-        if default_check is not None:  # the all-carving scene is judged the same way
-            under_defaults = default_check(xml_path)
-            if not under_defaults.passed:
-                return 1, set(_moved_names(under_defaults, cfg)) & learned
-        return 0, set()
+            return 2, bad & learned, None
+        if default_check is None:
+            return 0, set(), None
+        under_defaults = default_check(xml_path)  # the all-carving scene is judged the same way
+        if not under_defaults.passed:
+            return 1, set(_moved_names(under_defaults, cfg)) & learned, under_defaults
+        return 0, set(), under_defaults
 
     learned = {n for n, o in zip(names, perceived.objects) if o.carved is not None}
     result = (perceived, *first)
     if not learned:  # nothing to revert (a geometric build pays for no extra check)
-        return result
-    severity, bad = problems(result, perceived.objects)
+        return result, None
+    severity, bad, report = problems(result, perceived.objects)
     if severity == 0:
-        return result
-    best, best_severity, best_estimates, best_revert = result, severity, perceived.objects, None
+        return result, report
+    best, best_severity, best_report = result, severity, report
+    best_estimates, best_revert = perceived.objects, None
     for revert in [bad] + ([learned] if learned != bad else []):
         if not revert:
             continue
@@ -246,16 +254,18 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
                      for n, o in zip(names, perceived.objects)]
         result = assemble(dataclasses.replace(perceived, objects=estimates))
         result[4]["carving_fallback"] = sorted(revert)
-        severity, _ = problems(result, estimates)
+        severity, _, report = problems(result, estimates)
         if severity < best_severity:
-            best, best_severity, best_estimates, best_revert = result, severity, estimates, revert
+            best, best_severity, best_report = result, severity, report
+            best_estimates, best_revert = estimates, revert
         if severity == 0:
             break
     if best is not result:  # the files on disk are the last attempt's: write the best again
+        # (the same estimates build the same files, so best_report still describes them)
         best = assemble(dataclasses.replace(perceived, objects=best_estimates))
         if best_revert:
             best[4]["carving_fallback"] = sorted(best_revert)
-    return best
+    return best, best_report
 
 
 def _pushed_names(objects: list, estimates: list, names: list[str], cfg: BuildConfig

@@ -65,7 +65,7 @@ def test_only_the_moved_learned_object_is_rebuilt_from_its_carving():
     calls = []
     first = perceived()
     assemble = fake_assemble({1}, calls)
-    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
     perception, _, _, stability, checks = result
     assert stability.passed and calls == [set(), {1}]
     assert checks["carving_fallback"] == ["object_01"]
@@ -81,7 +81,7 @@ def test_a_learned_object_pushed_from_its_photographed_pose_is_reverted():
     calls = []
     first = perceived()
     assemble = fake_assemble(set(), calls, pushed_when_learned={2})
-    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
     assert calls == [set(), {2}] and result[4]["carving_fallback"] == ["object_02"]
 
 
@@ -97,7 +97,7 @@ def test_every_learned_object_is_reverted_when_the_moved_ones_are_not_enough():
         moved = set() if {0, 2} <= carved else {"object_02"}
         return (*out[:3], report(moved), out[4])
 
-    result = _carving_fallback(first, coupled(first)[1:], coupled, BuildConfig())
+    result, defaults_run = _carving_fallback(first, coupled(first)[1:], coupled, BuildConfig())
     assert calls == [set(), {2}, {0, 1, 2}]
     assert result[3].passed and result[4]["carving_fallback"] == ["object_00", "object_01",
                                                                    "object_02"]
@@ -108,7 +108,7 @@ def test_a_scene_without_learned_shapes_is_left_as_it_was():
     first = perceived(learned=(False, False, False))
     assemble = fake_assemble({1}, calls)
     original = assemble(first)
-    result = _carving_fallback(first, original[1:], assemble, BuildConfig())
+    result, defaults_run = _carving_fallback(first, original[1:], assemble, BuildConfig())
     assert calls == [set()] and not result[3].passed and result[1:] == original[1:]
 
 
@@ -120,9 +120,10 @@ def test_a_scene_that_stands_only_with_our_options_reverts_what_moves_under_the_
     def under_defaults(xml_path):  # object 0 tips under MuJoCo's defaults while learned
         return report(set() if 0 in calls[-1] else {"object_00"})
 
-    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig(),
-                               under_defaults)
+    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble,
+                                             BuildConfig(), under_defaults)
     assert calls == [set(), {0}] and result[4]["carving_fallback"] == ["object_00"]
+    assert defaults_run.passed  # the kept scene's own run under the defaults, for scene.json
 
 
 def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
@@ -133,8 +134,9 @@ def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
     def under_defaults(xml_path):  # something tips under the defaults whatever is carved
         return report({"object_01"})
 
-    result = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig(),
-                               under_defaults)
+    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble,
+                                             BuildConfig(), under_defaults)
+    assert not defaults_run.passed  # the learned scene's run under the defaults
     # tried object 1, then all three; kept the learned scene, written again last
     assert calls == [set(), {1}, {0, 1, 2}, set()]
     assert "carving_fallback" not in result[4]

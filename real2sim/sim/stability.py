@@ -167,7 +167,11 @@ def default_options_check(xml_path: str | Path, cfg: ValidationConfig,
     """scene.json "validation.default_options": the settle check under MuJoCo's default
     options ({"passed", "max_translation_m", "max_rotation_deg", "warnings", "has_nan"}), so a
     scene that stands only with its own options says so."""
-    report = check_stability(xml_path, cfg, options="default", hold=hold)
+    return default_options_record(check_stability(xml_path, cfg, options="default", hold=hold))
+
+
+def default_options_record(report: StabilityReport) -> dict:
+    """scene.json "validation.default_options" from a settle check under MuJoCo's defaults."""
     return {"passed": bool(report.passed),
             "max_translation_m": max(report.translation_m.values(), default=0.0),
             "max_rotation_deg": max(report.rotation_deg.values(), default=0.0),

@@ -89,7 +89,8 @@ def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
             (out_dir / folder / name).write_bytes(spec.assets[name])
         xml_path = out_dir / SCENE_FILE
         xml_path.write_text(xml, encoding="utf-8")
-        _remove_stale_meshes(out_dir, out_dir / meshdir, {out_dir / folder / name for folder, name in files})
+        _remove_stale_meshes(out_dir, out_dir / meshdir,
+                             {out_dir / folder / name for folder, name in files})
     except OSError as exc:
         raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
                           "check the folder's permissions and free space") from None

@@ -19,7 +19,8 @@ def synth(
     seed: int = typer.Option(0, help="data set seed"),
     meshes: Optional[List[Path]] = typer.Option(
         None, help="folder of OBJ/STL meshes (YCB scans, meshes_extra with index.json); "
-                   "repeat the flag for several"),
+                   "repeat the flag for several (default: $REAL2SIM_MESHES, else "
+                   "procedural shapes only)"),
     layout: Optional[List[str]] = typer.Option(
         None, help="sparse|clutter|stack|bin|edge|mixed (default mixed); repeat the flag to "
                    "cycle through several (equal counts)"),
@@ -33,7 +34,7 @@ def synth(
     """Render a multi-view RGB-D tabletop data set with exact ground truth."""
     from rich.progress import Progress
     from real2sim.config import load_config
-    from real2sim.synth.config import SynthConfig
+    from real2sim.synth.config import MESHES_ENV, SynthConfig, meshes_dirs_from_env
     from real2sim.synth.generate import generate_dataset
     from real2sim.config import merge_config
     cfg = load_config(config, base=SynthConfig())
@@ -43,6 +44,11 @@ def synth(
                                     "layout": ",".join(layout) if layout else None}.items()
                  if v is not None}
     cfg = merge_config(cfg, overrides, where="flags")
+    if not cfg.meshes_dirs and meshes_dirs_from_env():
+        cfg = merge_config(cfg, {"meshes_dirs": list(meshes_dirs_from_env())},
+                           where=f"${MESHES_ENV}")
+    if not cfg.meshes_dirs and not quiet:
+        err.print(f"note: no mesh folders (--meshes or ${MESHES_ENV}): procedural shapes only")
     with Progress(disable=quiet, console=out) as bar:
         task = bar.add_task("rendering scenes", total=scenes)
         generate_dataset(out_dir, scenes, views, seed, cfg, workers=workers, overwrite=overwrite,

@@ -6,6 +6,7 @@ verbatim into dataset.json so a data set documents how it was made.
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass
 
 from real2sim.config import config_from_dict
@@ -17,6 +18,14 @@ THIN_FAMILIES = ("book", "phone", "plate", "lid", "marker", "scissors")  # 5-15 
 LAYOUTS = ("sparse", "clutter", "stack", "bin", "edge")  # "mixed" draws one of these per scene
 SENSORS = ("d415", "d435", "l515", "azure_kinect", "xtion", "d435_1280x720")  # synth/sensors.py
 MATERIALS = ("solid", "native", "pattern", "table", "dark", "shiny")  # synth/appearance.py
+# Mesh folders used when neither --meshes nor the config names any: a user points this at
+# their library once instead of repeating the flag (nothing outside the repository is assumed).
+MESHES_ENV = "REAL2SIM_MESHES"
+
+
+def meshes_dirs_from_env(environ=os.environ) -> tuple[str, ...]:
+    """The folders in $REAL2SIM_MESHES (separated by os.pathsep); () when unset or empty."""
+    return tuple(d for d in environ.get(MESHES_ENV, "").split(os.pathsep) if d)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ class PerceptionConfig:
     normal_break_deg: float = 50.0  # neighbouring points whose normals differ more are cut apart
     min_object_points: int = 150  # clusters smaller than this are noise (after down-sampling)
     min_object_size_m: float = 0.02  # clusters whose largest extent is below this are noise
+    min_isolated_object_points: int = 50  # the lower bar of a cluster standing alone
     border_margin_px: int = 3  # objects touching the image border within this are flagged
     completion_voxel_m: float = 0.004  # voxel edge of each object's occupancy grid
     mirror_symmetry: bool = False  # also fill the mirror image about the box's vertical planes

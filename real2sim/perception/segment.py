@@ -24,7 +24,18 @@ mean height exceeds that of a THIN_RING_PX ring of support pixels around it by T
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
 its largest extent is below min_object_size_m (both after trimming the skirt, see
-trim_skirt), or when it is a low component without that step. What remains is classified
+trim_skirt), or when it is a low component without that step. A component with no other
+component (of SPECK_POINTS or more) within ISOLATION_PX pixels in the image, depth holes
+included, needs only min_isolated_object_points voxels (50 =
+8 cm^2): a chess piece lying alone 1 m from the camera shows 10-14 cm^2, while the
+fragments an over-segmented object leaves always touch the rest of it (on the issue-10
+held-out scenes the one threshold of 60 for all raised recall 0.66 -> 0.74 but cut
+precision 0.91 -> 0.83 and stability 93 -> 83 %: fragments became bodies). Such a small
+component must also stand off the support with a sharp rim (sharp_rim): its 2-pixel rim lies
+SMALL_RIM_STEP_M above the support ring and at SMALL_RIM_SHARE of its own top. Solid objects
+have a depth step at their outline (measured rims 0.7-0.9 of the top on rendered ones); the
+swells of a rippling table that the lower bar alone let in rise gradually (0.16-0.3, about
+2 mm, on the real ucn_demo_000004 capture). What remains is classified
 against the support region by perception/support.py (objects, and excluded clusters with
 their reason).
 """
@@ -54,6 +65,11 @@ FLAT_HEIGHT_M = 0.012  # components lower than this must step up from the suppor
 THIN_MIN_M = 0.004  # window-mean height that makes a point part of a thin object
 THIN_WINDOW_PX = 7  # the averaging window, pixels
 THIN_RING_PX = 4  # width of the support ring a low component is compared with
+SMALL_RIM_STEP_M = 0.004  # a small lone component's rim stands this far above its ring
+SMALL_RIM_SHARE = 0.45  # and at this share of its own top (90th percentile height), at least
+SMALL_RIM_PX = 2  # width of the rim, pixels
+SPECK_POINTS = 20  # a neighbouring component this small does not stop one being alone
+ISOLATION_PX = 6  # a lone component has no other component this near in the image
 THIN_STEP_M = 0.003  # a low component rises this much above its ring
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
 INSIDE_GAP_M = 0.02  # a hollow object's inside comes this close to its outside (the rim)
@@ -110,20 +126,51 @@ def select_above_table(points_table: np.ndarray, table: TablePlane, cfg: Percept
     return np.flatnonzero(keep)
 
 
-def steps_up_from_support(members_pixels: np.ndarray, mean_height: float,
-                          support_height: np.ndarray, shape: tuple[int, int]) -> bool:
-    """True when a low component (pixels members_pixels, mean height mean_height) rises
-    THIN_STEP_M above the support pixels of a THIN_RING_PX ring around it; support_height:
-    (H*W,) float heights of support pixels, NaN elsewhere."""
+def _support_ring(members_pixels: np.ndarray, shape: tuple[int, int]
+                  ) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
+    """(window, inside, ring) of a component: its bounding window grown by THIN_RING_PX,
+    its pixels there, and the THIN_RING_PX ring of pixels around it."""
     rows, cols = np.divmod(members_pixels, shape[1])
     r0, r1 = max(rows.min() - THIN_RING_PX, 0), min(rows.max() + THIN_RING_PX + 1, shape[0])
     c0, c1 = max(cols.min() - THIN_RING_PX, 0), min(cols.max() + THIN_RING_PX + 1, shape[1])
     inside = np.zeros((r1 - r0, c1 - c0), bool)
     inside[rows - r0, cols - c0] = True
     ring = ndimage.binary_dilation(inside, np.ones((3, 3), bool), THIN_RING_PX) & ~inside
-    ring_h = support_height.reshape(shape)[r0:r1, c0:c1][ring]
+    return (slice(r0, r1), slice(c0, c1)), inside, ring
+
+
+def _median_ring_height(window, ring: np.ndarray, support_height: np.ndarray,
+                        shape: tuple[int, int]) -> float | None:
+    ring_h = support_height.reshape(shape)[window][ring]
     ring_h = ring_h[np.isfinite(ring_h)]
-    return len(ring_h) == 0 or mean_height - float(np.median(ring_h)) >= THIN_STEP_M
+    return float(np.median(ring_h)) if len(ring_h) else None
+
+
+def steps_up_from_support(members_pixels: np.ndarray, mean_height: float,
+                          support_height: np.ndarray, shape: tuple[int, int]) -> bool:
+    """True when a low component (pixels members_pixels, mean height mean_height) rises
+    THIN_STEP_M above the support pixels of a THIN_RING_PX ring around it; support_height:
+    (H*W,) float heights of support pixels, NaN elsewhere."""
+    window, _, ring = _support_ring(members_pixels, shape)
+    ring_h = _median_ring_height(window, ring, support_height, shape)
+    return ring_h is None or mean_height - ring_h >= THIN_STEP_M
+
+
+def sharp_rim(members_pixels: np.ndarray, heights: np.ndarray, support_height: np.ndarray,
+              shape: tuple[int, int]) -> bool:
+    """True when a component's SMALL_RIM_PX rim stands SMALL_RIM_STEP_M and SMALL_RIM_SHARE of
+    its top above the support ring (module docstring). heights: (n,) of members_pixels."""
+    window, inside, ring = _support_ring(members_pixels, shape)
+    ring_h = _median_ring_height(window, ring, support_height, shape)
+    if ring_h is None:
+        return True  # nothing to compare with: left to the other rules
+    rim = inside & ~ndimage.binary_erosion(inside, np.ones((3, 3), bool), SMALL_RIM_PX)
+    height_img = np.full(inside.shape, np.nan)
+    rows, cols = np.divmod(members_pixels, shape[1])
+    height_img[rows - window[0].start, cols - window[1].start] = heights
+    step = float(np.nanmedian(height_img[rim])) - ring_h
+    top = float(np.percentile(heights, 90)) - ring_h
+    return step >= SMALL_RIM_STEP_M and step >= SMALL_RIM_SHARE * top
 
 
 def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.ndarray:
@@ -163,6 +210,29 @@ def is_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
     if len(points) == 0 or count_voxels(points, cfg.voxel_size_m) < cfg.min_object_points:
         return False
     return float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m
+
+
+def is_small_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
+    """The noise rule's lower bar for a component that stands alone (module docstring)."""
+    return (count_voxels(points, cfg.voxel_size_m) >= cfg.min_isolated_object_points
+            and float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m)
+
+
+def stands_alone(comp: int, members_pixels: np.ndarray, label_image: np.ndarray,
+                 sizes: np.ndarray, shape: tuple[int, int]) -> bool:
+    """True when no point of another component of SPECK_POINTS or more points lies within
+    ISOLATION_PX pixels of component comp in the image (across depth holes, so the pieces of
+    a dark object that its holes cut apart are not each alone). label_image: (H*W,)
+    component label per pixel, -1 where none; sizes: points per label."""
+    rows, cols = np.divmod(members_pixels, shape[1])
+    r0, r1 = max(rows.min() - ISOLATION_PX, 0), min(rows.max() + ISOLATION_PX + 1, shape[0])
+    c0, c1 = max(cols.min() - ISOLATION_PX, 0), min(cols.max() + ISOLATION_PX + 1, shape[1])
+    inside = np.zeros((r1 - r0, c1 - c0), bool)
+    inside[rows - r0, cols - c0] = True
+    near = ndimage.binary_dilation(inside, np.ones((3, 3), bool), ISOLATION_PX)
+    others = label_image.reshape(shape)[r0:r1, c0:c1][near]
+    others = others[(others >= 0) & (others != comp)]
+    return not np.any(sizes[others] >= SPECK_POINTS)
 
 
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
@@ -294,10 +364,16 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     support_height = np.full(shape[0] * shape[1], np.nan)
     support_height[pixel_indices[on_support]] = points_table[on_support, 2]
     comps = []
+    label_image = np.full(shape[0] * shape[1], -1, np.int64)
+    label_image[pixels] = labels
+    sizes = np.bincount(labels)
     for comp in np.unique(labels):
         members = np.flatnonzero(labels == comp)
         members = members[trim_skirt(pts[members])]
-        if not is_object_sized(pts[members], cfg):
+        if not (is_object_sized(pts[members], cfg)
+                or (is_small_object_sized(pts[members], cfg)
+                    and stands_alone(comp, pixels[members], label_image, sizes, shape)
+                    and sharp_rim(pixels[members], pts[members, 2], support_height, shape))):
             continue
         z = pts[members, 2]
         if np.percentile(z, 90) < FLAT_HEIGHT_M and not steps_up_from_support(

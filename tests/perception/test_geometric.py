@@ -84,3 +84,50 @@ def test_real_single_object_mask_iou(name):
     result = perceive_geometric(frame, CFG)
     predicted = result.labels == 1
     assert (gt & predicted).sum() / (gt | predicted).sum() > 0.7
+
+
+def test_a_small_object_alone_is_kept_by_the_lower_bar():
+    # a chess-piece-sized box (3 x 3 x 2 cm) 0.95 m from the camera: 90-110 voxels of 4 mm,
+    # under the 150 an object needs, over the 50 one standing alone needs (segment.py)
+    scene = Scene(shapes=[Box((0.05, 0.05), (0.03, 0.03, 0.02), 20.0, (0.6, 0.4, 0.2))],
+                  size=(400, 300), focal_px=360.0, eye=(0.0, -0.7, 0.65))
+    frame = render_scene(scene, noise_m=0.0005)[0]
+    assert len(perceive_geometric(frame, CFG).objects) == 1
+    one_bar = PerceptionConfig(min_isolated_object_points=CFG.min_object_points)
+    assert perceive_geometric(frame, one_bar).objects == []
+
+
+def _square(shape, r0, c0, n):
+    rows, cols = np.mgrid[r0:r0 + n, c0:c0 + n]
+    return (rows * shape[1] + cols).reshape(-1)
+
+
+def test_a_lone_component_has_no_real_neighbour_within_the_isolation_distance():
+    from real2sim.perception.segment import ISOLATION_PX, SPECK_POINTS, stands_alone
+    shape = (60, 60)
+    labels = np.full(shape[0] * shape[1], -1)
+    piece = _square(shape, 10, 10, 10)
+    labels[piece] = 0
+    labels[_square(shape, 10, 20 + ISOLATION_PX - 2, 10)] = 1  # across a 4-pixel hole
+    labels[_square(shape, 40, 40, 10)] = 2  # far away
+    sizes = np.bincount(labels[labels >= 0])
+    assert not stands_alone(0, piece, labels, sizes, shape)
+    assert stands_alone(2, _square(shape, 40, 40, 10), labels, sizes, shape)
+    labels[labels == 1] = -1
+    labels[_square(shape, 10, 21, 2)] = 3  # a speck beside it does not count
+    sizes = np.bincount(labels[labels >= 0])
+    assert sizes[3] < SPECK_POINTS and stands_alone(0, piece, labels, sizes, shape)
+
+
+def test_a_sharp_rim_tells_a_block_from_a_swell_of_the_table():
+    from real2sim.perception.segment import sharp_rim
+    shape = (60, 60)
+    support = np.zeros(shape[0] * shape[1])  # the table at height 0 all round
+    inside = _square(shape, 20, 20, 20)
+    support[inside] = np.nan
+    rows, cols = np.divmod(inside, shape[1])
+    block = np.full(len(inside), 0.012)  # a 12 mm block: its outline steps up at once
+    radius = np.hypot(rows - 29.5, cols - 29.5)
+    swell = 0.012 * np.exp(-(radius / 7.0) ** 2)  # rises gradually from ~1 mm at its edge
+    assert sharp_rim(inside, block, support, shape)
+    assert not sharp_rim(inside, swell, support, shape)

@@ -70,6 +70,10 @@ SMALL_RIM_SHARE = 0.45  # and at this share of its own top (90th percentile heig
 SMALL_RIM_PX = 2  # width of the rim, pixels
 SPECK_POINTS = 20  # a neighbouring component this small does not stop one being alone
 ISOLATION_PX = 6  # a lone component has no other component this near in the image
+# A cluster rising towards the image border by more than this is an arm reaching in. On the
+# 100 issue-10 held-out scenes the grippers rise 5-24 mm; the one object whose flat top the
+# border cut rose 0.9 mm and was dropped when any rise counted.
+BORDER_RISE_M = 0.003
 THIN_STEP_M = 0.003  # a low component rises this much above its ring
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
 INSIDE_GAP_M = 0.02  # a hollow object's inside comes this close to its outside (the rim)
@@ -432,12 +436,13 @@ def merge_hollow_insides(comps: list[np.ndarray], reasons: list, flags: list[lis
 def reaches_in_from_border(pixels: np.ndarray, z: np.ndarray, shape: tuple[int, int],
                            margin_px: int) -> bool:
     """True when a cluster (flat pixel indices (n,), heights (n,)) is cut by the image border
-    and rises towards it: its points within margin_px of the border lie higher than its
-    median (an arm reaching in; an object cut by the border shows its lower part there)."""
+    and rises towards it: its points within margin_px of the border lie BORDER_RISE_M higher
+    than its median (an arm reaching in; an object cut by the border shows its lower part
+    there, or its flat top, level within the noise)."""
     rows, cols = np.divmod(pixels, shape[1])
     edge = ((rows < margin_px) | (rows >= shape[0] - margin_px) | (cols < margin_px)
             | (cols >= shape[1] - margin_px))
-    return bool(edge.any() and z[edge].mean() > np.median(z))
+    return bool(edge.any() and z[edge].mean() > np.median(z) + BORDER_RISE_M)
 
 
 def _assemble(comps, reasons, flags, selected, pts, normals, touch) -> Segmentation:

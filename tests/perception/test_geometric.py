@@ -131,3 +131,16 @@ def test_a_sharp_rim_tells_a_block_from_a_swell_of_the_table():
     swell = 0.012 * np.exp(-(radius / 7.0) ** 2)  # rises gradually from ~1 mm at its edge
     assert sharp_rim(inside, block, support, shape)
     assert not sharp_rim(inside, swell, support, shape)
+
+
+def test_only_a_cluster_rising_towards_the_border_reaches_in_from_it():
+    from real2sim.perception.segment import reaches_in_from_border
+    shape = (40, 40)
+    pixels = _square(shape, 30, 10, 10)  # rows 30-39: cut by the bottom border
+    rows = pixels // shape[1]
+    rng = np.random.default_rng(0)
+    flat_top = 0.05 + rng.normal(0, 0.0005, len(pixels))  # level within the noise
+    arm = 0.05 + 0.004 * (rows - 30)  # rising 36 mm towards the border
+    assert not reaches_in_from_border(pixels, flat_top, shape, 3)
+    assert reaches_in_from_border(pixels, arm, shape, 3)
+    assert not reaches_in_from_border(_square(shape, 10, 10, 10), arm, shape, 3)  # not cut

@@ -68,6 +68,10 @@ THIN_RING_PX = 4  # width of the support ring a low component is compared with
 SMALL_RIM_STEP_M = 0.004  # a small lone component's rim stands this far above its ring
 SMALL_RIM_SHARE = 0.45  # and at this share of its own top (90th percentile height), at least
 SMALL_RIM_PX = 2  # width of the rim, pixels
+STRIPE_LINKS = 5  # colour-only grid edges that make two components border each other
+STRIPE_RGB = 0.12  # mean colours this close (RGB in [0, 1]) repeat across a stripe
+STRIPE_BEND_DEG = 30.0  # two stripes' mean normals differ by less than this
+STRIPE_MIN_POINTS = 100  # smaller pieces are no stripes (specks join later, by size)
 SPECK_POINTS = 20  # a neighbouring component this small does not stop one being alone
 ISOLATION_PX = 6  # a lone component has no other component this near in the image
 # A cluster rising towards the image border by more than this is an arm reaching in. On the
@@ -274,6 +278,62 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
     return labels
 
 
+def merge_repeated_colours(labels: np.ndarray, colors: np.ndarray, normals: np.ndarray,
+                           edges: np.ndarray, colour_only: np.ndarray) -> np.ndarray:
+    """Join the stripes of one patterned surface; returns new (N,) labels.
+
+    Components B, A and C where B borders both A and C along colour-only cuts (STRIPE_LINKS
+    or more grid edges each: no depth step, no crease; mean normals of the two within
+    STRIPE_BEND_DEG, so a wall's rim and its face do not count (per-point normals are too
+    noisy on a 1280x720 sensor to tell); each of STRIPE_MIN_POINTS or more, so specks
+    of noise at a bin's corners do not link its walls and floor), A and C have the same
+    mean colour
+    (within STRIPE_RGB), and A or C borders a further component D of B's colour are one
+    surface printed in alternating colours (stripes), so the four join; union-find joins
+    chains of them. Three pieces are not enough: an object lying on a uniform surface that
+    it splits in two (a bin floor) has the same colour on both sides."""
+    n = int(labels.max()) + 1
+    sizes = np.bincount(labels, minlength=n)
+    means = np.stack([np.bincount(labels, colors[:, c], n) for c in range(3)], 1)
+    means /= np.maximum(sizes, 1)[:, None]
+    facing = np.stack([np.bincount(labels, normals[:, c], n) for c in range(3)], 1)
+    facing /= np.maximum(np.linalg.norm(facing, axis=1, keepdims=True), 1e-9)
+    a, b = labels[edges[colour_only, 0]], labels[edges[colour_only, 1]]
+    cross = a != b
+    pairs, counts = np.unique(np.sort(np.stack([a[cross], b[cross]], 1), axis=1), axis=0,
+                              return_counts=True)
+    level = np.einsum("ij,ij->i", facing[pairs[:, 0]], facing[pairs[:, 1]]) \
+        > np.cos(np.deg2rad(STRIPE_BEND_DEG))
+    pairs = pairs[(counts >= STRIPE_LINKS) & level
+                  & (sizes[pairs] >= STRIPE_MIN_POINTS).all(axis=1)]
+    parent = np.arange(n)
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    def neighbours(k: int) -> np.ndarray:
+        near = np.unique(pairs[(pairs == k).any(axis=1)])
+        return near[near != k]
+
+    def alike(k: int, others: np.ndarray) -> np.ndarray:
+        return others[np.linalg.norm(means[others] - means[k], axis=1) < STRIPE_RGB]
+
+    for middle in np.unique(pairs):
+        sides = neighbours(middle)
+        for i, first in enumerate(sides):
+            for other in alike(first, sides[i + 1:]):
+                # a fourth stripe of the middle's colour beyond a side: colours alternate
+                beyond = np.setdiff1d(np.r_[neighbours(first), neighbours(other)], [middle])
+                fourth = alike(middle, beyond)
+                if len(fourth):
+                    for k in (first, other, fourth[0]):
+                        parent[root(k)] = root(middle)
+    return np.array([root(k) for k in range(n)])[labels]
+
+
 def trim_skirt(points_table: np.ndarray) -> np.ndarray:
     """(N,) bool keep-mask that drops an object's "skirt": points in the bottom SKIRT_BAND_M
     whose xy lies outside the footprint (convex hull + SKIRT_MARGIN_M) of the points above it.
@@ -332,6 +392,7 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
                              len(pts))
     parts = attach_crease_points(parts, crease, normals, edges[keep])
     labels = merge_grounded_parts(parts, pts, edges[keep])
+    labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
     return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges
 
 

@@ -144,3 +144,30 @@ def test_only_a_cluster_rising_towards_the_border_reaches_in_from_it():
     assert not reaches_in_from_border(pixels, flat_top, shape, 3)
     assert reaches_in_from_border(pixels, arm, shape, 3)
     assert not reaches_in_from_border(_square(shape, 10, 10, 10), arm, shape, 3)  # not cut
+
+
+def _stripes(n_stripes, facing=None):
+    """A 20 x (10 * n_stripes) grid of points cut into vertical stripes of alternating colour:
+    (labels, colours, normals, grid edges, colour-only flags)."""
+    rows, cols = np.mgrid[0:20, 0:10 * n_stripes]
+    labels = (cols // 10).reshape(-1)
+    colours = np.where((labels % 2 == 0)[:, None], [0.9, 0.8, 0.1], [0.1, 0.2, 0.8])
+    normals = np.tile([0.0, 0.0, 1.0], (len(labels), 1)) if facing is None \
+        else np.asarray(facing, float)[labels]
+    index = (rows * cols.shape[1] + cols)
+    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
+                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
+    colour_only = labels[edges[:, 0]] != labels[edges[:, 1]]
+    return labels, colours, normals, edges, colour_only
+
+
+def test_stripes_of_one_surface_join_and_three_pieces_do_not():
+    from real2sim.perception.segment import merge_repeated_colours
+    merged = merge_repeated_colours(*_stripes(5))
+    assert len(np.unique(merged)) == 1  # five alternating stripes: one printed surface
+    # an object on a uniform surface that it splits in two: the colour does not alternate
+    assert len(np.unique(merge_repeated_colours(*_stripes(3)))) == 3
+    # a bin's rim and wall faces alternate in colour but face different ways
+    up, side = [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]
+    walls = merge_repeated_colours(*_stripes(4, facing=[up, side, up, side]))
+    assert len(np.unique(walls)) == 4

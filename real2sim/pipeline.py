@@ -141,7 +141,7 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
     assemble = functools.partial(_assemble, frame=frame, cfg=cfg, out_dir=out_dir,
-                                 scene_from_table=scene_from_table, timer=timer)
+                                 scene_from_table=scene_from_table, timer=timer, memo={})
     perceived = perception
     perception, xml_path, objects, stability, checks = assemble(perceived)
     default_check = None
@@ -180,10 +180,11 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
 
 
 def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scene_from_table,
-              timer: _Timer):
+              timer: _Timer, memo: dict | None = None):
     """Geometry, contacts, MJCF and validation of perceived objects: (perception with its
-    static parts as written, scene.xml, the objects as written, stability, checks)."""
-    objects, perception = _scene_objects(perceived, cfg, timer)
+    static parts as written, scene.xml, the objects as written, stability, checks).
+    memo: see _scene_objects."""
+    objects, perception = _scene_objects(perceived, cfg, timer, memo)
     points_table = [o.points_table for o in perception.objects]
 
     from real2sim.sim.placement import prepare_contacts
@@ -298,21 +299,29 @@ def _moved_names(stability: StabilityReport, cfg: BuildConfig) -> list[str]:
                           and stability.rotation_deg[name] < cfg.validation.max_rotation_deg))
 
 
-def _scene_objects(perception, cfg: BuildConfig, timer: _Timer):
+def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | None = None):
     """(SceneObjects at their photographed box poses with geometry, lifted out of the table
-    and with deep overlaps cut away; perception with its static parts cut the same way)."""
+    and with deep overlaps cut away; perception with its static parts cut the same way).
+    memo: geometry already built in this build, by (id of the ObjectEstimate, name); the
+    carving fallback rebuilds a scene in which most estimates did not change."""
     from real2sim.scene_report import object_names
     from real2sim.sim.scene import SceneObject
 
     names = object_names(len(perception.objects))
     params = [cfg.scene.object_params(name, i) for i, name in enumerate(names)]
+    memo = {} if memo is None else memo
+    keys = [(id(o), name) for o, name in zip(perception.objects, names)]
+    todo = [i for i, key in enumerate(keys) if key not in memo]
     with timer.stage("geometry"):
         from real2sim.geometry.object import build_objects_geometry
-        geometries = build_objects_geometry(
-            [o.grid for o in perception.objects], names, cfg.mesh, cfg.decomposition,
-            [density for density, _ in params], cfg.collision,
-            [transform_points(np.linalg.inv(o.box.table_from_box()), o.points_table)
-             for o in perception.objects])
+        built = build_objects_geometry(
+            [perception.objects[i].grid for i in todo], [names[i] for i in todo], cfg.mesh,
+            cfg.decomposition, [params[i][0] for i in todo], cfg.collision,
+            [transform_points(np.linalg.inv(perception.objects[i].box.table_from_box()),
+                              perception.objects[i].points_table) for i in todo])
+    for i, geometry in zip(todo, built):  # the estimate is kept so its id is not reused
+        memo[keys[i]] = (perception.objects[i], geometry)
+    geometries = [memo[key][1] for key in keys]
     objects = [SceneObject(name=name, table_from_body=obj.box.table_from_box(),
                            geometry=geom, rgba=_rgba(obj), flags=sorted(set(obj.flags + geom.flags)),
                            friction=None if friction == cfg.scene.friction else friction)

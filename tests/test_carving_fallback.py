@@ -141,3 +141,30 @@ def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
     assert calls == [set(), {1}, {0, 1, 2}, set()]
     assert "carving_fallback" not in result[4]
     assert all(o.carved is not None for o in result[0].objects)
+
+
+def test_a_rebuild_makes_only_the_reverted_objects_geometry_again(tmp_path, monkeypatch):
+    # The bundled example's learned object_01 stands only with our physics options, so its
+    # scene is rebuilt once with object_01 carved; the other four keep their geometry.
+    import collections
+    from pathlib import Path
+
+    import real2sim.geometry.object as object_geometry
+    from real2sim.pipeline import build_scene
+
+    made = collections.Counter()
+    real_build = object_geometry.build_visual_mesh
+
+    def counting(grid, cfg, name="object"):
+        made[name] += 1
+        return real_build(grid, cfg, name)
+
+    monkeypatch.setattr(object_geometry, "build_visual_mesh", counting)
+    monkeypatch.setenv("REAL2SIM_CACHE_DIR", str(tmp_path / "cache"))
+    example = Path(__file__).resolve().parents[1] / "assets" / "examples" / "tabletop"
+    result = build_scene(example / "color.png", example / "depth.png", tmp_path / "scene",
+                         BuildConfig())
+    reverted = result.scene["validation"].get("carving_fallback", [])
+    assert reverted, "the example no longer needs the fallback: pick another scene"
+    assert all(made[name] == 2 for name in reverted)
+    assert all(count == 1 for name, count in made.items() if name not in reverted)

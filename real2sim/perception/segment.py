@@ -31,7 +31,9 @@ included, needs only min_isolated_object_points voxels (50 =
 fragments an over-segmented object leaves always touch the rest of it (on the issue-10
 held-out scenes the one threshold of 60 for all raised recall 0.66 -> 0.74 but cut
 precision 0.91 -> 0.83 and stability 93 -> 83 %: fragments became bodies). Such a small
-component must also stand off the support with a sharp rim (sharp_rim): its 2-pixel rim lies
+component must stand on the support (its lowest points within support.CONTACT_M: a raised
+piece of a larger object seen in part, completed down to the table, makes a thin slab that
+falls over) and stand off it with a sharp rim (sharp_rim): its 2-pixel rim lies
 SMALL_RIM_STEP_M above the support ring and at SMALL_RIM_SHARE of its own top. Solid objects
 have a depth step at their outline (measured rims 0.7-0.9 of the top on rendered ones); the
 swells of a rippling table that the lower bar alone let in rise gradually (0.16-0.3, about
@@ -53,7 +55,8 @@ from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
-from real2sim.perception.support import (STACK_GAP_M, classify_clusters, excluded_record,
+from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M,
+                                         classify_clusters, excluded_record,
                                          make_static_parts, support_outline)
 from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
 
@@ -437,6 +440,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
         members = members[trim_skirt(pts[members])]
         if not (is_object_sized(pts[members], cfg)
                 or (is_small_object_sized(pts[members], cfg)
+                    and np.percentile(pts[members, 2], LOW_PERCENTILE) <= CONTACT_M
                     and stands_alone(comp, pixels[members], label_image, sizes, shape)
                     and sharp_rim(pixels[members], pts[members, 2], support_height, shape))):
             continue

@@ -95,6 +95,10 @@ def test_a_small_object_alone_is_kept_by_the_lower_bar():
     assert len(perceive_geometric(frame, CFG).objects) == 1
     one_bar = PerceptionConfig(min_isolated_object_points=CFG.min_object_points)
     assert perceive_geometric(frame, one_bar).objects == []
+    # the same piece held 4 cm above the table (a raised part of something larger, seen in
+    # part) does not stand on the support: the lower bar does not apply
+    scene.shapes[0] = Box((0.05, 0.05), (0.03, 0.03, 0.02), 20.0, (0.6, 0.4, 0.2), base_z=0.04)
+    assert perceive_geometric(render_scene(scene, noise_m=0.0005)[0], CFG).objects == []
 
 
 def _square(shape, r0, c0, n):

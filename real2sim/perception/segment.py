@@ -20,7 +20,8 @@ cannot lift the table next to it) is at least THIN_MIN_M: averaging 49 pixels lo
 depth noise 7-fold, so a 5 mm object is seen even where single pixels are noisier than that.
 A component lower than FLAT_HEIGHT_M is kept only when it steps up from the support: its
 mean height exceeds that of a THIN_RING_PX ring of support pixels around it by THIN_STEP_M
-(sensor ripple of the table rises gradually, an object's edge is a step).
+(sensor ripple of the table rises gradually, an object's edge is a step). The tests that look
+at a component's image neighbourhood, and their constants, are in perception/standing.py.
 Noise rule: a component is dropped when it occupies fewer than min_object_points voxels of
 voxel_size_m (a depth-independent measure of visible area: 150 x 4 mm x 4 mm = 24 cm^2), when
 its largest extent is below min_object_size_m (both after trimming the skirt, see
@@ -55,6 +56,7 @@ from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
+from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
 from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M,
                                          classify_clusters, excluded_record,
                                          make_static_parts, support_outline)
@@ -67,21 +69,14 @@ EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this mu
 FLAT_HEIGHT_M = 0.012  # components lower than this must step up from the support
 THIN_MIN_M = 0.004  # window-mean height that makes a point part of a thin object
 THIN_WINDOW_PX = 7  # the averaging window, pixels
-THIN_RING_PX = 4  # width of the support ring a low component is compared with
-SMALL_RIM_STEP_M = 0.004  # a small lone component's rim stands this far above its ring
-SMALL_RIM_SHARE = 0.45  # and at this share of its own top (90th percentile height), at least
-SMALL_RIM_PX = 2  # width of the rim, pixels
 STRIPE_LINKS = 5  # colour-only grid edges that make two components border each other
 STRIPE_RGB = 0.12  # mean colours this close (RGB in [0, 1]) repeat across a stripe
 STRIPE_BEND_DEG = 30.0  # two stripes' mean normals differ by less than this
 STRIPE_MIN_POINTS = 100  # smaller pieces are no stripes (specks join later, by size)
-SPECK_POINTS = 20  # a neighbouring component this small does not stop one being alone
-ISOLATION_PX = 6  # a lone component has no other component this near in the image
 # A cluster rising towards the image border by more than this is an arm reaching in. On the
 # 100 issue-10 held-out scenes the grippers rise 5-24 mm; the one object whose flat top the
 # border cut rose 0.9 mm and was dropped when any rise counted.
 BORDER_RISE_M = 0.003
-THIN_STEP_M = 0.003  # a low component rises this much above its ring
 TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 are table
 INSIDE_GAP_M = 0.02  # a hollow object's inside comes this close to its outside (the rim)
 INSIDE_TOP_M = 0.01  # and reaches the same top (the rim), within this
@@ -137,53 +132,6 @@ def select_above_table(points_table: np.ndarray, table: TablePlane, cfg: Percept
     return np.flatnonzero(keep)
 
 
-def _support_ring(members_pixels: np.ndarray, shape: tuple[int, int]
-                  ) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
-    """(window, inside, ring) of a component: its bounding window grown by THIN_RING_PX,
-    its pixels there, and the THIN_RING_PX ring of pixels around it."""
-    rows, cols = np.divmod(members_pixels, shape[1])
-    r0, r1 = max(rows.min() - THIN_RING_PX, 0), min(rows.max() + THIN_RING_PX + 1, shape[0])
-    c0, c1 = max(cols.min() - THIN_RING_PX, 0), min(cols.max() + THIN_RING_PX + 1, shape[1])
-    inside = np.zeros((r1 - r0, c1 - c0), bool)
-    inside[rows - r0, cols - c0] = True
-    ring = ndimage.binary_dilation(inside, np.ones((3, 3), bool), THIN_RING_PX) & ~inside
-    return (slice(r0, r1), slice(c0, c1)), inside, ring
-
-
-def _median_ring_height(window, ring: np.ndarray, support_height: np.ndarray,
-                        shape: tuple[int, int]) -> float | None:
-    ring_h = support_height.reshape(shape)[window][ring]
-    ring_h = ring_h[np.isfinite(ring_h)]
-    return float(np.median(ring_h)) if len(ring_h) else None
-
-
-def steps_up_from_support(members_pixels: np.ndarray, mean_height: float,
-                          support_height: np.ndarray, shape: tuple[int, int]) -> bool:
-    """True when a low component (pixels members_pixels, mean height mean_height) rises
-    THIN_STEP_M above the support pixels of a THIN_RING_PX ring around it; support_height:
-    (H*W,) float heights of support pixels, NaN elsewhere."""
-    window, _, ring = _support_ring(members_pixels, shape)
-    ring_h = _median_ring_height(window, ring, support_height, shape)
-    return ring_h is None or mean_height - ring_h >= THIN_STEP_M
-
-
-def sharp_rim(members_pixels: np.ndarray, heights: np.ndarray, support_height: np.ndarray,
-              shape: tuple[int, int]) -> bool:
-    """True when a component's SMALL_RIM_PX rim stands SMALL_RIM_STEP_M and SMALL_RIM_SHARE of
-    its top above the support ring (module docstring). heights: (n,) of members_pixels."""
-    window, inside, ring = _support_ring(members_pixels, shape)
-    ring_h = _median_ring_height(window, ring, support_height, shape)
-    if ring_h is None:
-        return True  # nothing to compare with: left to the other rules
-    rim = inside & ~ndimage.binary_erosion(inside, np.ones((3, 3), bool), SMALL_RIM_PX)
-    height_img = np.full(inside.shape, np.nan)
-    rows, cols = np.divmod(members_pixels, shape[1])
-    height_img[rows - window[0].start, cols - window[1].start] = heights
-    step = float(np.nanmedian(height_img[rim])) - ring_h
-    top = float(np.percentile(heights, 90)) - ring_h
-    return step >= SMALL_RIM_STEP_M and step >= SMALL_RIM_SHARE * top
-
-
 def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.ndarray:
     """(N, 3) unit normals oriented towards the camera centre camera_table (3,)."""
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points_table))
@@ -227,23 +175,6 @@ def is_small_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
     """The noise rule's lower bar for a component that stands alone (module docstring)."""
     return (count_voxels(points, cfg.voxel_size_m) >= cfg.min_isolated_object_points
             and float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m)
-
-
-def stands_alone(comp: int, members_pixels: np.ndarray, label_image: np.ndarray,
-                 sizes: np.ndarray, shape: tuple[int, int]) -> bool:
-    """True when no point of another component of SPECK_POINTS or more points lies within
-    ISOLATION_PX pixels of component comp in the image (across depth holes, so the pieces of
-    a dark object that its holes cut apart are not each alone). label_image: (H*W,)
-    component label per pixel, -1 where none; sizes: points per label."""
-    rows, cols = np.divmod(members_pixels, shape[1])
-    r0, r1 = max(rows.min() - ISOLATION_PX, 0), min(rows.max() + ISOLATION_PX + 1, shape[0])
-    c0, c1 = max(cols.min() - ISOLATION_PX, 0), min(cols.max() + ISOLATION_PX + 1, shape[1])
-    inside = np.zeros((r1 - r0, c1 - c0), bool)
-    inside[rows - r0, cols - c0] = True
-    near = ndimage.binary_dilation(inside, np.ones((3, 3), bool), ISOLATION_PX)
-    others = label_image.reshape(shape)[r0:r1, c0:c1][near]
-    others = others[(others >= 0) & (others != comp)]
-    return not np.any(sizes[others] >= SPECK_POINTS)
 
 
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,

@@ -107,7 +107,7 @@ def _square(shape, r0, c0, n):
 
 
 def test_a_lone_component_has_no_real_neighbour_within_the_isolation_distance():
-    from real2sim.perception.segment import ISOLATION_PX, SPECK_POINTS, stands_alone
+    from real2sim.perception.standing import ISOLATION_PX, SPECK_POINTS, stands_alone
     shape = (60, 60)
     labels = np.full(shape[0] * shape[1], -1)
     piece = _square(shape, 10, 10, 10)
@@ -124,7 +124,7 @@ def test_a_lone_component_has_no_real_neighbour_within_the_isolation_distance():
 
 
 def test_a_sharp_rim_tells_a_block_from_a_swell_of_the_table():
-    from real2sim.perception.segment import sharp_rim
+    from real2sim.perception.standing import sharp_rim
     shape = (60, 60)
     support = np.zeros(shape[0] * shape[1])  # the table at height 0 all round
     inside = _square(shape, 20, 20, 20)

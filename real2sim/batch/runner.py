@@ -36,6 +36,8 @@ BACKENDS = ("ray", "processes")
 # A default build of a 640x480 capture peaks at 0.70 GB RSS, --fast at 0.65 GB (measured,
 # README "Batch builds"); 1.5 GiB leaves room for larger images and more objects.
 DEFAULT_TASK_MEMORY_BYTES = int(1.5 * 2**30)
+CLIENT_CONNECT_TRIES = 3  # ray:// connections (see _init_ray)
+CLIENT_RETRY_WAIT_S = 3.0
 WORKER_FAILED_CODE = 1  # a task whose worker died (killed for memory, crashed): no build code
 OnRecord = Callable[[dict], None]
 
@@ -117,14 +119,23 @@ def _init_ray(address: str | None, workers: int | None):
         ray.init(num_cpus=workers or os.cpu_count() or 1, object_store_memory=256 * 2**20,
                  **quiet)
         return ray
-    try:
-        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
-    except (ConnectionError, ValueError, RuntimeError) as exc:
-        raise ConfigError(
-            f"--address {address}: cannot connect to Ray ({one_line(exc)[:300]}); start a "
-            "cluster with `ray start --head` and pass --address auto or HOST:PORT "
-            "(ray://HOST:PORT also needs grpcio, Ray's client extra), or leave --address out "
-            "for a local Ray") from None
+    # A head node started moments ago may fail to start the Ray-client server it hands a new
+    # client (RuntimeError "Starting Ray client server failed" through the ray:// proxy), and
+    # succeed a few seconds later: ray:// connections are tried CLIENT_CONNECT_TRIES times.
+    tries = CLIENT_CONNECT_TRIES if address.startswith("ray://") else 1
+    for attempt in range(tries):
+        try:
+            ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
+            return ray
+        except (ConnectionError, ValueError, RuntimeError) as exc:
+            if isinstance(exc, ValueError) or attempt == tries - 1:
+                raise ConfigError(
+                    f"--address {address}: cannot connect to Ray ({one_line(exc)[:300]}); "
+                    "start a cluster with `ray start --head` and pass --address auto or "
+                    "HOST:PORT (ray://HOST:PORT also needs grpcio, Ray's client extra), or "
+                    "leave --address out for a local Ray") from None
+            ray.shutdown()
+            time.sleep(CLIENT_RETRY_WAIT_S)
     return ray
 
 

@@ -168,3 +168,38 @@ def test_a_batch_runs_on_an_existing_cluster_through_the_ray_client(tmp_path, ma
     finally:
         subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
         shutil.rmtree(ray_tmp, ignore_errors=True)
+
+
+def test_a_ray_client_connection_is_tried_again_after_a_server_start_failure(monkeypatch):
+    # a head node started moments ago can fail to start the client server once (see
+    # batch/runner._init_ray); a fake Ray stands in for it
+    import types
+
+    import real2sim.batch.runner as runner
+    from real2sim.errors import ConfigError
+
+    calls = []
+
+    def init(address=None, **_):
+        calls.append(address)
+        if len(calls) == 1:
+            raise RuntimeError("Starting Ray client server failed")
+
+    fake = types.SimpleNamespace(init=init, shutdown=lambda: calls.append("shutdown"))
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    monkeypatch.setattr(runner, "CLIENT_RETRY_WAIT_S", 0.0)
+    assert runner._init_ray("ray://127.0.0.1:1", None) is fake
+    assert calls == ["ray://127.0.0.1:1", "shutdown", "ray://127.0.0.1:1"]
+
+    def never(address=None, **_):
+        calls.append(address)
+        raise ConnectionError("no server")
+
+    fake.init, calls[:] = never, []
+    with pytest.raises(ConfigError, match="cannot connect to Ray"):
+        runner._init_ray("ray://127.0.0.1:1", None)
+    assert calls.count("ray://127.0.0.1:1") == runner.CLIENT_CONNECT_TRIES
+    calls[:] = []
+    with pytest.raises(ConfigError):
+        runner._init_ray("127.0.0.1:1", None)  # not ray://: one try
+    assert calls == ["127.0.0.1:1"]

@@ -44,9 +44,9 @@ def synth(
                                     "layout": ",".join(layout) if layout else None}.items()
                  if v is not None}
     cfg = merge_config(cfg, overrides, where="flags")
-    if not cfg.meshes_dirs and meshes_dirs_from_env():
-        cfg = merge_config(cfg, {"meshes_dirs": list(meshes_dirs_from_env())},
-                           where=f"${MESHES_ENV}")
+    from_env = meshes_dirs_from_env()
+    if not cfg.meshes_dirs and from_env:
+        cfg = merge_config(cfg, {"meshes_dirs": list(from_env)}, where=f"${MESHES_ENV}")
     if not cfg.meshes_dirs and not quiet:
         err.print(f"note: no mesh folders (--meshes or ${MESHES_ENV}): procedural shapes only")
     with Progress(disable=quiet, console=out) as bar:

@@ -164,17 +164,15 @@ def count_voxels(points: np.ndarray, voxel_size: float) -> int:
     return int(voxelize_points(points, voxel_size)[0].shape[0]) if len(points) else 0
 
 
-def is_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
-    """The documented noise rule on voxel count and largest extent (module docstring)."""
-    if len(points) == 0 or count_voxels(points, cfg.voxel_size_m) < cfg.min_object_points:
+def is_object_sized(points: np.ndarray, cfg: PerceptionConfig, min_voxels: int | None = None
+                    ) -> bool:
+    """The documented noise rule on voxel count and largest extent (module docstring);
+    min_voxels: the count bar, default cfg.min_object_points (the lower bar of a component
+    standing alone is cfg.min_isolated_object_points)."""
+    min_voxels = cfg.min_object_points if min_voxels is None else min_voxels
+    if len(points) == 0 or count_voxels(points, cfg.voxel_size_m) < min_voxels:
         return False
     return float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m
-
-
-def is_small_object_sized(points: np.ndarray, cfg: PerceptionConfig) -> bool:
-    """The noise rule's lower bar for a component that stands alone (module docstring)."""
-    return (count_voxels(points, cfg.voxel_size_m) >= cfg.min_isolated_object_points
-            and float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m)
 
 
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
@@ -221,8 +219,7 @@ def merge_repeated_colours(labels: np.ndarray, colors: np.ndarray, normals: np.n
     STRIPE_BEND_DEG, so a wall's rim and its face do not count (per-point normals are too
     noisy on a 1280x720 sensor to tell); each of STRIPE_MIN_POINTS or more, so specks
     of noise at a bin's corners do not link its walls and floor), A and C have the same
-    mean colour
-    (within STRIPE_RGB), and A or C borders a further component D of B's colour are one
+    mean colour (within STRIPE_RGB), and A or C borders a further component D of B's colour are one
     surface printed in alternating colours (stripes), so the four join; union-find joins
     chains of them. Three pieces are not enough: an object lying on a uniform surface that
     it splits in two (a bin floor) has the same colour on both sides."""
@@ -370,7 +367,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
         members = np.flatnonzero(labels == comp)
         members = members[trim_skirt(pts[members])]
         if not (is_object_sized(pts[members], cfg)
-                or (is_small_object_sized(pts[members], cfg)
+                or (is_object_sized(pts[members], cfg, cfg.min_isolated_object_points)
                     and np.percentile(pts[members, 2], LOW_PERCENTILE) <= CONTACT_M
                     and stands_alone(comp, pixels[members], label_image, sizes, shape)
                     and sharp_rim(pixels[members], pts[members, 2], support_height, shape))):

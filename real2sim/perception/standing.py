@@ -15,17 +15,25 @@ SPECK_POINTS = 20  # a neighbouring component this small does not stop one being
 ISOLATION_PX = 6  # a lone component has no other component this near in the image
 
 
-def _support_ring(members_pixels: np.ndarray, shape: tuple[int, int]
-                  ) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
-    """(window, inside, ring) of a component: its bounding window grown by THIN_RING_PX,
-    its pixels there, and the THIN_RING_PX ring of pixels around it."""
+def _window(members_pixels: np.ndarray, shape: tuple[int, int], margin: int
+            ) -> tuple[tuple[slice, slice], np.ndarray]:
+    """(window, inside) of a component: its bounding window grown by margin pixels (within the
+    image) and its pixels there."""
     rows, cols = np.divmod(members_pixels, shape[1])
-    r0, r1 = max(rows.min() - THIN_RING_PX, 0), min(rows.max() + THIN_RING_PX + 1, shape[0])
-    c0, c1 = max(cols.min() - THIN_RING_PX, 0), min(cols.max() + THIN_RING_PX + 1, shape[1])
+    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, shape[0])
+    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, shape[1])
     inside = np.zeros((r1 - r0, c1 - c0), bool)
     inside[rows - r0, cols - c0] = True
+    return (slice(r0, r1), slice(c0, c1)), inside
+
+
+def _support_ring(members_pixels: np.ndarray, shape: tuple[int, int]
+                  ) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
+    """(window, inside, ring) of a component: _window with THIN_RING_PX, and the THIN_RING_PX
+    ring of pixels around it."""
+    window, inside = _window(members_pixels, shape, THIN_RING_PX)
     ring = ndimage.binary_dilation(inside, np.ones((3, 3), bool), THIN_RING_PX) & ~inside
-    return (slice(r0, r1), slice(c0, c1)), inside, ring
+    return window, inside, ring
 
 
 def _median_ring_height(window, ring: np.ndarray, support_height: np.ndarray,
@@ -68,12 +76,8 @@ def stands_alone(comp: int, members_pixels: np.ndarray, label_image: np.ndarray,
     ISOLATION_PX pixels of component comp in the image (across depth holes, so the pieces of
     a dark object that its holes cut apart are not each alone). label_image: (H*W,)
     component label per pixel, -1 where none; sizes: points per label."""
-    rows, cols = np.divmod(members_pixels, shape[1])
-    r0, r1 = max(rows.min() - ISOLATION_PX, 0), min(rows.max() + ISOLATION_PX + 1, shape[0])
-    c0, c1 = max(cols.min() - ISOLATION_PX, 0), min(cols.max() + ISOLATION_PX + 1, shape[1])
-    inside = np.zeros((r1 - r0, c1 - c0), bool)
-    inside[rows - r0, cols - c0] = True
+    window, inside = _window(members_pixels, shape, ISOLATION_PX)
     near = ndimage.binary_dilation(inside, np.ones((3, 3), bool), ISOLATION_PX)
-    others = label_image.reshape(shape)[r0:r1, c0:c1][near]
+    others = label_image.reshape(shape)[window][near]
     others = others[(others >= 0) & (others != comp)]
     return not np.any(sizes[others] >= SPECK_POINTS)

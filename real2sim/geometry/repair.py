@@ -120,7 +120,10 @@ def manifold_round_trip(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
     m64 = manifold3d.Mesh64(vert_properties=np.ascontiguousarray(mesh.vertices, np.float64),
                             tri_verts=np.ascontiguousarray(mesh.faces, np.uint64))
     m64.merge()  # fills merge vectors so near-coincident seam vertices are welded
-    solid = manifold3d.Manifold(m64)
+    try:
+        solid = manifold3d.Manifold(m64)
+    except Exception:  # manifold3d >= 4 raises ManifoldError where 3.x set status()
+        return None
     if solid.status() != manifold3d.Error.NoError or solid.is_empty():
         return None
     out_mesh = solid.to_mesh64()

@@ -91,9 +91,13 @@ class DecompositionConfig:
 @dataclass(frozen=True)
 class CollisionConfig:
     mode: str = "auto"  # "auto": a primitive where it fits, else hulls | "primitive" | "mesh"
-    max_rms_m: float = 0.0035  # a primitive fits when the mesh surface and the observed
-    # points are this close to it (RMS, m); the example's capsule fits at 2.8 / 3.1 mm
-    max_volume_rtol: float = 0.15  # and its volume is within this fraction of the mesh's
+    # A primitive fits when the completed mesh's surface is this close to it (RMS, m), ...
+    max_rms_m: float = 0.0035
+    # ... the observed points are this close to it (median and 90th percentile, m; sensor
+    # noise and bled pixels stay under these, a can's side on a box or a handle does not) ...
+    max_observed_median_m: float = 0.0015
+    max_observed_p90_m: float = 0.006
+    max_volume_rtol: float = 0.15  # ... and its volume is within this fraction of the mesh's
 
 
 @dataclass(frozen=True)

@@ -28,13 +28,14 @@ def object_names(count: int) -> list[str]:
 
 def collision_record(geometry) -> dict:
     """scene.json "collision": what was written ("mesh" or the primitive's kind) and the fit
-    of the best primitive tried (kind, RMS distance of the mesh surface and median distance of
-    the observed points to it, m, relative volume error)."""
+    of the best primitive tried (kind, RMS distance of the mesh surface and median and 90th
+    percentile distance of the observed points to it, m, relative volume error)."""
     fit = geometry.primitive_fit
     record = {"type": geometry.primitive.kind if geometry.primitive else "mesh"}
     if fit is not None:
         record["fit"] = {"kind": fit.kind, "rms_m": fit.rms_m,
                          "observed_median_m": fit.observed_median_m,
+                         "observed_p90_m": fit.observed_p90_m,
                          "volume_error": fit.volume_error, "accepted": bool(fit.accepted)}
     return record
 

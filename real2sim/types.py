@@ -202,7 +202,8 @@ class CollisionPrimitive:
     pos_body: (3,) geom centre, body frame, metres.
     rotation_body: (3, 3) geom axes in the body frame (cylinder/capsule axis: third column).
     rms_m: RMS distance of the mesh surface to the primitive surface, metres.
-    observed_median_m: median distance of the observed points to it, metres.
+    observed_median_m / observed_p90_m: median and 90th percentile distance of the observed
+        points to it, metres.
     volume_error: |primitive volume - mesh volume| / mesh volume.
     accepted: within CollisionConfig's tolerances.
     """
@@ -215,6 +216,7 @@ class CollisionPrimitive:
     volume_error: float
     accepted: bool
     observed_median_m: float = 0.0
+    observed_p90_m: float = 0.0
 
 
 @dataclass

@@ -1,11 +1,17 @@
-"""Fit a MuJoCo primitive (box, cylinder, sphere, capsule) to an object's completed mesh.
+"""Fit a MuJoCo primitive (box, cylinder, sphere, capsule) to an object's completed mesh and
+its observed points.
 
 The mesh lives in the object's box frame, whose axes are the axes of its min-volume oriented
-box, so every candidate is axis-aligned in that frame: a box the size of the mesh's bounds, a
-cylinder or capsule along each of the three axes (radius from the two other extents), a sphere,
-each shrunk uniformly (SHRINK_SCALES) to its lowest error. The fit error is the RMS distance from the mesh surface (face centroids weighted by face area)
-to the candidate's surface, exact for each primitive (signed distance functions below). A
-candidate whose volume differs from the mesh's by more than cfg.max_volume_rtol is rejected.
+box, so every candidate starts axis-aligned in that frame: a box the size of the mesh's bounds,
+a cylinder or capsule along each of the three axes (radius from the two other extents), a
+sphere, each shrunk uniformly (SHRINK_SCALES) to its lowest error. The REFINED best starts are
+then fitted by robust least squares (centre, a turn about z, sizes) to the mesh surface and the
+observed points together: the box frame of a partial view is a few degrees and millimetres off,
+and the bounds of a completed mesh are set by its bumps, so the starts alone put a can's
+observed side 3-6 mm from the cylinder that fits it. Errors are exact distances to each
+primitive's surface (signed distance functions below): the RMS over the mesh surface (face
+centroids weighted by face area) and the median and 90th percentile over the observed points;
+a candidate whose volume differs from the mesh's by more than cfg.max_volume_rtol is rejected.
 
 Mass properties of a primitive are MuJoCo's formulas for the same geom and density
 (user_objects.cc), so the explicit inertial we write is what MuJoCo would compute.
@@ -27,6 +33,12 @@ if TYPE_CHECKING:
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
 SHRINK_SCALES = np.linspace(0.9, 1.0, 11)  # sizes tried, as fractions of the bounds' size
+_SIZE_PARAMS = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # free MuJoCo sizes
+REFINED = 3  # candidates (lowest RMS at the bounds) refined by least squares
+REFINE_POINTS = 256  # mesh surface samples and observed points each, in the refinement
+REFINE_SCALE_M = 0.002  # residuals beyond ~2 mm count less (soft L1): bumps, bled points
+REFINE_MAX_EVALUATIONS = 20
+REFINE_TOLERANCE = 1e-4  # relative change of cost and parameters that ends the refinement
 # Rotation (3, 3) whose third column (MuJoCo's cylinder/capsule axis, local z) is body axis a.
 _AXIS_ROTATIONS = (np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
                    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),
@@ -55,14 +67,6 @@ def _rms(kind: str, size: np.ndarray, points_local: np.ndarray, weights: np.ndar
     return float(np.sqrt(np.sum(weights * _signed_distance(kind, size, points_local) ** 2)))
 
 
-def _observed_error(kind: str, size: np.ndarray, points_local: np.ndarray | None) -> float:
-    """Median distance (m) of observed points (N, 3), primitive frame, to the surface; robust
-    to sensor noise, flying pixels and points bled from a neighbour. 0 without points."""
-    if points_local is None or len(points_local) == 0:
-        return 0.0
-    return float(np.median(np.abs(_signed_distance(kind, size, points_local))))
-
-
 def primitive_volume(kind: str, size: np.ndarray) -> float:
     """Volume (m^3) of a primitive with MuJoCo size semantics (half sizes, radius first)."""
     if kind == "box":
@@ -88,48 +92,111 @@ def _candidates(lo: np.ndarray, hi: np.ndarray) -> list[tuple[str, np.ndarray, n
     return found
 
 
+def _sample_rows(points: np.ndarray, count: int) -> np.ndarray:
+    """A deterministic, evenly strided subset of at most `count` rows."""
+    if len(points) <= count:
+        return points
+    return points[np.linspace(0, len(points) - 1, count).astype(int)]
+
+
+def _yaw(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _unpack(kind: str, rotation: np.ndarray, params: np.ndarray):
+    """(centre (3,), rotation (3, 3), MuJoCo size (3,)) of refinement parameters: the centre,
+    a turn about the body's z axis (the table's up for upright boxes) and the sizes."""
+    size = np.zeros(3)
+    n = _SIZE_PARAMS[kind]
+    size[:n] = np.abs(params[4:4 + n])
+    return params[:3], _yaw(params[3]) @ rotation, size
+
+
+def _refine(kind: str, size: np.ndarray, rotation: np.ndarray, centre: np.ndarray,
+            surface: np.ndarray, observed: np.ndarray):
+    """Centre, turn and sizes of one candidate fitted to the mesh surface samples and the
+    observed points at once (robust least squares: points bled from a neighbour or a
+    completed bump weigh little); (centre, rotation, size)."""
+    from scipy.optimize import least_squares
+
+    def residuals(params: np.ndarray) -> np.ndarray:
+        c, rot, sz = _unpack(kind, rotation, params)
+        return _signed_distance(kind, sz, (np.concatenate([surface, observed]) - c) @ rot)
+
+    start = np.concatenate([centre, [0.0], size[:_SIZE_PARAMS[kind]]])
+    solution = least_squares(residuals, start, loss="soft_l1", f_scale=REFINE_SCALE_M,
+                             x_scale=0.01, max_nfev=REFINE_MAX_EVALUATIONS,
+                             ftol=REFINE_TOLERANCE, xtol=REFINE_TOLERANCE)
+    return _unpack(kind, rotation, solution.x)
+
+
+def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | None
+                     ) -> tuple[float, float]:
+    """(median, 90th percentile) distance (m) of observed points (N, 3), primitive frame, to
+    the surface; (0, 0) without points."""
+    if points_local is None or len(points_local) == 0:
+        return 0.0, 0.0
+    d = np.abs(_signed_distance(kind, size, points_local))
+    return float(np.median(d)), float(np.percentile(d, 90))
+
+
 def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
                   observed_body: np.ndarray | None = None) -> CollisionPrimitive | None:
     """The best-fitting primitive of a watertight mesh (box frame, metres), or None when
     cfg.mode is "mesh". With mode "auto" the caller keeps it only when `accepted`; with
-    "primitive" it is used whatever its error. Deterministic (no sampling).
+    "primitive" it is used whatever its error. Deterministic (no random sampling).
 
     observed_body: (N, 3) the object's observed points in the box frame, metres, or None.
     The completion guesses the unseen side (often flat, so a ball can complete boxy); the
-    observed surface is real, so the observed points' median distance to a candidate must
-    also be within cfg.max_rms_m, and the candidate with the lowest of the two errors'
-    maximum wins."""
+    observed surface is real. Each candidate starts at the mesh's bounds (shrunk to its best
+    RMS); the REFINED best of them are then fitted to the mesh and the observed points
+    together (centre, turn about z, sizes). A candidate is accepted when the mesh surface
+    (RMS), the observed points (median and 90th percentile) and the volume all agree with
+    it (CollisionConfig); the accepted one with the lowest error wins."""
     check_collision_config(cfg)
     if cfg.mode == "mesh" or len(mesh.faces) == 0:
         return None
     lo, hi = mesh.bounds
     centre = (lo + hi) / 2.0
     areas = mesh.area_faces
-    samples = mesh.triangles_center - centre  # (F, 3) centred on the bounds
+    faces_centre = mesh.triangles_center
     weights = areas / areas.sum()
     volume = abs(float(mesh.volume))
-    best = None
+    observed = None if observed_body is None else np.asarray(observed_body, float)
+    surface = _sample_rows(faces_centre[np.argsort(-areas, kind="stable")], REFINE_POINTS)
+    observed_few = (np.zeros((0, 3)) if observed is None
+                    else _sample_rows(observed, REFINE_POINTS))
+    starts = []
     for kind, bounds_size, rotation in _candidates(lo, hi):
         if not np.all(bounds_size[:1] > 0):
             continue
-        local = samples @ rotation  # (F, 3) rows: p_local = R^T p
-        observed_local = None if observed_body is None else (observed_body - centre) @ rotation
+        local = (faces_centre - centre) @ rotation  # (F, 3) rows: p_local = R^T p
         # The bounds are set by the outermost bumps: shrink uniformly to the best RMS.
-        fits = [(_rms(kind, scale * bounds_size, local, weights), scale * bounds_size)
-                for scale in SHRINK_SCALES]
-        rms, size = min(fits, key=lambda fit: fit[0])
-        observed_error = _observed_error(kind, size, observed_local)
+        rms, size = min(((_rms(kind, scale * bounds_size, local, weights), scale * bounds_size)
+                         for scale in SHRINK_SCALES), key=lambda fit: fit[0])
+        starts.append((rms, kind, size, rotation))
+    best = None
+    for _, kind, size, rotation in sorted(starts, key=lambda s: s[0])[:REFINED]:
+        pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
+        rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
+        median, p90 = _observed_errors(kind, size, None if observed is None
+                                       else (observed - pos) @ rot)
         volume_error = abs(primitive_volume(kind, size) - volume) / max(volume, 1e-12)
-        accepted = bool(max(rms, observed_error) <= cfg.max_rms_m
+        accepted = bool(rms <= cfg.max_rms_m and median <= cfg.max_observed_median_m
+                        and p90 <= cfg.max_observed_p90_m
                         and volume_error <= cfg.max_volume_rtol)
-        candidate = CollisionPrimitive(kind=kind, size=np.round(size, 7), pos_body=centre,
-                                       rotation_body=rotation, rms_m=rms,
-                                       volume_error=volume_error, accepted=accepted,
-                                       observed_median_m=observed_error)
-        score = (accepted, -max(rms, observed_error))
-        if best is None or score > (best.accepted, -max(best.rms_m, best.observed_median_m)):
+        candidate = CollisionPrimitive(kind=kind, size=np.round(size, 7), pos_body=pos,
+                                       rotation_body=rot, rms_m=rms, volume_error=volume_error,
+                                       accepted=accepted, observed_median_m=median,
+                                       observed_p90_m=p90)
+        if best is None or _score(candidate) > _score(best):
             best = candidate
     return best
+
+
+def _score(fit: CollisionPrimitive) -> tuple:
+    return (fit.accepted, -max(fit.rms_m, fit.observed_median_m))
 
 
 def check_collision_config(cfg: CollisionConfig) -> None:
@@ -137,9 +204,13 @@ def check_collision_config(cfg: CollisionConfig) -> None:
     if cfg.mode not in COLLISION_MODES:
         raise ConfigError(f"collision.mode = {cfg.mode!r}; valid: {', '.join(COLLISION_MODES)} "
                           "(--collision auto|primitive|mesh)")
-    if not (cfg.max_rms_m > 0 and cfg.max_volume_rtol > 0):
-        raise ConfigError(f"collision.max_rms_m = {cfg.max_rms_m} and collision.max_volume_rtol "
-                          f"= {cfg.max_volume_rtol} must both be > 0 (defaults 0.0035, 0.15)")
+    tolerances = {name: getattr(cfg, name) for name in (
+        "max_rms_m", "max_observed_median_m", "max_observed_p90_m", "max_volume_rtol")}
+    bad = [f"collision.{name} = {value}" for name, value in tolerances.items() if not value > 0]
+    if bad:
+        defaults = CollisionConfig()
+        raise ConfigError(f"{', '.join(bad)}: every primitive tolerance must be > 0 (defaults "
+                          + ", ".join(f"{getattr(defaults, name)}" for name in tolerances) + ")")
 
 
 def primitive_mass_properties(primitive: CollisionPrimitive,

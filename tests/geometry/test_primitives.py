@@ -75,3 +75,56 @@ def test_observed_points_veto_a_box_for_a_ball_completed_boxy():
     assert alone.accepted and alone.kind == "box"
     fit = fit_primitive(boxy, AUTO, observed_body=seen)
     assert not (fit.accepted and fit.kind == "box")
+
+
+def _visible(mesh: trimesh.Trimesh, toward: np.ndarray, count: int = 600) -> np.ndarray:
+    """Surface points of mesh whose normals face `toward` (a camera direction), seeded."""
+    points, faces = trimesh.sample.sample_surface(mesh, 4 * count, seed=0)
+    seen = points[mesh.face_normals[faces] @ toward > 0.2]
+    return seen[:count]
+
+
+def test_refinement_fits_a_box_whose_frame_is_a_few_degrees_off():
+    # The min-volume box of a partial view is turned and shifted a little against the real
+    # box; the candidate at the mesh's bounds then misses the observed faces by millimetres.
+    truth = trimesh.creation.box([0.12, 0.08, 0.06])
+    turn = trimesh.transformations.rotation_matrix(np.radians(4.0), [0, 0, 1])
+    truth.apply_transform(turn)
+    truth.apply_translation([0.003, -0.002, 0.0])
+    seen = _visible(truth, np.array([0.5, -0.6, 0.6]))
+    fit = fit_primitive(truth, AUTO, observed_body=seen)
+    assert fit.accepted and fit.kind == "box"
+    assert fit.observed_median_m < 5e-4 and fit.rms_m < 1e-3
+    np.testing.assert_allclose(np.sort(2 * fit.size), [0.06, 0.08, 0.12], atol=1.5e-3)
+
+
+def test_a_standing_can_seen_from_the_side_is_a_cylinder_not_a_box():
+    can = trimesh.creation.cylinder(radius=0.033, height=0.12, sections=64)
+    seen = _visible(can, np.array([0.0, -0.8, 0.6]))
+    seen = seen + np.random.default_rng(1).normal(scale=0.0008, size=seen.shape)  # sensor noise
+    fit = fit_primitive(can, AUTO, observed_body=seen)
+    assert fit.accepted and fit.kind == "cylinder"
+    assert fit.size[0] == pytest.approx(0.033, abs=1e-3)
+    assert fit.observed_p90_m < 3e-3
+
+
+def test_a_mug_seen_from_the_camera_gets_no_primitive():
+    mug = _mug()
+    fit = fit_primitive(mug, AUTO, observed_body=_visible(mug, np.array([0.6, -0.5, 0.6])))
+    assert not fit.accepted
+
+
+def test_fit_is_deterministic():
+    can = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=48)
+    seen = _visible(can, np.array([0.0, -0.8, 0.6]))
+    a, b = fit_primitive(can, AUTO, seen), fit_primitive(can.copy(), AUTO, seen.copy())
+    assert a.kind == b.kind and np.array_equal(a.size, b.size)
+    assert np.array_equal(a.pos_body, b.pos_body) and np.array_equal(a.rotation_body,
+                                                                      b.rotation_body)
+
+
+@pytest.mark.parametrize("field", ["max_rms_m", "max_observed_median_m", "max_observed_p90_m",
+                                   "max_volume_rtol"])
+def test_non_positive_tolerance_is_refused(field):
+    with pytest.raises(ConfigError, match=f"collision.{field} = 0"):
+        fit_primitive(trimesh.creation.box([0.1] * 3), CollisionConfig(**{field: 0.0}))

@@ -4,7 +4,7 @@ its observed points.
 The mesh lives in the object's box frame, whose axes are the axes of its min-volume oriented
 box, so every candidate starts axis-aligned in that frame: a box the size of the mesh's bounds,
 a cylinder or capsule along each of the three axes (radius from the two other extents), a
-sphere, each shrunk uniformly (SHRINK_SCALES) to its lowest error. The REFINED best starts are
+sphere, each shrunk uniformly (SHRINK_SCALES) to its lowest error. The best start of each kind is
 then fitted by robust least squares (centre, a turn about z, sizes) to the mesh surface and the
 observed points together: the box frame of a partial view is a few degrees and millimetres off,
 and the bounds of a completed mesh are set by its bumps, so the starts alone put a can's
@@ -34,7 +34,6 @@ PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
 SHRINK_SCALES = np.linspace(0.9, 1.0, 11)  # sizes tried, as fractions of the bounds' size
 _SIZE_PARAMS = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # free MuJoCo sizes
-REFINED = 3  # candidates (lowest RMS at the bounds) refined by least squares
 REFINE_POINTS = 256  # mesh surface samples and observed points each, in the refinement
 REFINE_SCALE_M = 0.002  # residuals beyond ~2 mm count less (soft L1): bumps, bled points
 REFINE_MAX_EVALUATIONS = 20
@@ -150,7 +149,7 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
     observed_body: (N, 3) the object's observed points in the box frame, metres, or None.
     The completion guesses the unseen side (often flat, so a ball can complete boxy); the
     observed surface is real. Each candidate starts at the mesh's bounds (shrunk to its best
-    RMS); the REFINED best of them are then fitted to the mesh and the observed points
+    RMS); the best start of each kind is then fitted to the mesh and the observed points
     together (centre, turn about z, sizes). A candidate is accepted when the mesh surface
     (RMS), the observed points (median and 90th percentile) and the volume all agree with
     it (CollisionConfig); the accepted one with the lowest error wins."""
@@ -177,7 +176,7 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
                          for scale in SHRINK_SCALES), key=lambda fit: fit[0])
         starts.append((rms, kind, size, rotation))
     best = None
-    for _, kind, size, rotation in sorted(starts, key=lambda s: s[0])[:REFINED]:
+    for _, kind, size, rotation in _best_start_per_kind(starts):
         pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
         median, p90 = _observed_errors(kind, size, None if observed is None
@@ -193,6 +192,15 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
         if best is None or _score(candidate) > _score(best):
             best = candidate
     return best
+
+
+def _best_start_per_kind(starts: list[tuple]) -> list[tuple]:
+    """The lowest-RMS start of each kind (a can's cylinder start can rank below three box
+    and capsule starts by mesh RMS, yet fit its observed side far better once refined)."""
+    best: dict[str, tuple] = {}
+    for start in sorted(starts, key=lambda s: s[0]):
+        best.setdefault(start[1], start)
+    return list(best.values())
 
 
 def _score(fit: CollisionPrimitive) -> tuple:

@@ -205,6 +205,7 @@ def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scen
 
 
 CARVING_FALLBACK = "learned_shape_reverted"  # flag of an object rebuilt from its carving
+PRIMITIVE_FALLBACK = "primitive_reverted"  # flag of an object whose primitive gave way to hulls
 
 
 def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig,
@@ -214,29 +215,31 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     validation (the objects that moved), or a learned object had to be pushed from its
     photographed pose beyond the repair bounds to clear a neighbour (a completion grown into
     it); then, a scene that stands only with our physics options (default_check(xml) -> the
-    StabilityReport under MuJoCo's defaults; None skips it). Those objects are rebuilt from
-    the carving first, then every learned object; the least wrong scene is kept, the learned
-    one on a tie, rebuilt again when a later attempt was written last. first: (scene.xml,
-    objects, stability, checks) of the learned scene. Returns (the kept scene as _assemble
-    returns it, its StabilityReport under MuJoCo's defaults or None when not stepped)."""
+    StabilityReport under MuJoCo's defaults; None skips it). The smallest change is tried
+    first: the wrong objects that got a primitive collider get the convex hulls of the same
+    shape instead (an exact box or cylinder leaning on a bin wall can tip where the hulls of
+    its completed shape stand); then the wrong learned objects are rebuilt from the carving,
+    then every learned object; the least wrong scene is kept, the learned one on a tie,
+    rebuilt again when a later attempt was written last. first: (scene.xml, objects,
+    stability, checks) of the learned scene. Returns (the kept scene as _assemble returns it,
+    its StabilityReport under MuJoCo's defaults or None when not stepped)."""
     from real2sim.scene_report import object_names
     names = object_names(len(perceived.objects))
 
     def problems(result, estimates) -> tuple[int, set[str], StabilityReport | None]:
-        """(severity 0 right / 1 default options only / 2 wrong, the learned objects to blame,
-        the report under MuJoCo's defaults when it was stepped)."""
+        """(severity 0 right / 1 default options only / 2 wrong, the objects to blame, the
+        report under MuJoCo's defaults when it was stepped)."""
         _, xml_path, objects, stability, checks = result
-        learned = {n for n, o in zip(names, estimates) if o.carved is not None}
         bad = set(_pushed_names(objects, estimates, names, cfg))
         if not stability.passed:
             bad |= set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
         if bad or not stability.passed:
-            return 2, bad & learned, None
+            return 2, bad, None
         if default_check is None:
             return 0, set(), None
         under_defaults = default_check(xml_path)  # the all-carving scene is judged the same way
         if not under_defaults.passed:
-            return 1, set(_moved_names(under_defaults, cfg)) & learned, under_defaults
+            return 1, set(_moved_names(under_defaults, cfg)), under_defaults
         return 0, set(), under_defaults
 
     learned = {n for n, o in zip(names, perceived.objects) if o.carved is not None}
@@ -247,25 +250,30 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     if severity == 0:
         return result, report
     best, best_severity, best_report = result, severity, report
-    best_estimates, best_revert = perceived.objects, None
-    for revert in [bad] + ([learned] if learned != bad else []):
+    best_estimates, best_attempt = perceived.objects, None
+    with_primitive = {o.name for o in first[1]
+                      if getattr(getattr(o, "geometry", None), "primitive", None) is not None}
+    attempts = [(_to_hulls, bad & with_primitive, "primitive_fallback"),
+                (_to_carving, bad & learned, "carving_fallback")]
+    if learned != bad & learned:
+        attempts.append((_to_carving, learned, "carving_fallback"))
+    for convert, revert, key in attempts:
         if not revert:
             continue
-        estimates = [_to_carving(o) if n in revert else o
-                     for n, o in zip(names, perceived.objects)]
+        estimates = [convert(o) if n in revert else o for n, o in zip(names, perceived.objects)]
         result = assemble(dataclasses.replace(perceived, objects=estimates))
-        result[4]["carving_fallback"] = sorted(revert)
+        result[4][key] = sorted(revert)
         severity, _, report = problems(result, estimates)
         if severity < best_severity:
             best, best_severity, best_report = result, severity, report
-            best_estimates, best_revert = estimates, revert
+            best_estimates, best_attempt = estimates, (key, revert)
         if severity == 0:
             break
     if best is not result:  # the files on disk are the last attempt's: write the best again
         # (the same estimates build the same files, so best_report still describes them)
         best = assemble(dataclasses.replace(perceived, objects=best_estimates))
-        if best_revert:
-            best[4]["carving_fallback"] = sorted(best_revert)
+        if best_attempt:
+            best[4][best_attempt[0]] = sorted(best_attempt[1])
     return best, best_report
 
 
@@ -283,6 +291,11 @@ def _pushed_names(objects: list, estimates: list, names: list[str], cfg: BuildCo
                 or moved["rotation_deg"] > cfg.validation.repair_max_rotation_deg):
             out.append(obj.name)
     return out
+
+
+def _to_hulls(obj):
+    """A copy of an ObjectEstimate whose geometry is written as hulls, never a primitive."""
+    return dataclasses.replace(obj, flags=sorted(set(obj.flags) | {PRIMITIVE_FALLBACK}))
 
 
 def _to_carving(obj):
@@ -318,7 +331,8 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
             [perception.objects[i].grid for i in todo], [names[i] for i in todo], cfg.mesh,
             cfg.decomposition, [params[i][0] for i in todo], cfg.collision,
             [transform_points(np.linalg.inv(perception.objects[i].box.table_from_box()),
-                              perception.objects[i].points_table) for i in todo])
+                              perception.objects[i].points_table) for i in todo],
+            [PRIMITIVE_FALLBACK not in perception.objects[i].flags for i in todo])
     for i, geometry in zip(todo, built):  # the estimate is kept so its id is not reused
         memo[keys[i]] = (perception.objects[i], geometry)
     geometries = [memo[key][1] for key in keys]

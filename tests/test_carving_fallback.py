@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from real2sim.config import BuildConfig
-from real2sim.pipeline import CARVING_FALLBACK, _carving_fallback
+from real2sim.pipeline import CARVING_FALLBACK, PRIMITIVE_FALLBACK, _carving_fallback
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             StabilityReport)
 
@@ -101,6 +101,29 @@ def test_every_learned_object_is_reverted_when_the_moved_ones_are_not_enough():
     assert calls == [set(), {2}, {0, 1, 2}]
     assert result[3].passed and result[4]["carving_fallback"] == ["object_00", "object_01",
                                                                    "object_02"]
+
+
+def test_a_primitive_that_does_not_stand_gives_way_to_hulls_before_any_carving():
+    # Object 1 got a box collider and tips; its hulls (same learned shape) stand.
+    calls = []
+
+    def assemble(perceived):
+        hulls = {i for i, o in enumerate(perceived.objects) if PRIMITIVE_FALLBACK in o.flags}
+        carved = {i for i, o in enumerate(perceived.objects) if o.box.center[0] >= 100}
+        calls.append((hulls, carved))
+        objects = placed(perceived)
+        for i, obj in enumerate(objects):
+            obj.geometry = SimpleNamespace(primitive="box" if i == 1 and i not in hulls else None)
+        moved = set() if 1 in hulls | carved else {"object_01"}
+        return perceived, "scene.xml", objects, report(moved), {"repaired": False}
+
+    first = perceived()
+    result, _ = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    perception, _, objects, stability, checks = result
+    assert stability.passed and calls == [(set(), set()), ({1}, set())]
+    assert checks["primitive_fallback"] == ["object_01"] and "carving_fallback" not in checks
+    assert PRIMITIVE_FALLBACK in perception.objects[1].flags
+    assert perception.objects[1].carved is not None  # the learned shape is kept
 
 
 def test_a_scene_without_learned_shapes_is_left_as_it_was():

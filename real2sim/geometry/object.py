@@ -30,7 +30,8 @@ def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
 def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cfg: MeshConfig,
                            dec_cfg: DecompositionConfig, densities: float | list[float],
                            collision_cfg: CollisionConfig | None = None,
-                           observed_body: list[np.ndarray] | None = None) -> list[ObjectGeometry]:
+                           observed_body: list[np.ndarray] | None = None,
+                           primitive_allowed: list[bool] | None = None) -> list[ObjectGeometry]:
     """Geometry of each object: watertight visual mesh, collision geometry and mass at its
     density (kg/m^3; one value for all, or one per grid); results in input order.
 
@@ -39,8 +40,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     processes). Mass and inertia come from what is written: the primitive, or the hulls.
     grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
     errors; observed_body: one (N, 3) array of observed points per grid, box frame, metres
-    (a primitive must fit them too). Raises GeometryError naming the object when its grid
-    holds no solid.
+    (a primitive must fit them too); primitive_allowed: per grid, False writes hulls even
+    where a primitive fits (the pipeline's fallback for a primitive that did not stand).
+    Raises GeometryError naming the object when its grid holds no solid.
     """
     collision_cfg = CollisionConfig() if collision_cfg is None else collision_cfg
     if len(grids) != len(names):
@@ -55,8 +57,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
         flags.append(repair_flags)
     observed_body = observed_body or [None] * len(visuals)
     fits = [fit_primitive(v, collision_cfg, points) for v, points in zip(visuals, observed_body)]
-    chosen = [fit if fit is not None and (fit.accepted or collision_cfg.mode == "primitive")
-              else None for fit in fits]
+    allowed = primitive_allowed or [True] * len(visuals)
+    chosen = [fit if fit is not None and ok and (fit.accepted or collision_cfg.mode == "primitive")
+              else None for fit, ok in zip(fits, allowed)]
     to_decompose = [i for i, c in enumerate(chosen) if c is None]
     decomposed = dict(zip(to_decompose, decompose_many(
         [visuals[i] for i in to_decompose], dec_cfg, [names[i] for i in to_decompose])))

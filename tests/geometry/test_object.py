@@ -66,6 +66,15 @@ def test_auto_collision_writes_a_primitive_only_where_it_fits(grids, dec_cfg):
     assert l_shape.mass.mass == pytest.approx(900.0 * l_shape.visual.volume, rel=0.05)
 
 
+def test_a_box_not_allowed_a_primitive_gets_hulls(grids, dec_cfg):
+    box, = build_objects_geometry([grids.box((20, 14, 10))], ["object_00"], MeshConfig(),
+                                  dataclasses.replace(dec_cfg, workers=1), 500.0,
+                                  primitive_allowed=[False])
+    assert box.primitive is None and box.primitive_fit.accepted  # it fits, it is not written
+    assert box.collision_parts and box.mass.mass == pytest.approx(500.0 * box.visual.volume,
+                                                                  rel=0.05)
+
+
 
 def test_empty_object_raises_with_its_name(grids, dec_cfg):
     empty = grids.centred(np.zeros((8, 8, 8), np.float32))

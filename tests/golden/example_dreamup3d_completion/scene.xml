@@ -18,6 +18,7 @@
 
   <asset>
     <mesh name="object_00_visual" content_type="model/obj" file="object_00_visual.obj"/>
+    <mesh name="object_00_base" content_type="model/obj" file="object_00_base.obj"/>
     <mesh name="object_01_visual" content_type="model/obj" file="object_01_visual.obj"/>
     <mesh name="object_01_collision_00" content_type="model/obj" file="object_01_collision_00.obj"/>
     <mesh name="object_01_collision_01" content_type="model/obj" file="object_01_collision_01.obj"/>
@@ -33,7 +34,6 @@
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
-    <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
     <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
   </asset>
 
@@ -44,11 +44,12 @@
     <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
-    <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="9.8737e-05 0.00265113 -0.000446735" quat="0.5 0.5 0.5 0.5" mass="0.0695631" diaginertia="5.34332e-05 5.26528e-05 1.85833e-05"/>
+    <body name="object_00" pos="-0.169852 0.108172 0.0250653" quat="0.999215 0 0 -0.0396163">
+      <inertial pos="-0.000289436 0.00525263 -0.00163638" quat="0.506468 0.506468 0.493447 0.493447" mass="0.0687266" diaginertia="4.85123e-05 4.85123e-05 1.70608e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0434377 0.019593 0.0204339" pos="9.87369e-05 0.00265113 -0.000446735" type="box"/>
+      <geom name="object_00_collision" class="collision" size="0.0231789 0.0252657" pos="-0.000289436 0.00525263 -0.00163638" quat="0.506468 0.506468 0.493447 0.493447" type="capsule"/>
+      <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
       <inertial pos="0.00182817 0.00877624 -0.00895071" quat="0.629927 -0.257725 0.2525 0.68776" mass="0.0949286" diaginertia="6.28777e-05 5.7438e-05 4.53319e-05"/>
@@ -62,27 +63,27 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
-      <inertial pos="0.010017 0.00142432 -0.0103422" quat="0.0034386 0.620254 -0.00177078 0.784392" mass="0.204414" diaginertia="0.000410843 0.000404519 0.000113502"/>
+      <inertial pos="0.010017 0.00142432 -0.0103422" quat="0.00343842 0.620254 -0.00177093 0.784392" mass="0.204414" diaginertia="0.000410843 0.000404519 0.000113502"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
       <geom name="object_02_collision_00" class="collision" pos="2.46331e-16 -1.14925e-17 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-2.498e-16 -7.80626e-18 -1.04083e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
-      <geom name="object_02_collision_02" class="collision" pos="-3.60822e-16 -1.27936e-17 1.49186e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
+      <geom name="object_02_collision_02" class="collision" pos="-2.91434e-16 -1.04083e-17 1.21431e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="-4.27921e-18 -5.96311e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
-      <inertial pos="0.000902953 0.00196701 -0.00114646" mass="0.0352881" diaginertia="1.06884e-05 1.06884e-05 8.457e-06"/>
+    <body name="object_03" pos="0.0503162 0.0933698 0.0293145" quat="0.99991 0 0 0.0134184">
+      <inertial pos="0.00124262 0.00450165 -0.00225332" mass="0.0358359" diaginertia="9.78774e-06 9.78774e-06 9.05634e-06"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0218932 0.0234347" pos="0.000902953 0.00196701 -0.00114646" type="cylinder"/>
+      <geom name="object_03_collision" class="collision" size="0.0248018 0.0020094" pos="0.00124262 0.00450165 -0.00225332" quat="0.999372 0 0 0.0354377" type="capsule"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
-    <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00233695 0.00647733 -0.00200557" quat="0.69098 -0.11978 -0.264897 0.661837" mass="0.176864" diaginertia="0.000150363 0.000135961 0.000131402"/>
+    <body name="object_04" pos="0.129019 -0.0749525 0.0485531" quat="0.998954 0 0 -0.0457311">
+      <inertial pos="0.00221983 0.00791472 -0.00206773" mass="0.193612" diaginertia="0.000160715 0.000160715 0.000153973"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
-      <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
-      <geom name="object_04_base" class="collision" pos="-2.68882e-17 -5.29091e-17 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+      <geom name="object_04_collision" class="collision" size="0.0442398 0.0019956" pos="0.00221983 0.00791472 -0.00206773" quat="0.999511 0 0 -0.031261" type="capsule"/>
+      <geom name="object_04_base" class="collision" pos="-1.77809e-17 -6.245e-17 3.747e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

@@ -32,7 +32,6 @@
     <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
     <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
-    <mesh name="object_03_collision_00" content_type="model/obj" file="object_03_collision_00.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
     <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
@@ -46,15 +45,15 @@
     <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
-    <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
-      <inertial pos="-1.016e-05 -3.02e-06 -3.442e-06" quat="0.5 0.5 0.5 0.5" mass="0.07179" diaginertia="5.12577e-05 5.12577e-05 1.85559e-05"/>
+    <body name="object_00" pos="-0.169493 0.110294 0.0262585" quat="0.999215 0 0 -0.0396162">
+      <inertial pos="-0.000289849 0.00314162 -0.00220356" quat="0.496948 0.496948 0.503034 0.503034" mass="0.0791908" diaginertia="6.3451e-05 6.3451e-05 2.24377e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0236709 0.0250029" pos="-1.01605e-05 -3.02034e-06 -3.44231e-06" quat="0.5 0.5 0.5 0.5" type="capsule"/>
+      <geom name="object_00_collision" class="collision" size="0.0238049 0.0444828" pos="-0.000289849 0.00314162 -0.00220356" quat="0.496948 0.496948 0.503034 0.503034" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00176701 0.00874073 -0.0089475" quat="0.634399 -0.260988 0.248569 0.68384" mass="0.0947505" diaginertia="6.26323e-05 5.73594e-05 4.50783e-05"/>
+      <inertial pos="0.00177303 0.00874411 -0.00894141" quat="0.635017 -0.260612 0.249024 0.683244" mass="0.0947676" diaginertia="6.26668e-05 5.73682e-05 4.5093e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
@@ -65,20 +64,20 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102657 0.00127412 -0.0101563" quat="-0.0396759 0.624741 -0.0204694 0.779555" mass="0.272674" diaginertia="0.000616417 0.000613305 0.000186184"/>
+      <inertial pos="0.0102498 0.0012654 -0.0101625" quat="-0.0417645 0.62467 -0.0219007 0.779463" mass="0.272739" diaginertia="0.00061676 0.000613561 0.000186266"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.63678e-16 -3.41524e-18 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="2.91434e-16 -3.7405e-18 1.70003e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="5.31259e-18 -4.87891e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="1.00831e-17 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.0291023" quat="0.994526 0 0 0.104494">
-      <inertial pos="0.000442126 0.00174526 -0.00274379" quat="0.7074 0.00871653 -0.0632758 0.703922" mass="0.0450554" diaginertia="1.59428e-05 1.4805e-05 1.26226e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.0354814" quat="0.994526 0 0 0.104494">
+      <inertial pos="0.000763539 0.00334832 -0.00510996" mass="0.0427451" diaginertia="1.38258e-05 1.38258e-05 1.1304e-05"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_00"/>
-      <geom name="object_03_base" class="collision" pos="-9.1073e-18 -1.69136e-17 2.35922e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+      <geom name="object_03_collision" class="collision" size="0.0249871 0.0051343" pos="0.000763539 0.00334832 -0.00510996" quat="0.998776 0 0 -0.0494716" type="capsule"/>
+      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736072 0.047063" quat="0.998954 0 0 -0.0457311">
       <inertial pos="0.00155447 0.00450476 -0.00446046" quat="0.710435 -0.00650451 -0.101565 0.696365" mass="0.238122" diaginertia="0.000251858 0.000229664 0.000213235"/>

@@ -37,6 +37,7 @@ _SIZE_PARAMS = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # free MuJo
 REFINE_POINTS = 256  # mesh surface samples and observed points each, in the refinement
 REFINE_SCALE_M = 0.002  # residuals beyond ~2 mm count less (soft L1): bumps, bled points
 REFINE_MAX_EVALUATIONS = 20
+REFINE_START_MAX_M = 0.008  # starts further than this from the mesh or the photo stay as they are
 REFINE_TOLERANCE = 1e-4  # relative change of cost and parameters that ends the refinement
 # Rotation (3, 3) whose third column (MuJoCo's cylinder/capsule axis, local z) is body axis a.
 _AXIS_ROTATIONS = (np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
@@ -176,8 +177,13 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
                          for scale in SHRINK_SCALES), key=lambda fit: fit[0])
         starts.append((rms, kind, size, rotation))
     best = None
-    for _, kind, size, rotation in _best_start_per_kind(starts):
-        pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
+    for rms, kind, size, rotation in _best_start_per_kind(starts):
+        pos, rot = centre, rotation
+        start_median, _ = _observed_errors(kind, size, (observed_few - centre) @ rotation)
+        # Refining a start further off never reached the tolerances on the held-out scenes
+        # (accepted fits started 1.1-7.3 mm off); mode "primitive" writes the best anyway.
+        if cfg.mode == "primitive" or max(rms, start_median) <= REFINE_START_MAX_M:
+            pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
         median, p90 = _observed_errors(kind, size, None if observed is None
                                        else (observed - pos) @ rot)

@@ -131,6 +131,27 @@ def _refine(kind: str, size: np.ndarray, rotation: np.ndarray, centre: np.ndarra
     return _unpack(kind, rotation, solution.x)
 
 
+def _lowest_z(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarray) -> float:
+    """The primitive's lowest point along the body's z axis (the table's up)."""
+    axis_z = abs(float(rotation[2, 2]))  # z part of the geom's own z axis
+    if kind == "box":
+        return float(pos[2] - np.abs(rotation[2, :]) @ size)
+    if kind == "sphere":
+        return float(pos[2] - size[0])
+    if kind == "cylinder":
+        return float(pos[2] - axis_z * size[1] - size[0] * math.sqrt(max(0.0, 1.0 - axis_z ** 2)))
+    return float(pos[2] - axis_z * size[1] - size[0])  # capsule
+
+
+def _not_below(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarray,
+               floor: float) -> np.ndarray:
+    """pos raised so the primitive does not reach below floor (the mesh's lowest point: where
+    it stands on the table); a refined fit that sinks into the table would otherwise be lifted
+    out of it, body and all, and float above its photographed pose."""
+    sunk = floor - _lowest_z(kind, size, pos, rotation)
+    return pos + np.array([0.0, 0.0, sunk]) if sunk > 0 else pos
+
+
 def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | None
                      ) -> tuple[float, float]:
     """(median, 90th percentile) distance (m) of observed points (N, 3), primitive frame, to
@@ -184,6 +205,7 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
         # (accepted fits started 1.1-7.3 mm off); mode "primitive" writes the best anyway.
         if cfg.mode == "primitive" or max(rms, start_median) <= REFINE_START_MAX_M:
             pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
+            pos = _not_below(kind, size, pos, rot, lo[2])
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
         median, p90 = _observed_errors(kind, size, None if observed is None
                                        else (observed - pos) @ rot)

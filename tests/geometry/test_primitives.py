@@ -5,7 +5,7 @@ import trimesh
 
 from real2sim.config import CollisionConfig
 from real2sim.errors import ConfigError
-from real2sim.geometry.primitives import (fit_primitive, primitive_mass_properties,
+from real2sim.geometry.primitives import (_lowest_z, fit_primitive, primitive_mass_properties,
                                           primitive_mesh, primitive_volume)
 from real2sim.sim.quaternions import quat_from_matrix
 
@@ -128,3 +128,27 @@ def test_fit_is_deterministic():
 def test_non_positive_tolerance_is_refused(field):
     with pytest.raises(ConfigError, match=f"collision.{field} = 0"):
         fit_primitive(trimesh.creation.box([0.1] * 3), CollisionConfig(**{field: 0.0}))
+
+
+@pytest.mark.parametrize("kind", ["box", "cylinder", "sphere", "capsule"])
+def test_lowest_point_of_a_turned_primitive_is_that_of_its_mesh(kind):
+    size = {"box": [0.03, 0.02, 0.01], "cylinder": [0.02, 0.05, 0], "sphere": [0.03, 0, 0],
+            "capsule": [0.015, 0.04, 0]}[kind]
+    fit = fit_primitive(trimesh.creation.box([0.06, 0.04, 0.1]), AUTO)
+    fit.kind, fit.size, fit.pos_body = kind, np.array(size, float), np.array([0.0, 0.0, 0.02])
+    fit.rotation_body = trimesh.transformations.rotation_matrix(0.6, [1, 2, 0.5])[:3, :3]
+    lowest = primitive_mesh(fit).bounds[0, 2]
+    tolerance = 1e-6 if kind == "box" else 1e-3  # the round ones are meshed as polygons
+    assert _lowest_z(kind, fit.size, fit.pos_body, fit.rotation_body) == pytest.approx(
+        lowest, abs=tolerance)
+
+
+def test_a_refined_primitive_does_not_sink_below_the_mesh_it_stands_on():
+    # A ball completed flat where the table hid its bottom: the sphere that fits it would
+    # reach 5 mm into the table; it is raised onto the flat base instead.
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    flat = trimesh.intersections.slice_mesh_plane(ball, [0, 0, 1], [0, 0, -0.025], cap=True)
+    seen = _visible(flat, np.array([0.0, -0.7, 0.7]))
+    fit = fit_primitive(flat, CollisionConfig(mode="primitive"), observed_body=seen)
+    assert _lowest_z(fit.kind, fit.size, fit.pos_body, fit.rotation_body) >= \
+        flat.bounds[0, 2] - 1e-9

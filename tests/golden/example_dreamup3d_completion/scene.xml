@@ -34,6 +34,7 @@
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
+    <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
     <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
   </asset>
 
@@ -44,11 +45,11 @@
     <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
-    <body name="object_00" pos="-0.169852 0.108172 0.0250653" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="-0.000289436 0.00525263 -0.00163638" quat="0.506468 0.506468 0.493447 0.493447" mass="0.0687266" diaginertia="4.85123e-05 4.85123e-05 1.70608e-05"/>
+    <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
+      <inertial pos="-0.000280462 0.00476327 -0.000564155" quat="0.502743 0.502743 0.497242 0.497242" mass="0.0691247" diaginertia="5.34212e-05 5.34212e-05 1.72471e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0231789 0.0252657" pos="-0.000289436 0.00525263 -0.00163638" quat="0.506468 0.506468 0.493447 0.493447" type="capsule"/>
+      <geom name="object_00_collision" class="collision" size="0.0223386 0.0440932" pos="-0.000280462 0.00476327 -0.000564155" quat="0.502743 0.502743 0.497242 0.497242" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
@@ -71,19 +72,19 @@
       <geom name="object_02_collision_02" class="collision" pos="-2.91434e-16 -1.04083e-17 1.21431e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="-4.27921e-18 -5.96311e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0503162 0.0933698 0.0293145" quat="0.99991 0 0 0.0134184">
-      <inertial pos="0.00124262 0.00450165 -0.00225332" mass="0.0358359" diaginertia="9.78774e-06 9.78774e-06 9.05634e-06"/>
+    <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
+      <inertial pos="0.00123153 0.00484136 -0.000623935" mass="0.0356358" diaginertia="9.42972e-06 9.42972e-06 9.42972e-06"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0248018 0.0020094" pos="0.00124262 0.00450165 -0.00225332" quat="0.999372 0 0 0.0354377" type="capsule"/>
+      <geom name="object_03_collision" class="collision" size="0.0257203" pos="0.00123153 0.00484136 -0.000623935" quat="1 0 0 0.000206771"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
-    <body name="object_04" pos="0.129019 -0.0749525 0.0485531" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00221983 0.00791472 -0.00206773" mass="0.193612" diaginertia="0.000160715 0.000160715 0.000153973"/>
+    <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">
+      <inertial pos="0.00233695 0.00647733 -0.00200557" quat="0.69098 -0.11978 -0.264897 0.661837" mass="0.176864" diaginertia="0.000150363 0.000135961 0.000131402"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
-      <geom name="object_04_collision" class="collision" size="0.0442398 0.0019956" pos="0.00221983 0.00791472 -0.00206773" quat="0.999511 0 0 -0.031261" type="capsule"/>
-      <geom name="object_04_base" class="collision" pos="-1.77809e-17 -6.245e-17 3.747e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+      <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
+      <geom name="object_04_base" class="collision" pos="-2.68882e-17 -5.29091e-17 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

@@ -10,7 +10,7 @@ from rich.console import Console
 
 from real2sim_cli.render_build import print_build_summary
 
-GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "example_geometric" / "scene.json"
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "example_dreamup3d_completion" / "scene.json"
 
 
 def test_build_summary_fits_80_columns_with_whole_names_and_flags():

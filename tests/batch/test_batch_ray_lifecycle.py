@@ -75,6 +75,13 @@ def _wait_for(condition, what: str, limit_s: float = 300.0) -> None:
         time.sleep(0.2)
 
 
+def _default_sigint() -> None:
+    # A test run started in the background (`make test &`, nohup) inherits SIGINT ignored,
+    # and a Python started with SIGINT ignored never raises KeyboardInterrupt: the batch
+    # would finish and exit 0. Ctrl-C in a terminal is what is tested.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("backend", ["ray", "processes"])
 def test_ctrl_c_keeps_finished_scenes_and_leaves_no_worker_process(tmp_path, make_capture,
                                                                    small_config, backend):
@@ -85,7 +92,8 @@ def test_ctrl_c_keeps_finished_scenes_and_leaves_no_worker_process(tmp_path, mak
     process = subprocess.Popen(
         [*CLI, "batch", str(tmp_path / "in"), "--out", str(out), "--fast", "--config",
          str(small_config), "--workers", "1", "--backend", backend, "--quiet"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_default_sigint)
     try:
         _wait_for(lambda: (out / "a").is_dir() or process.poll() is not None, "scene a")
         children = psutil.Process(process.pid).children(recursive=True)  # Ray's or the pool's

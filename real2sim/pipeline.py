@@ -251,8 +251,7 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
         return result, report
     best, best_severity, best_report = result, severity, report
     best_estimates, best_attempt = perceived.objects, None
-    with_primitive = {o.name for o in first[1]
-                      if getattr(getattr(o, "geometry", None), "primitive", None) is not None}
+    with_primitive = {o.name for o in first[1] if o.geometry.primitive is not None}
     attempts = [(_to_hulls, bad & with_primitive, "primitive_fallback"),
                 (_to_carving, bad & learned, "carving_fallback")]
     if learned != bad & learned:

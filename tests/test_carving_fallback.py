@@ -40,7 +40,8 @@ def placed(perceived, pushed: set[int] = frozenset()) -> list[SimpleNamespace]:
         pose = est.box.table_from_box()
         if i in pushed:
             pose[1, 3] += 0.05
-        out.append(SimpleNamespace(name=f"object_{i:02d}", table_from_body=pose))
+        out.append(SimpleNamespace(name=f"object_{i:02d}", table_from_body=pose,
+                                   geometry=SimpleNamespace(primitive=None)))
     return out
 
 

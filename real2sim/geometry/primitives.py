@@ -198,12 +198,12 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
                          for scale in SHRINK_SCALES), key=lambda fit: fit[0])
         starts.append((rms, kind, size, rotation))
     best = None
-    for rms, kind, size, rotation in _best_start_per_kind(starts):
+    for start_rms, kind, size, rotation in _best_start_per_kind(starts):
         pos, rot = centre, rotation
         start_median, _ = _observed_errors(kind, size, (observed_few - centre) @ rotation)
         # Refining a start further off never reached the tolerances on the held-out scenes
         # (accepted fits started 1.1-7.3 mm off); mode "primitive" writes the best anyway.
-        if cfg.mode == "primitive" or max(rms, start_median) <= REFINE_START_MAX_M:
+        if cfg.mode == "primitive" or max(start_rms, start_median) <= REFINE_START_MAX_M:
             pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
             pos = _not_below(kind, size, pos, rot, lo[2])
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)

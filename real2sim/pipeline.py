@@ -360,7 +360,7 @@ def _validate(xml_path: Path, objects: list, write: Callable, cfg: BuildConfig,
         from real2sim.sim.stability import apply_settled_poses
         with timer.stage("settle"):
             objects = apply_settled_poses(objects, stability, scene_from_table)
-            xml_path, objects = write(objects=objects)
+            xml_path, objects = write(objects=objects, as_placed=True)
             stability = check_stability(xml_path, cfg.validation)
     elif cfg.validation.repair and not stability.passed:
         with timer.stage("repair"):
@@ -400,11 +400,11 @@ def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Ca
         repaired = [dataclasses.replace(o, repair_table=(settled.translation_m.get(o.name, 0.0),
                                                          settled.rotation_deg.get(o.name, 0.0)))
                     for o in apply_settled_poses(objects, settled, scene_from_table)]
-        new_xml, repaired = write(objects=repaired)
+        new_xml, repaired = write(objects=repaired, as_placed=True)
         again = check_stability(new_xml, cfg.validation)
         if again.passed:
             return new_xml, repaired, again, {"repaired": True, "moved": moving}
-        xml_path, objects = write(objects=objects)  # keep the photographed poses
+        xml_path, objects = write(objects=objects, as_placed=True)  # the photographed poses
     return xml_path, objects, stability, {"repaired": False, "repair_failed": True,
                                           "moved": sorted(set(moving) | set(settled.moved))}
 

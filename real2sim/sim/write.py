@@ -104,16 +104,23 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
                           scene_from_table: np.ndarray | None = None,
                           prepare: Callable[[list[SceneObject]], list[SceneObject]] | None = None,
                           statics: Sequence[StaticPart] = (),
-                          ) -> tuple[Path, list[SceneObject]]:
+                          as_placed: bool = False) -> tuple[Path, list[SceneObject]]:
     """resolve_overlaps + build_spec + write_scene; returns (scene.xml, the objects as placed,
     carrying their overlap_shift_table and flags). prepare: applied to the placed objects
-    before the spec is built (the pipeline infers supports and adds footprint bases there)."""
-    # Bases and pads are derived from the placement: drop those of an earlier one (a repair
-    # re-places written objects), or overlap resolution would push against stale ones.
-    objects = [dataclasses.replace(o, base_part=None, pads=[]) for o in objects]
-    placed = resolve_overlaps(objects, table, cfg, statics)
-    if prepare is not None:
-        placed = prepare(placed)
+    before the spec is built (the pipeline infers supports and adds footprint bases there).
+    as_placed: `objects` come from an earlier write (settled or kept poses): write them with
+    their bases, pads and supports, without overlap resolution or prepare, so the file holds
+    exactly the state that was settled (bases re-derived at a settled pose differ, and the
+    re-validated scene would not be the one that came to rest)."""
+    if as_placed:
+        placed = list(objects)
+    else:
+        # Bases and pads are derived from the placement: drop those of an earlier one, or
+        # overlap resolution would push against stale ones.
+        objects = [dataclasses.replace(o, base_part=None, pads=[]) for o in objects]
+        placed = resolve_overlaps(objects, table, cfg, statics)
+        if prepare is not None:
+            placed = prepare(placed)
     spec = build_spec(table, placed, intrinsics, table_from_cam, cfg, scene_from_table,
                       statics=statics)
     return write_scene(spec, out_dir), placed

@@ -5,12 +5,13 @@ import dataclasses
 import functools
 
 import pytest
+import trimesh
 
 from real2sim.config import BuildConfig, SceneConfig, ValidationConfig
 from real2sim.pipeline import _repair
 from real2sim.sim.repair import push_test, settle_bounded
 from real2sim.sim.stability import check_stability
-from real2sim.sim.write import place_and_write_scene
+from real2sim.sim.write import load_model, place_and_write_scene
 
 from sim_scenes import example_scene
 
@@ -54,6 +55,35 @@ def test_pipeline_repair_rewrites_and_revalidates(tmp_path):
     xml, placed = write(objects=objects)
     *_, checks = _repair(xml, placed, check_stability(xml, cfg.validation), write, cfg, None)
     assert checks["repair_failed"] and checks["moved"] == ["object_01"]
+
+
+def test_repair_revalidates_the_state_that_came_to_rest(tmp_path):
+    # The re-write keeps the placement's bases and pads and skips re-placement: bases derived
+    # again at a settled (slightly tilted) pose differ, and the re-validated scene would not
+    # be the one that settled (heldout bin scene 58 failed so: a wall-leaning object lost its
+    # base and fell 16 deg in the re-validation of a repair that stood).
+    cfg = dataclasses.replace(BuildConfig(), validation=dataclasses.replace(
+        CFG, max_translation_m=0.002))
+    calls = []
+
+    def prepare(placed):
+        calls.append(len(placed))
+        base = trimesh.creation.box((0.05, 0.08, 0.002))
+        base.apply_translation((0.0, 0.0, -0.019))
+        return [dataclasses.replace(o, base_part=base) if o.name == "object_01" else o
+                for o in placed]
+
+    objects, write = _lifted(0.004)
+    write = functools.partial(write, out_dir=tmp_path, prepare=prepare)
+    xml, placed = write(objects=objects)
+    xml, repaired, again, checks = _repair(xml, placed, check_stability(xml, cfg.validation),
+                                           write, cfg, None)
+    assert checks["repaired"] and again.passed and calls == [3]
+    assert repaired[1].base_part is placed[1].base_part
+    model = load_model(xml)
+    assert model.geom("object_01_base").bodyid == model.body("object_01").id
+    body_z = model.body_pos[model.body("object_01").id][2]
+    assert body_z == pytest.approx(repaired[1].table_from_body[2, 3], abs=1e-6)
 
 
 def test_push_keeps_a_resting_scene_and_catches_a_falling_object(tmp_path):

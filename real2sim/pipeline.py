@@ -227,13 +227,15 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     names = object_names(len(perceived.objects))
 
     def problems(result, estimates) -> tuple[int, set[str], StabilityReport | None]:
-        """(severity 0 right / 1 default options only / 2 wrong, the objects to blame, the
-        report under MuJoCo's defaults when it was stepped)."""
+        """(severity 0 right / 1 default options only / 2 stands, but an object was pushed
+        from its photographed pose beyond the repair bounds / 3 fails validation, the objects
+        to blame, the report under MuJoCo's defaults when it was stepped)."""
         _, xml_path, objects, stability, checks = result
         bad = set(_pushed_names(objects, estimates, names, cfg))
         if not stability.passed:
-            bad |= set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
-        if bad or not stability.passed:
+            moved = set(_moved_names(stability, cfg)) | set(checks.get("moved", []))
+            return 3, bad | moved, None
+        if bad:
             return 2, bad, None
         if default_check is None:
             return 0, set(), None

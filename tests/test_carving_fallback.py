@@ -167,6 +167,24 @@ def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
     assert all(o.carved is not None for o in result[0].objects)
 
 
+def test_a_scene_that_stands_beats_one_that_fails_even_with_an_object_pushed():
+    # Learned, object 1 falls; carved, it stands but overlap resolution pushed it 5 cm from
+    # its photographed pose. Standing is kept (a pushed object is named, a fall is a failure).
+    calls = []
+
+    def assemble(perceived):
+        carved = {i for i, o in enumerate(perceived.objects) if o.box.center[0] >= 100}
+        calls.append(carved)
+        moved = set() if 1 in carved else {"object_01"}
+        objects = placed(perceived, {1} & carved)
+        return perceived, "scene.xml", objects, report(moved), {"repaired": False}
+
+    first = perceived()
+    result, _ = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    assert result[3].passed and result[4]["carving_fallback"] == ["object_01"]
+    assert calls == [set(), {1}, {0, 1, 2}, {1}]  # the kept attempt is written again last
+
+
 def test_a_rebuild_makes_only_the_reverted_objects_geometry_again(tmp_path, monkeypatch):
     # The bundled example's learned object_01 stands only with our physics options, so its
     # scene is rebuilt once with object_01 carved; the other four keep their geometry.

@@ -10,7 +10,9 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
     (footprint fill < RING_FILL of its convex hull, hull longer than CONTAINER_MIN_M) or a
     thin, long, upright wall piece (thinner than WALL_MAX_THICK_M, longer than
     CONTAINER_MIN_M, taller than WALL_MIN_HEIGHT_M), or a ring above a floor band
-    (FLOOR_MAX_HEIGHT_M) when the bin's floor segmented with its walls;
+    (FLOOR_MAX_HEIGHT_M) when the bin's floor segmented with its walls; also such a thin,
+    long, upright piece that touches a container wall but does not reach the support (the
+    top of a wall whose lower part is hidden);
   * "container_floor": flat (lower than FLOOR_MAX_HEIGHT_M) and inside a container wall's hull;
   * object, "grounded": its lowest points (LOW_PERCENTILE) are within CONTACT_M of the support;
   * object, flag "stacked": it touches (image neighbours within STACK_GAP_M in 3D) an object
@@ -130,6 +132,19 @@ def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
     return None
 
 
+def is_raised_wall_piece(points_table: np.ndarray) -> bool:
+    """A thin, long, upright piece that does not reach down to the support: a bin wall seen
+    along its top, its lower part hidden or segmented with the floor (in a held-out bin
+    scene such a 32 x 2.6 cm piece of wall became a box that fell over). Only asked of a
+    cluster that touches a container wall: a pen lying on a box in a bin is no wall."""
+    if len(points_table) < 10:
+        return False
+    _, longest, thinnest = footprint_fill(points_table)
+    height = float(np.percentile(points_table[:, 2], 98))
+    return longest >= CONTAINER_MIN_M and thinnest < WALL_MAX_THICK_M \
+        and height >= WALL_MIN_HEIGHT_M
+
+
 def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: np.ndarray,
                       at_border: list[bool], outline: ConvexHull | None
                       ) -> tuple[list[str | None], list[list[str]]]:
@@ -142,11 +157,16 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
     low = [float(np.percentile(points[c, 2], LOW_PERCENTILE)) for c in clusters]
     reasons: list[str | None] = [None] * n
     flags: list[list[str]] = [[] for _ in range(n)]
-    walls = []
+    walls: list[int] = []
     for k, c in enumerate(clusters):
         if not inside_outline(np.median(points[c, :2], axis=0), outline, EXTENT_MARGIN_M):
             reasons[k] = "outside_support"
         elif container_kind(points[c], low[k]) is not None:
+            reasons[k] = "container_wall"
+            walls.append(k)
+    for k, c in enumerate(clusters):
+        if reasons[k] is None and low[k] > CONTACT_M and touching[k, walls].any() \
+                and is_raised_wall_piece(points[c]):
             reasons[k] = "container_wall"
             walls.append(k)
     for k, c in enumerate(clusters):

@@ -4,7 +4,7 @@ import numpy as np
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.geometric import perceive_geometric
-from real2sim.perception.support import footprint_fill, static_hulls
+from real2sim.perception.support import classify_clusters, footprint_fill, static_hulls
 
 CFG = PerceptionConfig()
 GREY = (0.6, 0.6, 0.62)
@@ -102,3 +102,26 @@ def test_static_hulls_stay_flat_when_one_normal_group_joins_two_walls():
         covered[0] |= np.ptp(hull[:, 0]) <= 0.03 and abs(np.median(hull[:, 0])) < 0.02
         covered[1] |= np.ptp(hull[:, 0]) <= 0.03 and abs(np.median(hull[:, 0]) - 0.2) < 0.02
     assert covered[0] and covered[1]
+
+
+def _slab(x0, y0, length, thick, z0, z1, n=300, seed=0):
+    """Points filling an axis-aligned slab along x: length x thick, heights z0..z1."""
+    rng = np.random.default_rng(seed)
+    return np.c_[x0 + rng.uniform(0, length, n), y0 + rng.uniform(0, thick, n),
+                 rng.uniform(z0, z1, n)]
+
+
+def test_a_wall_top_that_does_not_reach_the_floor_is_a_wall_where_it_meets_one():
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ring = np.c_[0.15 * np.cos(t), 0.12 * np.sin(t), np.tile([0.0, 0.06], 200)]
+    wall_top = _slab(-0.16, 0.13, 0.32, 0.02, 0.03, 0.06)  # 32 x 2 cm, 3-6 cm up
+    lying = _slab(-0.1, -0.05, 0.2, 0.02, 0.03, 0.045, seed=1)  # a pen on a box: 1.5 cm tall
+    points = np.vstack([ring, wall_top, lying])
+    clusters = [np.arange(400), np.arange(400, 700), np.arange(700, 1000)]
+    touching = np.zeros((3, 3), bool)
+    touching[0, 1] = touching[1, 0] = True  # the wall top meets the ring at a corner
+    reasons, flags = classify_clusters(clusters, points, touching, [False] * 3, None)
+    assert reasons == ["container_wall", "container_wall", None]
+    # on an open table (no container wall) the same piece stays an object
+    reasons, flags = classify_clusters(clusters[1:], points, touching[1:, 1:], [False] * 2, None)
+    assert reasons == [None, None] and flags[0] == ["contact_hidden"]

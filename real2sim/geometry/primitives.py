@@ -39,6 +39,7 @@ REFINE_SCALE_M = 0.002  # residuals beyond ~2 mm count less (soft L1): bumps, bl
 REFINE_MAX_EVALUATIONS = 20
 REFINE_START_MAX_M = 0.008  # starts further than this from the mesh or the photo stay as they are
 REFINE_TOLERANCE = 1e-4  # relative change of cost and parameters that ends the refinement
+BASE_SLACK_M = 0.0005  # a refined fit this far below its mesh's lowest point is refitted on it
 # Rotation (3, 3) whose third column (MuJoCo's cylinder/capsule axis, local z) is body axis a.
 _AXIS_ROTATIONS = (np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
                    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),
@@ -114,21 +115,25 @@ def _unpack(kind: str, rotation: np.ndarray, params: np.ndarray):
 
 
 def _refine(kind: str, size: np.ndarray, rotation: np.ndarray, centre: np.ndarray,
-            surface: np.ndarray, observed: np.ndarray):
+            surface: np.ndarray, observed: np.ndarray, floor: float | None = None):
     """Centre, turn and sizes of one candidate fitted to the mesh surface samples and the
     observed points at once (robust least squares: points bled from a neighbour or a
-    completed bump weigh little); (centre, rotation, size)."""
+    completed bump weigh little); (centre, rotation, size). floor: the primitive's lowest
+    point is held there (the centre's height follows the sizes), or None."""
     from scipy.optimize import least_squares
 
     def residuals(params: np.ndarray) -> np.ndarray:
         c, rot, sz = _unpack(kind, rotation, params)
+        if floor is not None:
+            c = _not_below(kind, sz, c, rot, floor, lower=True)
         return _signed_distance(kind, sz, (np.concatenate([surface, observed]) - c) @ rot)
 
     start = np.concatenate([centre, [0.0], size[:_SIZE_PARAMS[kind]]])
     solution = least_squares(residuals, start, loss="soft_l1", f_scale=REFINE_SCALE_M,
                              x_scale=0.01, max_nfev=REFINE_MAX_EVALUATIONS,
                              ftol=REFINE_TOLERANCE, xtol=REFINE_TOLERANCE)
-    return _unpack(kind, rotation, solution.x)
+    c, rot, sz = _unpack(kind, rotation, solution.x)
+    return (c if floor is None else _not_below(kind, sz, c, rot, floor, lower=True)), rot, sz
 
 
 def _lowest_z(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarray) -> float:
@@ -144,12 +149,13 @@ def _lowest_z(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarray
 
 
 def _not_below(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarray,
-               floor: float) -> np.ndarray:
+               floor: float, lower: bool = False) -> np.ndarray:
     """pos raised so the primitive does not reach below floor (the mesh's lowest point: where
     it stands on the table); a refined fit that sinks into the table would otherwise be lifted
-    out of it, body and all, and float above its photographed pose."""
+    out of it, body and all, and float above its photographed pose. lower: also lowered onto
+    floor when above it (the base held there)."""
     sunk = floor - _lowest_z(kind, size, pos, rotation)
-    return pos + np.array([0.0, 0.0, sunk]) if sunk > 0 else pos
+    return pos + np.array([0.0, 0.0, sunk]) if sunk > 0 or lower else pos
 
 
 def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | None
@@ -205,6 +211,11 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
         # (accepted fits started 1.1-7.3 mm off); mode "primitive" writes the best anyway.
         if cfg.mode == "primitive" or max(start_rms, start_median) <= REFINE_START_MAX_M:
             pos, rot, size = _refine(kind, size, rotation, centre, surface, observed_few)
+            if _lowest_z(kind, size, pos, rot) < lo[2] - BASE_SLACK_M:
+                # it sank below the base it stands on: fit again with the base held there
+                # (raising the sunk fit alone kept its sizes, and 9 of 30 primitives of
+                # their own kind failed the tolerances so on the held-out scenes)
+                pos, rot, size = _refine(kind, size, rot, pos, surface, observed_few, lo[2])
             pos = _not_below(kind, size, pos, rot, lo[2])
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
         median, p90 = _observed_errors(kind, size, None if observed is None

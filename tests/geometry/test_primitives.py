@@ -152,3 +152,16 @@ def test_a_refined_primitive_does_not_sink_below_the_mesh_it_stands_on():
     fit = fit_primitive(flat, CollisionConfig(mode="primitive"), observed_body=seen)
     assert _lowest_z(fit.kind, fit.size, fit.pos_body, fit.rotation_body) >= \
         flat.bounds[0, 2] - 1e-9
+
+
+def test_a_fit_that_sank_below_its_base_is_refitted_standing_on_it():
+    # The same flat-bottomed ball: raised alone, the sunk sphere kept its size and failed the
+    # tolerances (no primitive); refitted with its base held, a round primitive fits.
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    flat = trimesh.intersections.slice_mesh_plane(ball, [0, 0, 1], [0, 0, -0.025], cap=True)
+    seen = _visible(flat, np.array([0.0, -0.7, 0.7]))
+    fit = fit_primitive(flat, CollisionConfig(), observed_body=seen)
+    assert fit.accepted and fit.kind in ("sphere", "capsule")
+    assert _lowest_z(fit.kind, fit.size, fit.pos_body, fit.rotation_body) == pytest.approx(
+        flat.bounds[0, 2], abs=1e-6)
+    assert fit.observed_median_m < 0.001

@@ -46,10 +46,10 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="-0.000280462 0.00476327 -0.000564155" quat="0.502743 0.502743 0.497242 0.497242" mass="0.0691247" diaginertia="5.34212e-05 5.34212e-05 1.72471e-05"/>
+      <inertial pos="-0.000280003 0.00453165 -0.000892059" quat="0.502721 0.502721 0.497264 0.497264" mass="0.0671056" diaginertia="5.16107e-05 5.16107e-05 1.62554e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0223386 0.0440932" pos="-0.000280462 0.00476327 -0.000564155" quat="0.502743 0.502743 0.497242 0.497242" type="cylinder"/>
+      <geom name="object_00_collision" class="collision" size="0.0220107 0.0440901" pos="-0.000280003 0.00453165 -0.000892059" quat="0.502721 0.502721 0.497264 0.497264" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
@@ -73,10 +73,10 @@
       <geom name="object_02_base" class="collision" pos="-4.27921e-18 -5.96311e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
-      <inertial pos="0.00123153 0.00484136 -0.000623935" mass="0.0356358" diaginertia="9.42972e-06 9.42972e-06 9.42972e-06"/>
+      <inertial pos="0.00110757 0.00445821 -0.000954067" mass="0.0336168" diaginertia="8.59189e-06 8.59189e-06 8.48672e-06"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0257203" pos="0.00123153 0.00484136 -0.000623935" quat="1 0 0 0.000206771"/>
+      <geom name="object_03_collision" class="collision" size="0.0250622 0.0003279" pos="0.00110757 0.00445821 -0.000954067" quat="0.993759 0 0 0.111548" type="capsule"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">

@@ -18,7 +18,6 @@
 
   <asset>
     <mesh name="object_00_visual" content_type="model/obj" file="object_00_visual.obj"/>
-    <mesh name="object_00_collision_00" content_type="model/obj" file="object_00_collision_00.obj"/>
     <mesh name="object_00_base" content_type="model/obj" file="object_00_base.obj"/>
     <mesh name="object_01_visual" content_type="model/obj" file="object_01_visual.obj"/>
     <mesh name="object_01_collision_00" content_type="model/obj" file="object_01_collision_00.obj"/>
@@ -33,7 +32,6 @@
     <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
     <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
-    <mesh name="object_03_collision_00" content_type="model/obj" file="object_03_collision_00.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
     <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
@@ -48,10 +46,10 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169493 0.110294 0.0238725" quat="0.999215 0 0 -0.0396162">
-      <inertial pos="0.000227633 0.00113007 -0.00135233" quat="0.423887 0.567649 0.405815 0.577416" mass="0.0822742" diaginertia="6.42782e-05 6.15462e-05 2.43616e-05"/>
+      <inertial pos="-0.000262196 0.00286849 -0.0014663" quat="0.496413 0.496413 0.503562 0.503562" mass="0.0754658" diaginertia="6.0215e-05 6.0215e-05 2.03193e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_00_collision_00"/>
+      <geom name="object_00_collision" class="collision" size="0.0232057 0.0446078" pos="-0.000262196 0.00286849 -0.0014663" quat="0.496413 0.496413 0.503562 0.503562" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
@@ -74,12 +72,12 @@
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="1.00831e-17 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.0291023" quat="0.994526 0 0 0.104494">
-      <inertial pos="0.000442126 0.00174526 -0.00274379" quat="0.7074 0.00871653 -0.0632758 0.703922" mass="0.0450554" diaginertia="1.59428e-05 1.4805e-05 1.26226e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
+      <inertial pos="0.000777528 0.00394368 -0.00225069" mass="0.0394517" diaginertia="1.1172e-05 1.1172e-05 1.1172e-05"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_03_collision_00"/>
-      <geom name="object_03_base" class="collision" pos="-9.1073e-18 -1.69136e-17 2.35922e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+      <geom name="object_03_collision" class="collision" size="0.0266074" pos="0.000777528 0.00394368 -0.00225068" quat="0.995275 0 0 -0.0970976"/>
+      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736072 0.047063" quat="0.998954 0 0 -0.0457311">
       <inertial pos="0.00155447 0.00450476 -0.00446046" quat="0.710435 -0.00650451 -0.101565 0.696365" mass="0.238122" diaginertia="0.000251858 0.000229664 0.000213235"/>

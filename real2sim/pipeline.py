@@ -388,9 +388,12 @@ def _build_warnings(stability: StabilityReport, checks: dict) -> list[str]:
 def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Callable,
             cfg: BuildConfig, scene_from_table) -> tuple[Path, list, StabilityReport, dict]:
     """Bounded repair of a scene that moved in validation (sim/repair.py): a damped settle
-    whose moves stay within the bounds is written and re-validated; otherwise, or when the
-    re-validation fails too, the written scene stays as it was and the objects that moved
-    are named in the returned checks ({"repaired", "repair_failed", "moved"})."""
+    whose moves stay within the bounds is written as it came to rest (bases and pads kept)
+    and re-validated; when that fails, the settled poses are placed again (overlaps,
+    supports, bases and pads derived anew at them: a top-heavy object on a small box that
+    the damping only slowed stood so in heldout clutter scene 71) and re-validated.
+    Otherwise the written scene stays as it was and the objects that moved are named in the
+    returned checks ({"repaired", "repair_failed", "moved"})."""
     import dataclasses
 
     from real2sim.sim.repair import settle_bounded
@@ -402,10 +405,11 @@ def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Ca
         repaired = [dataclasses.replace(o, repair_table=(settled.translation_m.get(o.name, 0.0),
                                                          settled.rotation_deg.get(o.name, 0.0)))
                     for o in apply_settled_poses(objects, settled, scene_from_table)]
-        new_xml, repaired = write(objects=repaired, as_placed=True)
-        again = check_stability(new_xml, cfg.validation)
-        if again.passed:
-            return new_xml, repaired, again, {"repaired": True, "moved": moving}
+        for as_placed in (True, False):
+            new_xml, written = write(objects=repaired, as_placed=as_placed)
+            again = check_stability(new_xml, cfg.validation)
+            if again.passed:
+                return new_xml, written, again, {"repaired": True, "moved": moving}
         xml_path, objects = write(objects=objects, as_placed=True)  # the photographed poses
     return xml_path, objects, stability, {"repaired": False, "repair_failed": True,
                                           "moved": sorted(set(moving) | set(settled.moved))}

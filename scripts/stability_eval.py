@@ -148,6 +148,8 @@ def main() -> None:
     cfg = dataclasses.replace(cfg, backend=backend)
     start = time.perf_counter()
     rows = run_synthetic(args.data, cfg, args.limit, args.out)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=1, default=str))  # kept if the real part fails
     if not args.no_real:
         rows += run_real(args.real, dataclasses.replace(load_config(None), backend=backend))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -86,6 +86,35 @@ def test_repair_revalidates_the_state_that_came_to_rest(tmp_path):
     assert body_z == pytest.approx(repaired[1].table_from_body[2, 3], abs=1e-6)
 
 
+def test_repair_places_the_settled_poses_again_when_the_state_as_settled_fails(
+        tmp_path, monkeypatch):
+    # The damping can slow a fall so much that the settle stays within the bounds and the
+    # scene as settled still falls; placed again at the settled poses (bases and supports
+    # derived anew) it may stand. Here only a re-placed write passes re-validation.
+    import real2sim.sim.stability as stability_module
+    cfg = dataclasses.replace(BuildConfig(), validation=dataclasses.replace(
+        CFG, max_translation_m=0.002))
+    objects, write = _lifted(0.004)
+    writes = []
+
+    def recording_write(objects, as_placed=False):
+        writes.append(as_placed)
+        return write(objects=objects, out_dir=tmp_path, as_placed=as_placed)
+
+    xml, placed = recording_write(objects)
+    first = check_stability(xml, cfg.validation)
+    real_check = stability_module.check_stability
+
+    def check(xml_path, cfg, *args, **kwargs):
+        report = real_check(xml_path, cfg, *args, **kwargs)
+        return report if not writes[-1] else dataclasses.replace(report, passed=False)
+
+    monkeypatch.setattr(stability_module, "check_stability", check)
+    xml, repaired, again, checks = _repair(xml, placed, first, recording_write, cfg, None)
+    assert checks == {"repaired": True, "moved": ["object_01"]} and again.passed
+    assert writes == [False, True, False]
+
+
 def test_push_keeps_a_resting_scene_and_catches_a_falling_object(tmp_path):
     objects, write = _lifted(0.0)
     pushed = push_test(write(objects=objects, out_dir=tmp_path / "a")[0], CFG)

@@ -47,6 +47,11 @@ class PerceptionConfig:
     # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)
     segmentation: str = "geometric"
     segmentation_checkpoint: str = "assets/models/segmentation_small.pt"  # repo-relative/absolute
+    # split a component where two object-sized regions meet along edges that mostly fail the
+    # edge test (perception/regions.py; geometric mode). Off: on the 100 held-out scenes it
+    # trades precision for recall (0.83/0.71 -> 0.78/0.75; stacks 0.83/0.71 -> 0.78/0.80,
+    # bins split their floor into false objects), docs/results.md "Session 7"
+    split_leaks: bool = False
 
 
 @dataclass(frozen=True)

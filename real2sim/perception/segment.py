@@ -56,6 +56,7 @@ from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
+from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
 from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M,
                                          classify_clusters, excluded_record,
@@ -81,6 +82,7 @@ TABLE_NOISE_SIGMAS = 4.0  # points within this many table-noise sigmas of z = 0 
 INSIDE_GAP_M = 0.02  # a hollow object's inside comes this close to its outside (the rim)
 INSIDE_TOP_M = 0.01  # and reaches the same top (the rim), within this
 INSIDE_MIN_POINTS = 20  # points of the inside that close, at least
+INSIDE_CHROMA = 0.08  # and the mean chromaticities of inside and outside differ less
 NORMAL_NEIGHBOURS = 10  # open3d normal estimation neighbours (small keeps creases sharp)
 SKIRT_BAND_M = 0.025  # base band where table ripple and depth-edge bleeding join objects
 SKIRT_MARGIN_M = 0.005  # base points this far outside the body's footprint are a skirt
@@ -142,21 +144,30 @@ def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.n
     return normals
 
 
+def colour_cut(points: np.ndarray, colors: np.ndarray, edges: np.ndarray,
+               cfg: PerceptionConfig, colour_factor: float = 1.0) -> np.ndarray:
+    """(E,) bool: the distance-and-colour budget of the module docstring is spent (the colour
+    weighing colour_factor x cfg.colour_weight)."""
+    i, j = edges[:, 0], edges[:, 1]
+    d3 = np.linalg.norm(points[i] - points[j], axis=1)
+    drgb = np.linalg.norm(colors[i] - colors[j], axis=1)
+    return d3 / cfg.cluster_distance_m + colour_factor * cfg.colour_weight * drgb / RGB_UNIT \
+        > 1.0
+
+
 def classify_edges(points: np.ndarray, colors: np.ndarray, normals: np.ndarray,
                    edges: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
     """Returns keep (E,) bool and colour_only (E,) bool (cut by colour alone)."""
     i, j = edges[:, 0], edges[:, 1]
     delta = points[i] - points[j]
-    d3 = np.linalg.norm(delta, axis=1)
-    drgb = np.linalg.norm(colors[i] - colors[j], axis=1)
-    geometric = d3 / cfg.cluster_distance_m
-    colour_cut = geometric + cfg.colour_weight * drgb / RGB_UNIT > 1.0
+    geometric = np.linalg.norm(delta, axis=1) / cfg.cluster_distance_m
+    spent = colour_cut(points, colors, edges, cfg)
     cos_break = np.cos(np.deg2rad(cfg.normal_break_deg))
     cos_angle = np.einsum("ij,ij->i", normals[i], normals[j])
     concave = np.einsum("ij,ij->i", normals[i] - normals[j], delta) < 0
     crease_cut = (cos_angle < cos_break) & concave
     geometric_cut = (geometric > 1.0) | crease_cut
-    return ~(colour_cut | crease_cut), colour_cut & ~geometric_cut
+    return ~(spent | crease_cut), spent & ~geometric_cut
 
 
 def count_voxels(points: np.ndarray, voxel_size: float) -> int:
@@ -319,8 +330,14 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
                                       cfg.cluster_distance_m)
     crease = crease_points(pts, normals, pixels, shape, cfg) if use_creases else \
         np.zeros(len(pts), bool)
-    parts = graph_components(edges[keep & ~crease[edges[:, 0]] & ~crease[edges[:, 1]]],
-                             len(pts))
+    off_crease = ~crease[edges[:, 0]] & ~crease[edges[:, 1]]
+    parts = graph_components(edges[keep & off_crease], len(pts))
+    if cfg.split_leaks and edge_keep is None:  # learned cues have no colour test
+        strict = keep & ~colour_cut(pts, cols, edges, cfg, STRICT_COLOUR_FACTOR)
+        groups = join_regions(graph_components(edges[strict & off_crease], len(pts)),
+                              edges[off_crease], keep[off_crease])
+        parts = split_leaks(parts, groups, edges[off_crease], keep[off_crease],
+                            lambda idx: is_object_sized(pts[idx], cfg))
     parts = attach_crease_points(parts, crease, normals, edges[keep])
     labels = merge_grounded_parts(parts, pts, edges[keep])
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
@@ -386,20 +403,24 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     reasons, flags = classify_clusters(comps, pts, touch, at_border,
                                        support_outline(points_table, on_support))
     comps = hand_band_to_stacked(comps, flags, touch, pts)
-    comps, reasons, flags, touch = merge_hollow_insides(comps, reasons, flags, touch, pts)
+    comps, reasons, flags, touch = merge_hollow_insides(comps, reasons, flags, touch, pts,
+                                                        cols)
     return _assemble(comps, reasons, flags, selected, pts, normals, touch)
 
 
 def merge_hollow_insides(comps: list[np.ndarray], reasons: list, flags: list[list[str]],
-                         touch: np.ndarray, pts: np.ndarray):
+                         touch: np.ndarray, pts: np.ndarray, cols: np.ndarray):
     """Join the inside of a hollow object (a bowl, a cup seen from above) to its outside.
 
     The rim between them is often lost (a depth edge in front, a thin band at the sides), so
     the inside is a cluster that nothing visible holds up (flag contact_hidden). It is the
     same object as a grounded cluster whose points come within INSIDE_GAP_M of it in 3D,
-    whose top it reaches (tops within INSIDE_TOP_M: the shared rim) and which it does not
-    rest on (its lowest points are below that top). Returns the lists without the joined
-    insides, and the touch matrix to match."""
+    whose top it reaches (tops within INSIDE_TOP_M: the shared rim), which it does not
+    rest on (its lowest points are below that top) and whose colour it shares (mean
+    chromaticities within INSIDE_CHROMA: a grey plate leaning on a yellow box of its height
+    was joined to it in a held-out sparse scene; an inside surrounded by its outside in xy
+    would not do, a bowl seen obliquely shows its inside behind its front wall).
+    Returns the lists without the joined insides, and the touch matrix to match."""
     from scipy.spatial import cKDTree
 
     alive = [True] * len(comps)
@@ -415,7 +436,8 @@ def merge_hollow_insides(comps: list[np.ndarray], reasons: list, flags: list[lis
                 continue
             gap, _ = cKDTree(pts[comps[j]]).query(pts[comps[k]], k=1,
                                                    distance_upper_bound=INSIDE_GAP_M)
-            if np.isfinite(gap).sum() >= INSIDE_MIN_POINTS:
+            if np.isfinite(gap).sum() >= INSIDE_MIN_POINTS and _chroma_distance(
+                    cols[comps[k]], cols[comps[j]]) <= INSIDE_CHROMA:
                 comps[j] = np.sort(np.concatenate([comps[j], comps[k]]))
                 touch[j] |= touch[k]
                 touch[:, j] |= touch[:, k]
@@ -424,6 +446,15 @@ def merge_hollow_insides(comps: list[np.ndarray], reasons: list, flags: list[lis
     keep = [k for k in range(len(comps)) if alive[k]]
     return ([comps[k] for k in keep], [reasons[k] for k in keep], [flags[k] for k in keep],
             touch[np.ix_(keep, keep)])
+
+
+def _chroma_distance(colors_a: np.ndarray, colors_b: np.ndarray) -> float:
+    """Distance of the mean chromaticities (rgb / (r + g + b)) of two point sets: shading
+    (a bowl's darker inside) changes brightness, not chromaticity."""
+    def chroma(colors):
+        mean = colors.mean(axis=0)
+        return mean / max(float(mean.sum()), 1e-6)
+    return float(np.linalg.norm(chroma(colors_a) - chroma(colors_b)))
 
 
 def reaches_in_from_border(pixels: np.ndarray, z: np.ndarray, shape: tuple[int, int],

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 
 from perception_scenes import Box, Cylinder, Scene, render_scene
@@ -10,12 +12,12 @@ from real2sim.perception.segment import build_grid_edges, segment_objects
 CFG = PerceptionConfig()
 
 
-def segment(scene: Scene, noise_m: float = 0.0):
+def segment(scene: Scene, noise_m: float = 0.0, cfg: PerceptionConfig = CFG):
     frame, gt_labels, _ = render_scene(scene, noise_m=noise_m)
     points, colors, idx = backproject_depth(frame)
-    table = fit_support_plane(points, colors, frame, CFG)
+    table = fit_support_plane(points, colors, frame, cfg)
     points_table = transform_points(table.table_from_cam, points)
-    objects = segment_objects(points_table, colors, idx, table, frame, CFG)
+    objects = segment_objects(points_table, colors, idx, table, frame, cfg)
     masks = []
     for members in objects:
         mask = np.zeros(gt_labels.size, bool)
@@ -72,3 +74,17 @@ def test_grid_edges_link_neighbours_only():
     edges = {tuple(sorted(e)) for e in build_grid_edges(idx, (4, 5)).tolist()}
     assert (0, 1) in edges and (0, 2) in edges and (1, 2) in edges and (1, 3) in edges
     assert (0, 3) not in edges
+
+
+
+def test_split_leaks_keeps_whole_objects_whole(two_touching_boxes):
+    # The option (perception/regions.py) splits only between object-sized regions: a sticker
+    # stays on its box, a plain box stays one, two touching boxes stay two.
+    cfg = dataclasses.replace(CFG, split_leaks=True)
+    sticker = Scene(shapes=[Box((0.0, 0.0), (0.1, 0.08, 0.06), 0.0, (0.9, 0.8, 0.1)),
+                            Box((0.0, 0.0), (0.012, 0.012, 0.0605), 0.0, (0.1, 0.1, 0.9))])
+    assert len(segment(sticker, cfg=cfg)[0]) == 1
+    plain = Scene(shapes=[Box((0.0, 0.0), (0.1, 0.08, 0.06), 0.0, (0.9, 0.8, 0.1))])
+    assert len(segment(plain, noise_m=0.001, cfg=cfg)[0]) == 1
+    masks, gt = segment(two_touching_boxes, cfg=cfg)
+    assert sorted(best_iou(m, gt)[0] for m in masks) == [1, 2]

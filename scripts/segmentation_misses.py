@@ -17,6 +17,21 @@ from real2sim.perception.geometric import perceive_geometric
 from real2sim.types import RGBDFrame
 from scipy.optimize import linear_sum_assignment
 
+def match_masks(gt, pred, valid):
+    """(gt ids of 50+ valid pixels, predicted ids, their mask IoU matrix, {gt row: pred column}
+    matched one-to-one with IoU > 0.3)."""
+    gids = [g for g in np.unique(gt[valid]) if g > 0 and (gt[valid] == g).sum() >= 50]
+    pids = [p for p in np.unique(pred) if p > 0]
+    iou = np.zeros((len(gids), len(pids)))
+    for a, g in enumerate(gids):
+        gm = (gt == g) & valid
+        for b, p in enumerate(pids):
+            pm = (pred == p) & valid
+            iou[a, b] = (gm & pm).sum() / max((gm | pm).sum(), 1)
+    rr, cc = linear_sum_assignment(-iou) if iou.size else ([], [])
+    return gids, pids, iou, {a: b for a, b in zip(rr, cc) if iou[a, b] > 0.3}
+
+
 def main():
     ds = load_dataset(sys.argv[1]); n = int(sys.argv[2]); out = sys.argv[3]
     rows = []
@@ -29,16 +44,7 @@ def main():
         except Exception as e:
             print(i, 'ERR', e); continue
         gt = v.masks.reshape(-1); valid = v.depth_m.reshape(-1) > 0
-        gids = [g for g in np.unique(gt[valid]) if g > 0 and (gt[valid] == g).sum() >= 50]
-        pids = [p for p in np.unique(pred) if p > 0]
-        iou = np.zeros((len(gids), len(pids)))
-        for a, g in enumerate(gids):
-            gm = (gt == g) & valid
-            for b, p in enumerate(pids):
-                pm = (pred == p) & valid
-                iou[a, b] = (gm & pm).sum() / max((gm | pm).sum(), 1)
-        rr, cc = linear_sum_assignment(-iou) if iou.size else ([], [])
-        matched = {a: b for a, b in zip(rr, cc) if iou[a, b] > 0.3}
+        gids, pids, iou, matched = match_masks(gt, pred, valid)
         for a, g in enumerate(gids):
             gm = (gt == g) & valid
             obj = sc.objects[g - 1] if g - 1 < len(sc.objects) else None

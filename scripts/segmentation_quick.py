@@ -8,7 +8,7 @@ from real2sim.synth.dataset import load_dataset
 from real2sim.config import PerceptionConfig, merge_config
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.types import RGBDFrame
-from scipy.optimize import linear_sum_assignment
+from segmentation_misses import match_masks
 ds = load_dataset(sys.argv[1]); n = int(sys.argv[2]); mode = sys.argv[3] if len(sys.argv) > 3 else "geometric"
 cue = None
 if mode != "geometric":
@@ -24,16 +24,8 @@ for i in range(n):
     except Exception as e:
         print(i, sc.layout, 'ERR', e); pred = np.zeros(v.masks.size, int)
     gt = v.masks.reshape(-1); valid = v.depth_m.reshape(-1) > 0
-    gids = [g for g in np.unique(gt[valid]) if g > 0 and (gt[valid] == g).sum() >= 50]
-    pids = [p for p in np.unique(pred) if p > 0]
-    iou = np.zeros((len(gids), len(pids)))
-    for a, g in enumerate(gids):
-        gm = (gt == g) & valid
-        for b, p in enumerate(pids):
-            pm = (pred == p) & valid
-            iou[a, b] = (gm & pm).sum() / max((gm | pm).sum(), 1)
-    rr, cc = linear_sum_assignment(-iou) if iou.size else ([], [])
-    good = [(a, b) for a, b in zip(rr, cc) if iou[a, b] > 0.3]
+    gids, pids, iou, matched = match_masks(gt, pred, valid)
+    good = list(matched.items())
     for key in (sc.layout, 'all'):
         s = stats[key]; s[0] += len(good); s[1] += len(pids); s[2] += len(gids); s[3] += [iou[a, b] for a, b in good]
     if len(good) < max(len(gids), len(pids)):

@@ -10,7 +10,8 @@ segmentation merged, a median 18 % passed the edge test (those between objects i
 apart: 3 %), while inside an object nearly all do: a share along the shared boundary tells
 a leak from one surface where a count of one cannot. The stricter test cuts textured
 surfaces into more regions, and the share joins them back: their boundaries pass the
-ordinary test.
+ordinary test. Used when perception.split_leaks is set (off by default: it also splits bin
+floors and walls into pieces that pass as objects, docs/results.md "Session 7").
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ REGION_MIN_EDGES = 3  # and at least this many of them are
 REGION_MIN_POINTS = 40
 
 
-def _union_find_labels(n: int, pairs: np.ndarray) -> np.ndarray:
+def _joined_labels(n: int, pairs: np.ndarray) -> np.ndarray:
     """(n,) labels 0..L-1 of the groups the (P, 2) pairs join."""
     if len(pairs) == 0:
         return np.arange(n)
@@ -61,7 +62,7 @@ def join_regions(regions: np.ndarray, edges: np.ndarray, kept: np.ndarray) -> np
     pairs, total, kept_count = _pair_counts(a, b, n, kept)
     large = (sizes[pairs[:, 0]] >= REGION_MIN_POINTS) & (sizes[pairs[:, 1]] >= REGION_MIN_POINTS)
     join = large & (kept_count >= REGION_MIN_EDGES) & (kept_count >= REGION_KEEP_SHARE * total)
-    group = _union_find_labels(n, pairs[join])
+    group = _joined_labels(n, pairs[join])
     small = sizes < REGION_MIN_POINTS
     for _ in range(4):  # slivers next to slivers reach a large region in a few passes
         ga, gb = group[pairs[:, 0]], group[pairs[:, 1]]

@@ -129,10 +129,23 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _shared_real() -> Path:
+    """../shared/data/real next to this checkout, else next to the main checkout of a worktree."""
+    import subprocess
+    here = ROOT.parent / "shared" / "data" / "real"
+    if here.is_dir():
+        return here
+    common = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--git-common-dir"],
+                            capture_output=True, text=True).stdout.strip()
+    return (ROOT / common).resolve().parent.parent / "shared" / "data" / "real" if common else here
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("data", type=Path)
-    parser.add_argument("--real", type=Path, default=ROOT.parent / "shared" / "data" / "real")
+    parser.add_argument("--real", type=Path, default=None,
+                        help="default: ../shared/data/real of this checkout, or of the main "
+                             "checkout when this is a git worktree")
     parser.add_argument("--limit", type=int, default=None)
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "eval.toml")
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "stability.json")
@@ -147,11 +160,12 @@ def main() -> None:
     backend = args.backend or cfg.backend
     cfg = dataclasses.replace(cfg, backend=backend)
     start = time.perf_counter()
+    real = args.real or _shared_real()
     rows = run_synthetic(args.data, cfg, args.limit, args.out)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1, default=str))  # kept if the real part fails
     if not args.no_real:
-        rows += run_real(args.real, dataclasses.replace(load_config(None), backend=backend))
+        rows += run_real(real, dataclasses.replace(load_config(None), backend=backend))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1, default=str))
     print(table(rows))

@@ -16,7 +16,8 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
   * "container_floor": flat (lower than FLOOR_MAX_HEIGHT_M) and inside a container wall's hull;
   * object, "grounded": its lowest points (LOW_PERCENTILE) are within CONTACT_M of the support;
   * object, flag "stacked": it touches (image neighbours within STACK_GAP_M in 3D) an object
-    cluster and its lowest points are not below that cluster's; repeated to a fixed point.
+    cluster, its lowest points are not below that cluster's and STACK_OVER_SHARE of it lies
+    over that cluster's xy hull; repeated to a fixed point.
     Its box and completion then stand on its own lowest points (stand_on_base), not on
     the table;
   * "held_from_border": not grounded nor stacked, cut by the image border and rising towards
@@ -41,6 +42,9 @@ EXTENT_MARGIN_M = 0.03  # a cluster may overhang the support outline this much
 CONTACT_M = 0.02  # lowest points this close to the support: the cluster stands on it
 LOW_PERCENTILE = 2.0  # percentile of heights taken as the cluster's lowest point
 STACK_GAP_M = 0.015  # 3D gap across which two clusters touch
+# a cluster rests on another only when this share of it lies over the other's xy hull (an
+# object behind a box, its base hidden by the box, stands on the table: heldout clutter 96)
+STACK_OVER_SHARE = 0.3
 CONTAINER_MIN_M = 0.18  # container walls are longer than this (horizontal hull extent)
 RING_FILL = 0.35  # a footprint filling less of its hull than this is a ring (bin walls)
 FOOTPRINT_CELL_M = 0.01  # cell of the footprint raster used for the fill ratio
@@ -145,6 +149,21 @@ def is_raised_wall_piece(points_table: np.ndarray) -> bool:
         and height >= WALL_MIN_HEIGHT_M
 
 
+def share_over(upper: np.ndarray, lower: np.ndarray) -> float:
+    """Share of the points `upper` (N, 3) whose xy lie inside the xy convex hull of `lower`
+    (M, 3): an object resting on another lies over it; one standing behind it, its base
+    hidden by it, does not."""
+    from scipy.spatial import Delaunay
+    hull = _hull_xy(lower)
+    if hull is None:
+        return 1.0
+    try:
+        inside = Delaunay(hull.points[hull.vertices]).find_simplex(upper[:, :2]) >= 0
+    except QhullError:
+        return 1.0
+    return float(inside.mean())
+
+
 def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: np.ndarray,
                       at_border: list[bool], outline: ConvexHull | None
                       ) -> tuple[list[str | None], list[list[str]]]:
@@ -181,7 +200,8 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
         for k in range(n):
             if reasons[k] is None and not standing[k] and any(
                     standing[j] and reasons[j] is None and low[k] >= low[j] - STACK_GAP_M
-                    for j in np.flatnonzero(touching[k])):
+                    and share_over(points[clusters[k]], points[clusters[j]])
+                    >= STACK_OVER_SHARE for j in np.flatnonzero(touching[k])):
                 standing[k] = changed = True
                 flags[k].append("stacked")
     for k in range(n):

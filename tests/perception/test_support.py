@@ -125,3 +125,18 @@ def test_a_wall_top_that_does_not_reach_the_floor_is_a_wall_where_it_meets_one()
     # on an open table (no container wall) the same piece stays an object
     reasons, flags = classify_clusters(clusters[1:], points, touching[1:, 1:], [False] * 2, None)
     assert reasons == [None, None] and flags[0] == ["contact_hidden"]
+
+
+def test_an_object_behind_another_with_its_base_hidden_is_not_stacked_on_it():
+    # A tall box seen over a low box in front of it: the low box hides the tall one's base,
+    # so its lowest visible points are higher, yet it stands behind, not on top.
+    front = _slab(-0.05, -0.06, 0.1, 0.04, 0.0, 0.05)
+    behind = _slab(-0.05, 0.0, 0.1, 0.05, 0.04, 0.12, seed=1)
+    on_top = _slab(-0.03, -0.055, 0.05, 0.03, 0.05, 0.09, seed=2)
+    touching = np.ones((2, 2), bool) & ~np.eye(2, dtype=bool)
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, behind]), touching, [False] * 2, None)
+    assert reasons == [None, None] and flags[1] == ["contact_hidden"]
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, on_top]), touching, [False] * 2, None)
+    assert flags[1] == ["stacked"]

@@ -21,7 +21,9 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
     Its box and completion then stand on its own lowest points (stand_on_base), not on
     the table;
   * "held_from_border": not grounded nor stacked, cut by the image border and rising towards
-    it (segment.reaches_in_from_border: a gripper or an arm entering the image);
+    it (segment.reaches_in_from_border: a gripper or an arm entering the image), and not
+    beside a standing object that could hide its base (it would have rested on that object
+    were it over it);
   * otherwise an object whose contact is hidden (e.g. a tall box seen straight down), flag
     "contact_hidden".
 Background clusters that hold objects up (container walls and floors, and excluded clusters
@@ -194,19 +196,23 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
                                0.0) for w in walls):
             reasons[k] = "container_floor"
     standing = [reasons[k] is None and low[k] <= CONTACT_M for k in range(n)]
+    behind = [False] * n  # beside a standing object that hides its base: not an arm
     changed = True
     while changed:  # resting on something that stands: a fixed point over the touch graph
         changed = False
         for k in range(n):
-            if reasons[k] is None and not standing[k] and any(
-                    standing[j] and reasons[j] is None and low[k] >= low[j] - STACK_GAP_M
-                    and share_over(points[clusters[k]], points[clusters[j]])
-                    >= STACK_OVER_SHARE for j in np.flatnonzero(touching[k])):
+            if reasons[k] is not None or standing[k]:
+                continue
+            below = [j for j in np.flatnonzero(touching[k]) if standing[j]
+                     and reasons[j] is None and low[k] >= low[j] - STACK_GAP_M]
+            if any(share_over(points[clusters[k]], points[clusters[j]]) >= STACK_OVER_SHARE
+                   for j in below):
                 standing[k] = changed = True
                 flags[k].append("stacked")
+            behind[k] = bool(below) and not standing[k]
     for k in range(n):
         if reasons[k] is None and not standing[k]:
-            if at_border[k]:
+            if at_border[k] and not behind[k]:
                 reasons[k] = "held_from_border"
             else:
                 flags[k].append("contact_hidden")

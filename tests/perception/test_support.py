@@ -140,3 +140,18 @@ def test_an_object_behind_another_with_its_base_hidden_is_not_stacked_on_it():
     reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
                                        np.vstack([front, on_top]), touching, [False] * 2, None)
     assert flags[1] == ["stacked"]
+
+
+def test_an_object_behind_another_at_the_image_border_is_kept():
+    # Cut by the border and not resting on the box in front, but beside it: the box may hide
+    # its base, so it is an object whose contact is hidden, not an arm reaching in.
+    front = _slab(-0.05, -0.06, 0.1, 0.04, 0.0, 0.05)
+    behind = _slab(-0.05, 0.0, 0.1, 0.05, 0.04, 0.12, seed=1)
+    touching = np.ones((2, 2), bool) & ~np.eye(2, dtype=bool)
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, behind]), touching, [False, True], None)
+    assert reasons == [None, None] and flags[1] == ["contact_hidden"]
+    alone = np.zeros((2, 2), bool)  # nothing in front: rising in from the border, an arm
+    reasons, _ = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                   np.vstack([front, behind]), alone, [False, True], None)
+    assert reasons == [None, "held_from_border"]

@@ -29,13 +29,6 @@ REGION_MIN_EDGES = 3  # and at least this many of them are
 REGION_MIN_POINTS = 40
 
 
-def _joined_labels(n: int, pairs: np.ndarray) -> np.ndarray:
-    """(n,) labels 0..L-1 of the groups the (P, 2) pairs join."""
-    if len(pairs) == 0:
-        return np.arange(n)
-    return graph_components(pairs, n)
-
-
 def _pair_counts(a: np.ndarray, b: np.ndarray, n: int, weight: np.ndarray):
     """Unique (lo, hi) region pairs of the edges with a != b, their edge counts and the
     counts of the edges with weight True."""
@@ -62,7 +55,7 @@ def join_regions(regions: np.ndarray, edges: np.ndarray, kept: np.ndarray) -> np
     pairs, total, kept_count = _pair_counts(a, b, n, kept)
     large = (sizes[pairs[:, 0]] >= REGION_MIN_POINTS) & (sizes[pairs[:, 1]] >= REGION_MIN_POINTS)
     join = large & (kept_count >= REGION_MIN_EDGES) & (kept_count >= REGION_KEEP_SHARE * total)
-    group = _joined_labels(n, pairs[join])
+    group = graph_components(pairs[join], n)  # no pair: every region its own group
     small = sizes < REGION_MIN_POINTS
     for _ in range(4):  # slivers next to slivers reach a large region in a few passes
         ga, gb = group[pairs[:, 0]], group[pairs[:, 1]]

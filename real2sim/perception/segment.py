@@ -144,15 +144,19 @@ def estimate_normals(points_table: np.ndarray, camera_table: np.ndarray) -> np.n
     return normals
 
 
-def colour_cut(points: np.ndarray, colors: np.ndarray, edges: np.ndarray,
+def colour_cut(geometric: np.ndarray, colors: np.ndarray, edges: np.ndarray,
                cfg: PerceptionConfig, colour_factor: float = 1.0) -> np.ndarray:
     """(E,) bool: the distance-and-colour budget of the module docstring is spent (the colour
-    weighing colour_factor x cfg.colour_weight)."""
-    i, j = edges[:, 0], edges[:, 1]
-    d3 = np.linalg.norm(points[i] - points[j], axis=1)
-    drgb = np.linalg.norm(colors[i] - colors[j], axis=1)
-    return d3 / cfg.cluster_distance_m + colour_factor * cfg.colour_weight * drgb / RGB_UNIT \
-        > 1.0
+    weighing colour_factor x cfg.colour_weight); geometric: (E,) 3D edge lengths over
+    cfg.cluster_distance_m."""
+    drgb = np.linalg.norm(colors[edges[:, 0]] - colors[edges[:, 1]], axis=1)
+    return geometric + colour_factor * cfg.colour_weight * drgb / RGB_UNIT > 1.0
+
+
+def edge_lengths(points: np.ndarray, edges: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """(E,) 3D lengths of the grid edges over cfg.cluster_distance_m."""
+    return np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1) \
+        / cfg.cluster_distance_m
 
 
 def classify_edges(points: np.ndarray, colors: np.ndarray, normals: np.ndarray,
@@ -161,7 +165,7 @@ def classify_edges(points: np.ndarray, colors: np.ndarray, normals: np.ndarray,
     i, j = edges[:, 0], edges[:, 1]
     delta = points[i] - points[j]
     geometric = np.linalg.norm(delta, axis=1) / cfg.cluster_distance_m
-    spent = colour_cut(points, colors, edges, cfg)
+    spent = colour_cut(geometric, colors, edges, cfg)
     cos_break = np.cos(np.deg2rad(cfg.normal_break_deg))
     cos_angle = np.einsum("ij,ij->i", normals[i], normals[j])
     concave = np.einsum("ij,ij->i", normals[i] - normals[j], delta) < 0
@@ -333,7 +337,8 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     off_crease = ~crease[edges[:, 0]] & ~crease[edges[:, 1]]
     parts = graph_components(edges[keep & off_crease], len(pts))
     if cfg.split_leaks and edge_keep is None:  # learned cues have no colour test
-        strict = keep & ~colour_cut(pts, cols, edges, cfg, STRICT_COLOUR_FACTOR)
+        strict = keep & ~colour_cut(edge_lengths(pts, edges, cfg), cols, edges, cfg,
+                                    STRICT_COLOUR_FACTOR)
         groups = join_regions(graph_components(edges[strict & off_crease], len(pts)),
                               edges[off_crease], keep[off_crease])
         parts = split_leaks(parts, groups, edges[off_crease], keep[off_crease],

@@ -87,10 +87,16 @@ def support_outline(points_table: np.ndarray, on_support: np.ndarray) -> ConvexH
         return None
 
 
-def inside_outline(xy: np.ndarray, hull: ConvexHull | None, margin: float) -> bool:
+def inside_hull(xy: np.ndarray, hull: ConvexHull | None, margin: float = 0.0) -> np.ndarray:
+    """(N,) bool: the points xy (N, 2) lie inside the 2D hull grown by margin (all inside
+    when there is no hull)."""
     if hull is None:
-        return True
-    return bool(np.all(hull.equations[:, :2] @ xy + hull.equations[:, 2] <= margin))
+        return np.ones(len(xy), bool)
+    return np.all(xy @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin, axis=1)
+
+
+def inside_outline(xy: np.ndarray, hull: ConvexHull | None, margin: float) -> bool:
+    return bool(inside_hull(np.reshape(xy, (1, 2)), hull, margin)[0])
 
 
 def footprint_fill(points_table: np.ndarray) -> tuple[float, float, float]:
@@ -127,7 +133,7 @@ def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
     height = float(np.percentile(points_table[:, 2], 98))
     if longest < CONTAINER_MIN_M or height < WALL_MIN_HEIGHT_M:
         return None
-    if fill < RING_FILL or thinnest < WALL_MAX_THICK_M:
+    if fill < RING_FILL or _wall_strip(longest, thinnest, height):
         return "container_wall"
     # A bin whose floor segmented with its walls: the walls above the floor are the ring.
     above = points_table[points_table[:, 2] > FLOOR_MAX_HEIGHT_M]
@@ -146,24 +152,13 @@ def is_raised_wall_piece(points_table: np.ndarray) -> bool:
     if len(points_table) < 10:
         return False
     _, longest, thinnest = footprint_fill(points_table)
-    height = float(np.percentile(points_table[:, 2], 98))
+    return _wall_strip(longest, thinnest, float(np.percentile(points_table[:, 2], 98)))
+
+
+def _wall_strip(longest: float, thinnest: float, height: float) -> bool:
+    """A footprint this long and thin, this high: an upright wall piece (module docstring)."""
     return longest >= CONTAINER_MIN_M and thinnest < WALL_MAX_THICK_M \
         and height >= WALL_MIN_HEIGHT_M
-
-
-def share_over(upper: np.ndarray, lower: np.ndarray) -> float:
-    """Share of the points `upper` (N, 3) whose xy lie inside the xy convex hull of `lower`
-    (M, 3): an object resting on another lies over it; one standing behind it, its base
-    hidden by it, does not."""
-    from scipy.spatial import Delaunay
-    hull = _hull_xy(lower)
-    if hull is None:
-        return 1.0
-    try:
-        inside = Delaunay(hull.points[hull.vertices]).find_simplex(upper[:, :2]) >= 0
-    except QhullError:
-        return 1.0
-    return float(inside.mean())
 
 
 def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: np.ndarray,
@@ -190,10 +185,17 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
                 and is_raised_wall_piece(points[c]):
             reasons[k] = "container_wall"
             walls.append(k)
+    hulls: dict[int, ConvexHull | None] = {}
+
+    def hull_of(k: int) -> ConvexHull | None:  # each cluster's xy hull, built once
+        if k not in hulls:
+            hulls[k] = _hull_xy(points[clusters[k]])
+        return hulls[k]
+
     for k, c in enumerate(clusters):
         if reasons[k] is None and is_container_floor(points[c]) and any(
-                inside_outline(np.median(points[c, :2], axis=0), _hull_xy(points[clusters[w]]),
-                               0.0) for w in walls):
+                inside_outline(np.median(points[c, :2], axis=0), hull_of(w), 0.0)
+                for w in walls):
             reasons[k] = "container_floor"
     standing = [reasons[k] is None and low[k] <= CONTACT_M for k in range(n)]
     behind = [False] * n  # beside a standing object that hides its base: not an arm
@@ -205,7 +207,9 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
                 continue
             below = [j for j in np.flatnonzero(touching[k]) if standing[j]
                      and reasons[j] is None and low[k] >= low[j] - STACK_GAP_M]
-            if any(share_over(points[clusters[k]], points[clusters[j]]) >= STACK_OVER_SHARE
+            # over the lower one's xy hull: resting on it; beside it, its base hidden by it,
+            # it stands behind
+            if any(inside_hull(points[clusters[k], :2], hull_of(j)).mean() >= STACK_OVER_SHARE
                    for j in below):
                 standing[k] = changed = True
                 flags[k].append("stacked")

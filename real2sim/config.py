@@ -52,6 +52,9 @@ class PerceptionConfig:
     # trades precision for recall (0.83/0.71 -> 0.78/0.75; stacks 0.83/0.71 -> 0.78/0.80,
     # bins split their floor into false objects), docs/results.md "Session 7"
     split_leaks: bool = False
+    # segment what lies on a bin's floor with the floor as its support
+    # (perception/container_floor.py), instead of losing it in the excluded bin cluster
+    container_floor_objects: bool = True
 
 
 @dataclass(frozen=True)

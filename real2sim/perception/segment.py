@@ -52,6 +52,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
 from real2sim.native import load_open3d
+from real2sim.perception.container_floor import is_wide_floor, objects_on_floor
 from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
@@ -349,6 +350,40 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges
 
 
+def _labels_of(comps: list[np.ndarray], n: int) -> np.ndarray:
+    """(n,) component index of each point, -1 where none."""
+    labels_of = np.full(n, -1, np.int64)
+    for k, members in enumerate(comps):
+        labels_of[members] = k
+    return labels_of
+
+
+def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[str]],
+                       touch: np.ndarray, pts: np.ndarray, cols: np.ndarray,
+                       normals: np.ndarray, edges: np.ndarray, cfg: PerceptionConfig):
+    """The objects lying on each container's floor (perception/container_floor.py) taken
+    out of its cluster as objects of their own (flag "on_container_floor"); a cluster that
+    touches a container wall and holds a wide floor is that floor (reason
+    "container_floor"). Returns the new comps, reasons and flags."""
+    walls = [k for k, r in enumerate(reasons) if r == "container_wall"]
+    out = list(zip(comps, reasons, flags))
+    for k, (members, reason, _) in enumerate(zip(comps, reasons, flags)):
+        floor_like = reason is None and touch[k, walls].any() and is_wide_floor(
+            pts[members], normals[members])
+        if reason not in ("container_wall", "container_floor") and not floor_like:
+            continue
+        inside = np.zeros(len(pts), bool)
+        inside[members] = True
+        own = edges[inside[edges[:, 0]] & inside[edges[:, 1]]]
+        keep, _ = classify_edges(pts, cols, normals, own, cfg)
+        found = objects_on_floor(members, pts, normals, own, keep, cfg,
+                                 lambda p: is_object_sized(p, cfg), reason == "container_wall")
+        rest = np.setdiff1d(members, np.concatenate(found)) if found else members
+        out[k] = (rest, "container_floor" if floor_like else reason, [])
+        out += [(part, None, ["on_container_floor"]) for part in found]
+    return [c for c, _, _ in out], [r for _, r, _ in out], [f for _, _, f in out]
+
+
 def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarray,
                   edges: np.ndarray, gap_m: float) -> np.ndarray:
     """(C, C) bool: components joined by a grid edge shorter than gap_m in 3D."""
@@ -399,14 +434,16 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
                 pixels[members], float(z.mean()), support_height, shape):
             continue
         comps.append(members)
-    labels_of = np.full(len(pts), -1, np.int64)
-    for k, members in enumerate(comps):
-        labels_of[members] = k
+    labels_of = _labels_of(comps, len(pts))
     at_border = [reaches_in_from_border(pixels[c], pts[c, 2], shape, cfg.border_margin_px)
                  for c in comps]
     touch = _touch_matrix(comps, labels_of, pts, edges, STACK_GAP_M)
     reasons, flags = classify_clusters(comps, pts, touch, at_border,
                                        support_outline(points_table, on_support))
+    if cfg.container_floor_objects:
+        comps, reasons, flags = take_floor_objects(comps, reasons, flags, touch, pts, cols,
+                                                   normals, edges, cfg)
+        touch = _touch_matrix(comps, _labels_of(comps, len(pts)), pts, edges, STACK_GAP_M)
     comps = hand_band_to_stacked(comps, flags, touch, pts)
     comps, reasons, flags, touch = merge_hollow_insides(comps, reasons, flags, touch, pts,
                                                         cols)

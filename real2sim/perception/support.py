@@ -26,6 +26,9 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
     were it over it);
   * otherwise an object whose contact is hidden (e.g. a tall box seen straight down), flag
     "contact_hidden".
+Then what lies on a container's floor is segmented with the floor as its support and taken
+out of the container's cluster as objects, flag "on_container_floor"; like "stacked" ones
+they stand on their own lowest points (perception/container_floor.py).
 Background clusters that hold objects up (container walls and floors, and excluded clusters
 that an object touches) become StaticParts: convex parts of the observed surface thickened
 STATIC_THICKNESS_M behind it (away from the camera), upright faces extended down to z = 0.
@@ -329,9 +332,10 @@ def make_static_parts(groups: list[tuple[str, np.ndarray, np.ndarray]]) -> list[
 def stand_on_base(table: TablePlane, points_table: np.ndarray, flags: list[str]
                   ) -> tuple[float, TablePlane, np.ndarray]:
     """(base_z, the support plane raised to base_z, the points in that raised frame) for an
-    object: base_z = its lowest points (LOW_PERCENTILE) when it is "stacked", else 0, so the
+    object: base_z = its lowest points (LOW_PERCENTILE) when it is "stacked" or lies on a container's
+    floor ("on_container_floor"), else 0, so the
     box fitter and completion, which extend objects down to z = 0, stop at what it rests on."""
-    if "stacked" not in flags:
+    if "stacked" not in flags and "on_container_floor" not in flags:
         return 0.0, table, points_table
     base_z = float(np.percentile(points_table[:, 2], LOW_PERCENTILE))
     shift = np.eye(4)

@@ -1,4 +1,6 @@
 """What stands on the support (perception/support.py): bins, grippers, stacks, thin objects."""
+import dataclasses
+
 import numpy as np
 
 from perception_scenes import Box, Scene, render_scene
@@ -155,3 +157,28 @@ def test_an_object_behind_another_at_the_image_border_is_kept():
     reasons, _ = classify_clusters([np.arange(300), np.arange(300, 600)],
                                    np.vstack([front, behind]), alone, [False, True], None)
     assert reasons == [None, "held_from_border"]
+
+
+def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():
+    # A phone lying on a bin's floor joins the floor and walls (its colour alone never cuts
+    # a short grid edge), and that cluster is background: segmented above the floor it is
+    # an object resting on the floor; the walls and the floor stay background.
+    floor = Box((0.0, 0.0), (0.30, 0.22, 0.012), 0.0, GREY)
+    phone = Box((0.02, -0.01), (0.12, 0.06, 0.01), 20.0, (0.9, 0.45, 0.1), base_z=0.012)
+    scene = Scene(shapes=bin_walls(0.15, 0.11, 0.07) + [floor, phone], size=(320, 240),
+                  focal_px=280)
+    result, gt = perceive(scene)
+    assert len(result.objects) == 1
+    found = result.objects[0]
+    assert "on_container_floor" in found.flags
+    mask = np.zeros(gt.size, bool)
+    mask[found.pixel_indices] = True
+    phone_mask = gt.reshape(-1) == 6
+    assert (mask & phone_mask).sum() / (mask | phone_mask).sum() > 0.7
+    assert abs(found.box.center[2] - found.box.extents[2] / 2 - 0.012) < 0.004  # on the floor
+    assert {e.reason for e in result.excluded} <= {"container_wall", "container_floor"}
+    result_off = perceive_geometric(render_scene(scene, noise_m=0.001)[0],
+                                    dataclasses.replace(CFG, container_floor_objects=False),
+                                    complete=False)
+    # without it the phone was lost: the floor and the phone came out as one 30 cm body
+    assert [round(float(o.box.extents.max()), 1) for o in result_off.objects] == [0.3]

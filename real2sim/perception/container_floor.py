@@ -1,0 +1,108 @@
+"""Objects lying on a container's floor: found with the floor as their support.
+
+A bin's floor is one surface with its walls, and an object lying on it joins that cluster
+wherever its edge passes the colour-and-distance test (a flat phone on a dark floor: the
+colour alone never spends the budget), so the whole cluster is excluded as background and
+the object is lost (held-out bins: 17 of 47 missed objects lay inside a container
+cluster). Here the floor is the support, as the table is for the rest of the scene: the
+container cluster's points more than FLOOR_CLEAR_M above its floor level are split into
+components by the ordinary edge test (perception/segment.py), and a component becomes an
+object when it is object-sized, rests on the floor (its lowest points within CONTACT_M of
+it), and is no wall (under WALL_SHARE of it near the outline of a cluster that holds the
+walls, and no thin upright strip); it takes back its lower sides (the floor band's points inside its xy
+footprint), so it stands on the floor. A cluster classified as an object that touches a container wall and has a
+wide floor level (is_wide_floor) is such a floor with what lies on it: the same split
+applies, and what remains of it is the container's floor.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from real2sim.config import PerceptionConfig
+from real2sim.perception.creases import graph_components
+from real2sim.perception.support import (CONTACT_M, CONTAINER_MIN_M, FLOOR_MAX_HEIGHT_M,
+                                         LOW_PERCENTILE, UPRIGHT_NZ, footprint_fill,
+                                         inside_hull, _wall_strip)
+
+FLOOR_CLEAR_M = 0.004  # points this far above the floor level are not floor (noise ~1-2 mm)
+FLOOR_MIN_POINTS = 200  # up-facing low points that make a floor level
+FLOOR_BIN_M = 0.004  # height bands in which the floor level is sought
+WALL_BAND_M = 0.03  # points this close to the container's xy outline are wall points
+WALL_SHARE = 0.5  # a component with this share of wall points is a piece of wall
+
+
+def floor_level(points: np.ndarray, normals: np.ndarray) -> float | None:
+    """Height of the container's floor: the lowest FLOOR_BIN_M band of up-facing points below
+    FLOOR_MAX_HEIGHT_M that holds FLOOR_MIN_POINTS of them (the lowest, so the top of a wide
+    object lying on the floor is not taken for it), their median there; None when too few
+    points face up (a ring of walls seen alone)."""
+    up = (np.abs(normals[:, 2]) >= UPRIGHT_NZ) & (points[:, 2] < FLOOR_MAX_HEIGHT_M)
+    z = points[up, 2]
+    if len(z) < FLOOR_MIN_POINTS:
+        return None
+    counts, starts = np.histogram(z, bins=np.arange(z.min(), z.max() + 2 * FLOOR_BIN_M,
+                                                    FLOOR_BIN_M))
+    first = int(np.argmax(counts >= FLOOR_MIN_POINTS)) if (counts >= FLOOR_MIN_POINTS).any() \
+        else int(np.argmax(counts))
+    band = np.abs(z - (starts[first] + FLOOR_BIN_M / 2)) <= FLOOR_BIN_M
+    return float(np.median(z[band]))
+
+
+def is_wide_floor(points: np.ndarray, normals: np.ndarray) -> bool:
+    """A floor level whose points span more than CONTAINER_MIN_M: a bin's floor, whatever
+    lies on it (the whole cluster need not be flat)."""
+    level = floor_level(points, normals)
+    if level is None:
+        return False
+    flat = points[np.abs(points[:, 2] - level) <= FLOOR_CLEAR_M, :2]
+    return len(flat) >= FLOOR_MIN_POINTS and float(np.max(np.ptp(flat, axis=0))) > CONTAINER_MIN_M
+
+
+def _outline_distance(xy: np.ndarray, hull: ConvexHull) -> np.ndarray:
+    """(N,) distance of points inside a 2D hull to its boundary (0 outside)."""
+    inside_depth = -(xy @ hull.equations[:, :2].T + hull.equations[:, 2])  # (N, facets)
+    return np.maximum(inside_depth.min(axis=1), 0.0)
+
+
+def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
+                     edges: np.ndarray, keep: np.ndarray, cfg: PerceptionConfig,
+                     is_object_sized, with_walls: bool) -> list[np.ndarray]:
+    """Index arrays (into pts) of the objects lying on one container cluster's floor.
+
+    members: the cluster's indices into pts (N, 3, table frame); edges (E, 2) the grid
+    edges of pts and keep (E,) their edge test; is_object_sized: callable(points) -> bool;
+    with_walls: the cluster holds the container's walls (a floor-only cluster's outline is
+    the floor's, and what lies near it is no wall)."""
+    floor = floor_level(pts[members], normals[members])
+    if floor is None:
+        return []
+    try:
+        hull = ConvexHull(pts[members, :2])
+    except QhullError:
+        return []
+    inside = np.zeros(len(pts), bool)
+    inside[members[pts[members, 2] > floor + FLOOR_CLEAR_M]] = True
+    sub = keep & inside[edges[:, 0]] & inside[edges[:, 1]]
+    labels = graph_components(edges[sub], len(pts))
+    found = []
+    for label in np.unique(labels[inside]):
+        part = np.flatnonzero((labels == label) & inside)
+        p = pts[part]
+        if not is_object_sized(p) or \
+                np.percentile(p[:, 2], LOW_PERCENTILE) > floor + CONTACT_M:
+            continue
+        near_wall = (_outline_distance(p[:, :2], hull) < WALL_BAND_M).mean() \
+            if with_walls else 0.0
+        _, longest, thinnest = footprint_fill(p)
+        if near_wall >= WALL_SHARE or _wall_strip(longest, thinnest,
+                                                  float(np.percentile(p[:, 2], 98))):
+            continue
+        try:
+            footprint = ConvexHull(p[:, :2])
+        except QhullError:
+            continue
+        # its lower sides, in the floor band, lie inside its footprint (floor points do not)
+        band = members[~inside[members]]
+        found.append(np.union1d(part, band[inside_hull(pts[band, :2], footprint)]))
+    return found

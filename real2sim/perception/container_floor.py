@@ -30,6 +30,7 @@ FLOOR_MIN_POINTS = 200  # up-facing low points that make a floor level
 FLOOR_BIN_M = 0.004  # height bands in which the floor level is sought
 WALL_BAND_M = 0.03  # points this close to the container's xy outline are wall points
 WALL_SHARE = 0.5  # a component with this share of wall points is a piece of wall
+AROUND_M = 0.01  # sideways container points this close to a found object are its edge
 
 
 def floor_level(points: np.ndarray, normals: np.ndarray) -> float | None:
@@ -106,3 +107,20 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
         band = members[~inside[members]]
         found.append(np.union1d(part, band[inside_hull(pts[band, :2], footprint)]))
     return found
+
+
+def clear_around(rest: np.ndarray, found: list[np.ndarray], pts: np.ndarray,
+                 normals: np.ndarray) -> np.ndarray:
+    """The container points left to become static geometry: without the sideways-facing ones
+    within AROUND_M of a found object's footprint (the object's own bled edge pixels: as
+    static walls extended down to the table they would stand inside the object's base);
+    the floor around it (facing up) stays."""
+    drop = np.zeros(len(rest), bool)
+    sideways = np.abs(normals[rest, 2]) < UPRIGHT_NZ
+    for part in found:
+        try:
+            footprint = ConvexHull(pts[part, :2])
+        except QhullError:
+            continue
+        drop |= sideways & inside_hull(pts[rest, :2], footprint, AROUND_M)
+    return rest[~drop]

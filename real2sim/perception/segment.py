@@ -52,7 +52,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
 from real2sim.native import load_open3d
-from real2sim.perception.container_floor import is_wide_floor, objects_on_floor
+from real2sim.perception.container_floor import clear_around, is_wide_floor, objects_on_floor
 from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
@@ -378,7 +378,8 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
         keep, _ = classify_edges(pts, cols, normals, own, cfg)
         found = objects_on_floor(members, pts, normals, own, keep, cfg,
                                  lambda p: is_object_sized(p, cfg), reason == "container_wall")
-        rest = np.setdiff1d(members, np.concatenate(found)) if found else members
+        rest = clear_around(np.setdiff1d(members, np.concatenate(found)), found, pts, normals) \
+            if found else members
         out[k] = (rest, "container_floor" if floor_like else reason, [])
         out += [(part, None, ["on_container_floor"]) for part in found]
     return [c for c, _, _ in out], [r for _, r, _ in out], [f for _, _, f in out]

@@ -52,7 +52,7 @@ def _gt_kinds(data: Path) -> dict[str, dict[str, str]]:
 
 
 def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
-                  layouts: list[str] | None = None) -> list[dict]:
+                  layouts: list[str] | None = None, eval_out: Path | None = None) -> list[dict]:
     from real2sim.eval.runner import evaluate_dataset
     from real2sim.pipeline import build_scene_from_frame
 
@@ -68,7 +68,7 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
         return result
 
     result = evaluate_dataset(data, [cfg.backend], cfg=cfg, limit=limit, build_fn=build_fn,
-                              layouts=layouts)
+                              layouts=layouts, out_json=eval_out)
     records = result["backends"][cfg.backend]["scenes"]
     kinds = _gt_kinds(data)
     rows, b = [], 0
@@ -153,6 +153,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "build" / "stability.json")
     parser.add_argument("--no-real", action="store_true")
     parser.add_argument("--backend", default=None, help="default: the config's backend")
+    parser.add_argument("--eval-out", type=Path, default=None,
+                        help="also write the `real2sim eval` JSON of the same builds here")
     parser.add_argument("--layout", action="append", default=None,
                         help="only the scenes of this layout (repeatable; default all)")
     args = parser.parse_args()
@@ -165,7 +167,7 @@ def main() -> None:
     cfg = dataclasses.replace(cfg, backend=backend)
     start = time.perf_counter()
     real = args.real or _shared_real()
-    rows = run_synthetic(args.data, cfg, args.limit, args.out, args.layout)
+    rows = run_synthetic(args.data, cfg, args.limit, args.out, args.layout, args.eval_out)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1, default=str))  # kept if the real part fails
     if not args.no_real:

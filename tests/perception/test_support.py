@@ -5,6 +5,7 @@ import numpy as np
 
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
+from real2sim.perception.container_floor import floor_level, is_wide_floor
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import classify_clusters, footprint_fill, static_hulls
 
@@ -182,3 +183,16 @@ def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():
                                     complete=False)
     # without it the phone was lost: the floor and the phone came out as one 30 cm body
     assert [round(float(o.box.extents.max()), 1) for o in result_off.objects] == [0.3]
+
+
+def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():
+    # A book lying in a bin shows more up-facing points than the floor around it: the floor
+    # is still the lowest band, so the book stands on it instead of being taken for it.
+    rng = np.random.default_rng(0)
+    floor = np.column_stack([rng.uniform(-0.15, 0.15, (400, 2)), rng.normal(0.003, 0.0005, 400)])
+    book = np.column_stack([rng.uniform(-0.08, 0.08, (1500, 2)), rng.normal(0.015, 0.0005, 1500)])
+    points = np.vstack([floor, book])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    assert abs(floor_level(points, normals) - 0.003) < 0.001
+    assert is_wide_floor(points, normals)
+    assert floor_level(points[:, [0, 2, 1]], normals[:, [0, 2, 1]]) is None  # nothing faces up

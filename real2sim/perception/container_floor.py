@@ -5,31 +5,34 @@ wherever its edge passes the colour-and-distance test (a flat phone on a dark fl
 colour alone never spends the budget), so the whole cluster is excluded as background and
 the object is lost (held-out bins: 17 of 47 missed objects lay inside a container
 cluster). Here the floor is the support, as the table is for the rest of the scene: the
-container cluster's points more than FLOOR_CLEAR_M above its floor level are split into
+container cluster's points more than floor_clearance above its floor level are split into
 components by the ordinary edge test (perception/segment.py), and a component becomes an
 object when it is object-sized, rests on the floor (its lowest points within CONTACT_M of
 it), and is no wall (under WALL_SHARE of it near the outline of a cluster that holds the
-walls, and no thin upright strip); it takes back its lower sides (the floor band's points inside its xy
-footprint), so it stands on the floor. A cluster classified as an object that touches a container wall and has a
+walls, and no thin upright strip, no ring or wall by support.container_kind); it takes back its lower sides (the floor band's points within SIDES_M of
+its points in xy), so it stands on the floor. A cluster classified as an object that touches a container wall and has a
 wide floor level (is_wide_floor) is such a floor with what lies on it: the same split
 applies, and what remains of it is the container's floor.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.creases import graph_components
 from real2sim.perception.support import (CONTACT_M, CONTAINER_MIN_M, FLOOR_MAX_HEIGHT_M,
+                                         container_kind,
                                          LOW_PERCENTILE, UPRIGHT_NZ, footprint_fill,
                                          inside_hull, _wall_strip)
 
 FLOOR_CLEAR_M = 0.004  # points this far above the floor level are not floor (noise ~1-2 mm)
 FLOOR_MIN_POINTS = 200  # up-facing low points that make a floor level
 FLOOR_BIN_M = 0.004  # height bands in which the floor level is sought
+FLOOR_NOISE_SIGMAS = 4.0  # the floor's depth noise, in robust sigmas, is floor too
 WALL_BAND_M = 0.03  # points this close to the container's xy outline are wall points
 WALL_SHARE = 0.5  # a component with this share of wall points is a piece of wall
+SIDES_M = 0.003  # floor-band points this close (xy) to a found object's points are its sides
 AROUND_M = 0.01  # sideways container points this close to a found object are its edge
 
 
@@ -48,6 +51,15 @@ def floor_level(points: np.ndarray, normals: np.ndarray) -> float | None:
         else int(np.argmax(counts))
     band = np.abs(z - (starts[first] + FLOOR_BIN_M / 2)) <= FLOOR_BIN_M
     return float(np.median(z[band]))
+
+
+def floor_clearance(points: np.ndarray, normals: np.ndarray, level: float) -> float:
+    """Height above the floor level beyond which a point is not floor: FLOOR_NOISE_SIGMAS
+    robust sigmas of the up-facing points around the level (depth noise grows with
+    distance), at least FLOOR_CLEAR_M."""
+    up = (np.abs(normals[:, 2]) >= UPRIGHT_NZ) & (np.abs(points[:, 2] - level) <= 2 * FLOOR_BIN_M)
+    sigma = 1.4826 * float(np.median(np.abs(points[up, 2] - level))) if up.any() else 0.0
+    return max(FLOOR_CLEAR_M, FLOOR_NOISE_SIGMAS * sigma)
 
 
 def is_wide_floor(points: np.ndarray, normals: np.ndarray) -> bool:
@@ -78,20 +90,22 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
     floor = floor_level(pts[members], normals[members])
     if floor is None:
         return []
+    clear = floor_clearance(pts[members], normals[members], floor)
     try:
         hull = ConvexHull(pts[members, :2])
     except QhullError:
         return []
     inside = np.zeros(len(pts), bool)
-    inside[members[pts[members, 2] > floor + FLOOR_CLEAR_M]] = True
+    inside[members[pts[members, 2] > floor + clear]] = True
     sub = keep & inside[edges[:, 0]] & inside[edges[:, 1]]
     labels = graph_components(edges[sub], len(pts))
     found = []
     for label in np.unique(labels[inside]):
         part = np.flatnonzero((labels == label) & inside)
         p = pts[part]
-        if not is_object_sized(p) or \
-                np.percentile(p[:, 2], LOW_PERCENTILE) > floor + CONTACT_M:
+        low = float(np.percentile(p[:, 2], LOW_PERCENTILE))
+        if not is_object_sized(p) or low > floor + CONTACT_M or \
+                container_kind(p, low) is not None:  # the walls, were the floor the table's level
             continue
         near_wall = (_outline_distance(p[:, :2], hull) < WALL_BAND_M).mean() \
             if with_walls else 0.0
@@ -99,13 +113,10 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
         if near_wall >= WALL_SHARE or _wall_strip(longest, thinnest,
                                                   float(np.percentile(p[:, 2], 98))):
             continue
-        try:
-            footprint = ConvexHull(p[:, :2])
-        except QhullError:
-            continue
-        # its lower sides, in the floor band, lie inside its footprint (floor points do not)
+        # its lower sides, in the floor band, lie right below its points (the floor does not)
         band = members[~inside[members]]
-        found.append(np.union1d(part, band[inside_hull(pts[band, :2], footprint)]))
+        gap, _ = cKDTree(p[:, :2]).query(pts[band, :2], distance_upper_bound=SIDES_M)
+        found.append(np.union1d(part, band[np.isfinite(gap)]))
     return found
 
 

@@ -320,8 +320,10 @@ class Segmentation:
 
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
-                     edge_keep=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(labels (N,), normals (N, 3), grid edges (E, 2)) of the points above the table.
+                     edge_keep=None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
+    points above the table.
     edge_keep: optional further cue (model/segment_learned.LearnedEdgeCue):
     callable(pts, cols, normals, edges, geometric keep (E,), colour-only cut (E,),
     cluster_distance_m) -> (keep (E,) bool, use_creases); it replaces or amends the
@@ -347,7 +349,8 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     parts = attach_crease_points(parts, crease, normals, edges[keep])
     labels = merge_grounded_parts(parts, pts, edges[keep])
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
-    return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges
+    return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges, \
+        keep
 
 
 def _labels_of(comps: list[np.ndarray], n: int) -> np.ndarray:
@@ -359,8 +362,8 @@ def _labels_of(comps: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[str]],
-                       touch: np.ndarray, pts: np.ndarray, cols: np.ndarray,
-                       normals: np.ndarray, edges: np.ndarray, cfg: PerceptionConfig):
+                       touch: np.ndarray, pts: np.ndarray, normals: np.ndarray,
+                       edges: np.ndarray, keep: np.ndarray, cfg: PerceptionConfig):
     """The objects lying on each container's floor (perception/container_floor.py) taken
     out of its cluster as objects of their own (flag "on_container_floor"); a cluster that
     touches a container wall and holds a wide floor is that floor (reason
@@ -374,9 +377,8 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
             continue
         inside = np.zeros(len(pts), bool)
         inside[members] = True
-        own = edges[inside[edges[:, 0]] & inside[edges[:, 1]]]
-        keep, _ = classify_edges(pts, cols, normals, own, cfg)
-        found = objects_on_floor(members, pts, normals, own, keep, cfg,
+        own = inside[edges[:, 0]] & inside[edges[:, 1]]
+        found = objects_on_floor(members, pts, normals, edges[own], keep[own], cfg,
                                  lambda p: is_object_sized(p, cfg), reason == "container_wall")
         rest = clear_around(np.setdiff1d(members, np.concatenate(found)), found, pts, normals) \
             if found else members
@@ -410,7 +412,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     if len(selected) == 0:
         return Segmentation([])
     pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
-    labels, normals, edges = component_labels(pts, cols, pixels, table.table_from_cam[:3, 3],
+    labels, normals, edges, keep = component_labels(pts, cols, pixels, table.table_from_cam[:3, 3],
                                               shape, cfg, edge_keep)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
@@ -442,8 +444,8 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     reasons, flags = classify_clusters(comps, pts, touch, at_border,
                                        support_outline(points_table, on_support))
     if cfg.container_floor_objects:
-        comps, reasons, flags = take_floor_objects(comps, reasons, flags, touch, pts, cols,
-                                                   normals, edges, cfg)
+        comps, reasons, flags = take_floor_objects(comps, reasons, flags, touch, pts, normals,
+                                                   edges, keep, cfg)
         touch = _touch_matrix(comps, _labels_of(comps, len(pts)), pts, edges, STACK_GAP_M)
     comps = hand_band_to_stacked(comps, flags, touch, pts)
     comps, reasons, flags, touch = merge_hollow_insides(comps, reasons, flags, touch, pts,

@@ -9,10 +9,11 @@ container cluster's points more than floor_clearance above its floor level are s
 components by the ordinary edge test (perception/segment.py), and a component becomes an
 object when it is object-sized, rests on the floor (its lowest points within CONTACT_M of
 it), and is no wall (under WALL_SHARE of it near the outline of a cluster that holds the
-walls, and no thin upright strip, no ring or wall by support.container_kind); it takes back its lower sides (the floor band's points within SIDES_M of
-its points in xy), so it stands on the floor. A cluster classified as an object that touches a container wall and has a
-wide floor level (is_wide_floor) is such a floor with what lies on it: the same split
-applies, and what remains of it is the container's floor.
+walls, no thin upright strip, no ring or wall by support.container_kind); it takes back its
+lower sides (the floor band's points within SIDES_M of its points in xy), so it stands on
+the floor. A cluster classified as an object that touches a container wall and has a wide
+floor level (is_wide_floor) is such a floor with what lies on it: the same split applies,
+and what remains of it is the container's floor.
 """
 from __future__ import annotations
 
@@ -22,9 +23,8 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from real2sim.config import PerceptionConfig
 from real2sim.perception.creases import graph_components
 from real2sim.perception.support import (CONTACT_M, CONTAINER_MIN_M, FLOOR_MAX_HEIGHT_M,
-                                         container_kind,
-                                         LOW_PERCENTILE, UPRIGHT_NZ, footprint_fill,
-                                         inside_hull, _wall_strip)
+                                         LOW_PERCENTILE, UPRIGHT_NZ, container_kind,
+                                         footprint_fill, inside_hull, _wall_strip)
 
 FLOOR_CLEAR_M = 0.004  # points this far above the floor level are not floor (noise ~1-2 mm)
 FLOOR_MIN_POINTS = 200  # up-facing low points that make a floor level
@@ -72,12 +72,6 @@ def is_wide_floor(points: np.ndarray, normals: np.ndarray) -> bool:
     return len(flat) >= FLOOR_MIN_POINTS and float(np.max(np.ptp(flat, axis=0))) > CONTAINER_MIN_M
 
 
-def _outline_distance(xy: np.ndarray, hull: ConvexHull) -> np.ndarray:
-    """(N,) distance of points inside a 2D hull to its boundary (0 outside)."""
-    inside_depth = -(xy @ hull.equations[:, :2].T + hull.equations[:, 2])  # (N, facets)
-    return np.maximum(inside_depth.min(axis=1), 0.0)
-
-
 def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
                      edges: np.ndarray, keep: np.ndarray, cfg: PerceptionConfig,
                      is_object_sized, with_walls: bool) -> list[np.ndarray]:
@@ -99,6 +93,7 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
     inside[members[pts[members, 2] > floor + clear]] = True
     sub = keep & inside[edges[:, 0]] & inside[edges[:, 1]]
     labels = graph_components(edges[sub], len(pts))
+    band = members[~inside[members]]  # the floor band: floor, and objects' lower sides
     found = []
     for label in np.unique(labels[inside]):
         part = np.flatnonzero((labels == label) & inside)
@@ -107,14 +102,13 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
         if not is_object_sized(p) or low > floor + CONTACT_M or \
                 container_kind(p, low) is not None:  # the walls, were the floor the table's level
             continue
-        near_wall = (_outline_distance(p[:, :2], hull) < WALL_BAND_M).mean() \
-            if with_walls else 0.0
+        # within WALL_BAND_M of the outline: outside the outline shrunk by it
+        near_wall = (~inside_hull(p[:, :2], hull, -WALL_BAND_M)).mean() if with_walls else 0.0
         _, longest, thinnest = footprint_fill(p)
         if near_wall >= WALL_SHARE or _wall_strip(longest, thinnest,
                                                   float(np.percentile(p[:, 2], 98))):
             continue
         # its lower sides, in the floor band, lie right below its points (the floor does not)
-        band = members[~inside[members]]
         gap, _ = cKDTree(p[:, :2]).query(pts[band, :2], distance_upper_bound=SIDES_M)
         found.append(np.union1d(part, band[np.isfinite(gap)]))
     return found

@@ -412,8 +412,9 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     if len(selected) == 0:
         return Segmentation([])
     pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
-    labels, normals, edges, keep = component_labels(pts, cols, pixels, table.table_from_cam[:3, 3],
-                                              shape, cfg, edge_keep)
+    labels, normals, edges, keep = component_labels(pts, cols, pixels,
+                                                    table.table_from_cam[:3, 3], shape, cfg,
+                                                    edge_keep)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -332,9 +332,9 @@ def make_static_parts(groups: list[tuple[str, np.ndarray, np.ndarray]]) -> list[
 def stand_on_base(table: TablePlane, points_table: np.ndarray, flags: list[str]
                   ) -> tuple[float, TablePlane, np.ndarray]:
     """(base_z, the support plane raised to base_z, the points in that raised frame) for an
-    object: base_z = its lowest points (LOW_PERCENTILE) when it is "stacked" or lies on a container's
-    floor ("on_container_floor"), else 0, so the
-    box fitter and completion, which extend objects down to z = 0, stop at what it rests on."""
+    object: base_z = its lowest points (LOW_PERCENTILE) when it is "stacked" or lies on a
+    container's floor ("on_container_floor"), else 0, so the box fitter and completion,
+    which extend objects down to z = 0, stop at what it rests on."""
     if "stacked" not in flags and "on_container_floor" not in flags:
         return 0.0, table, points_table
     base_z = float(np.percentile(points_table[:, 2], LOW_PERCENTILE))

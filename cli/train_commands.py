@@ -1,4 +1,4 @@
-"""`real2sim train` and `real2sim export-checkpoint`: training from the command line.
+"""`real2sim train`, `export-checkpoint` and `export-completion`: training from the command line.
 
 Progress lines come from the records real2sim.train.loop.train reports (one dict per logged
 step); this module only formats and prints them.
@@ -74,3 +74,15 @@ def export_checkpoint(
     """Copy a training checkpoint without the optimizer state (the file model.checkpoint names)."""
     from real2sim.train.checkpoint import export_checkpoint as export
     out.print(str(export(src, dst)), highlight=False, soft_wrap=True)
+
+
+@app.command("export-completion")
+@handles_errors
+def export_completion(
+    src: Path = typer.Argument(..., help="a completion checkpoint (runs/.../best.pt)"),
+    dst: Path = typer.Argument(..., help="the .npz to write (assets/models/...)"),
+) -> None:
+    """Write a completion checkpoint's weights as the .npz that builds read without torch
+    (the file model.completion_checkpoint names)."""
+    from real2sim.model.completion_torch import export_completion_weights
+    out.print(str(export_completion_weights(src, dst)), highlight=False, soft_wrap=True)

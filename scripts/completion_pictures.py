@@ -19,7 +19,8 @@ from PIL import Image, ImageDraw
 
 from real2sim.config import BuildConfig
 from real2sim.eval.runner import frame_from_view
-from real2sim.model.completion_backend import complete_objects, load_completion_model
+from real2sim.model.completion_backend import complete_objects
+from real2sim.model.completion_torch import TorchRunner, load_completion_model
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.synth.dataset import load_dataset
 
@@ -91,7 +92,7 @@ def object_rows(data: str, checkpoint: str, n_objects: int) -> list[list[Image.I
         view = scene.views[0]
         geo = perceive_geometric(frame_from_view(view), cfg.perception)
         learned = copy.deepcopy(geo.objects)
-        complete_objects(learned, model, torch.device("cpu"), cfg.perception,
+        complete_objects(learned, TorchRunner(model, torch.device("cpu")), cfg.perception,
                          cfg.mesh)
         gt_from_table = view.world_from_cam @ np.linalg.inv(geo.table.table_from_cam)
         table_from_gt = np.linalg.inv(gt_from_table)

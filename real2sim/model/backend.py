@@ -8,7 +8,6 @@ occupancy in each given box). Objects follow the geometric backend's order and f
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -16,6 +15,8 @@ from scipy.spatial import cKDTree
 
 from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
 from real2sim.errors import ConfigError, PerceptionError
+from real2sim.model.assets import resolve_checkpoint
+from real2sim.model.completion_backend import grid_is_usable
 from real2sim.model.compose import SlotBoxes
 from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,
                                    WORKSPACE_TOP_M)
@@ -25,17 +26,8 @@ from real2sim.model.weights import load_model
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult, RGBDFrame
 
 MIN_SLOT_POINTS = 12  # sampled points a slot needs to count as an object (of N = 2048)
-MIN_SOLID_VOLUMES = 4  # a learned grid needs this many mesh.min_volume_m3 of solid to be meshed
 MAX_GRID = 64  # grid cells per box edge at most (bounds inference time)
 _MODELS: dict[tuple[str, str, int], tuple[DreamUp3D, int]] = {}
-
-
-def resolve_checkpoint(path: str) -> Path:
-    p = Path(path)
-    if not p.is_absolute():
-        repo = Path(__file__).resolve().parents[2]
-        p = (repo / p) if (repo / p).exists() else p.resolve()
-    return p
 
 
 def get_model(cfg: ModelConfig) -> tuple[DreamUp3D, torch.device]:
@@ -152,14 +144,6 @@ def perceive_dreamup3d(frame: RGBDFrame, model_cfg: ModelConfig, cfg: Perception
 
 
 LEARNED_SHAPE_FALLBACK = "learned_shape_fallback"
-
-
-def grid_is_usable(grid: OccupancyGrid, cfg: MeshConfig) -> bool:
-    """Whether the learned occupancy holds a solid worth meshing; an under-trained GRAF can
-    stay below phi_T everywhere, and the object must not be dropped for that (the caller
-    falls back to the observed-only shape and flags it)."""
-    solid_m3 = float((grid.occupancy > cfg.iso_level).sum()) * grid.voxel_size ** 3
-    return solid_m3 >= MIN_SOLID_VOLUMES * cfg.min_volume_m3
 
 
 def complete_shapes(frame: RGBDFrame, cfg: PerceptionConfig, mesh_cfg: MeshConfig, seed: int,

@@ -7,125 +7,41 @@ object's box becomes the refit box and its grid the object-GRAF occupancy on a 4
 over the refit cube, remapped so the iso level chosen on validation data (stored with the
 weights) lands on 0.5. Objects whose learned grid holds no solid keep the carving (flag
 `learned_shape_fallback`); the others are flagged `learned_completion`.
+
+The forward pass runs in NumPy (model/completion_numpy.py, no torch import) or in torch
+(model/completion_torch.py), model.completion_runtime: "auto" takes NumPy unless the net has
+the 3D carving branch or model.device = "cuda". Weights come from a .npz (`real2sim
+export-completion`, what `assets/` ships) or a training checkpoint .pt (read through torch).
 """
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
-import torch
-from scipy import ndimage
 
-from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig, config_from_dict
-from real2sim.errors import ConfigError, ModelError
-from real2sim.model.completion import (CompletionConfig, CompletionInputs, CompletionNet,
-                                       CompletionOutput, cube_boxes)
-from real2sim.model.triplane import occupancy_from_sigma
-from real2sim.model.weights import parse_checkpoint_config, read_checkpoint
+from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
+from real2sim.errors import ConfigError
+from real2sim.model.completion_config import CompletionConfig
+from real2sim.model.completion_io import LearnedShape, read_npz_weights
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             RGBDFrame, TablePlane)
 
-MIN_GRID, MAX_GRID = 48, 64  # inference grid cells per cube edge
+MIN_SOLID_VOLUMES = 4  # a learned grid needs this many mesh.min_volume_m3 of solid to be meshed
 LEARNED = "learned_completion"
 FALLBACK = "learned_shape_fallback"
-_MODELS: dict[tuple[str, str, int], CompletionNet] = {}
+RUNTIMES = ("auto", "numpy", "torch")
+_RUNNERS: dict[tuple, "CompletionRunner"] = {}
 
 
-def cube_edge(extents: np.ndarray, cfg: CompletionConfig) -> float:
-    """The canonical cube edge of a box (CompletionConfig.box_margin x largest extent)."""
-    return max(float(np.max(extents)) * cfg.box_margin, cfg.min_box_m)
+class CompletionRunner(Protocol):
+    """A loaded completion net, NumPy or torch: learned_shapes(objects, seed, voxel_m)."""
 
+    cfg: CompletionConfig
 
-def carving_in_cube(grid: OccupancyGrid, box: OrientedBox, cfg: CompletionConfig
-                    ) -> np.ndarray:
-    """(G_c^3,) float32 in [0, 1]: a box-frame grid trilinear at the voxel centres of the
-    box's cube (C order, as model.compose.make_voxel_centres), 0 outside the grid."""
-    g = cfg.carve_res
-    c = (np.arange(g) + 0.5) / g * 2 - 1
-    can = np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)  # (G_c^3, 3)
-    idx = (can * cube_edge(box.extents, cfg) / 2 - grid.origin_box) / grid.voxel_size
-    return ndimage.map_coordinates(grid.occupancy, idx.T, order=1, cval=0.0).astype(np.float32)
-
-
-def load_completion_model(path: str | Path, device: str | torch.device = "cpu"
-                          ) -> CompletionNet:
-    """CompletionNet in eval mode from a checkpoint written by train/completion_loop.py."""
-    data = read_checkpoint(path)
-
-    def parse(text: str) -> CompletionConfig:
-        values = json.loads(text)
-        if values.get("task") != "completion":
-            raise ConfigError("not a completion checkpoint (no task = completion); it is a "
-                              "DreamUp3D scene checkpoint: set model.completion_checkpoint")
-        return config_from_dict(CompletionConfig, values.get("model", {}),
-                                where="checkpoint config.model")
-
-    cfg = parse_checkpoint_config(data, path, parse)
-    model = CompletionNet(cfg)
-    try:
-        model.load_state_dict(data["state_dict"])
-    except RuntimeError as exc:
-        raise ModelError(f"{path}: weights do not match the stored config ({exc}); retrain")
-    return model.to(device).eval()
-
-
-def get_completion_model(cfg: ModelConfig) -> tuple[CompletionNet, torch.device]:
-    """Load (once per process, reloaded when the file changes) cfg.completion_checkpoint."""
-    from real2sim.model.backend import resolve_checkpoint
-    use_cuda = cfg.device == "cuda" or (cfg.device == "auto" and torch.cuda.is_available())
-    device = torch.device("cuda" if use_cuda else "cpu")
-    path = resolve_checkpoint(cfg.completion_checkpoint)
-    key = (str(path), device.type, path.stat().st_mtime_ns if path.is_file() else 0)
-    if key not in _MODELS:
-        _MODELS[key] = load_completion_model(path, device)
-    return _MODELS[key], device
-
-
-def object_inputs(objects: list[ObjectEstimate], cfg: CompletionConfig, seed: int,
-                  device: torch.device) -> CompletionInputs:
-    """A batch (B = len(objects)) of each object's N observed points (seeded sample) and
-    carving in its box's cube."""
-    rng = np.random.default_rng(seed)
-    pts, cols = [], []
-    for obj in objects:
-        pick = rng.choice(len(obj.points_table), cfg.input_points,
-                          replace=len(obj.points_table) < cfg.input_points)
-        pts.append(obj.points_table[pick])
-        cols.append(obj.colors[pick])
-
-    def tensor(a) -> torch.Tensor:
-        return torch.as_tensor(np.stack(a), dtype=torch.float32, device=device)
-
-    boxes = cube_boxes(tensor([o.box.center for o in objects]),
-                       tensor([o.box.rotation for o in objects]),
-                       tensor([o.box.extents for o in objects]), cfg)
-    carved = tensor([carving_in_cube(o.grid, o.box, cfg) for o in objects])  # (B, G_c^3)
-    return CompletionInputs(tensor(pts), tensor(cols), boxes, carved)
-
-
-def remap_iso(phi: np.ndarray, iso: float) -> np.ndarray:
-    """Piecewise-linear map of [0, 1] that sends iso to 0.5 (the mesh stage's level)."""
-    return np.where(phi <= iso, 0.5 * phi / iso, 0.5 + 0.5 * (phi - iso) / (1.0 - iso))
-
-
-def learned_grid(model: CompletionNet, out: CompletionOutput, i: int, voxel_m: float
-                 ) -> OccupancyGrid:
-    """Object-GRAF occupancy of object i on a G^3 grid (48..64) over its refit cube, box
-    frame, iso level remapped to 0.5."""
-    size = float(out.object_boxes.size[i, 0])
-    g = int(np.clip(np.ceil(size / voxel_m), MIN_GRID, MAX_GRID))
-    c = (torch.arange(g, dtype=torch.float32) + 0.5) / g * 2 - 1
-    pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(1, -1, 3)  # (1, g^3, 3)
-    with torch.no_grad():
-        sigma = model.object_graf.query(out.object_planes[i:i + 1], out.carved_object[i:i + 1],
-                                        pts.to(out.object_planes.device))  # (1, g^3)
-    phi = occupancy_from_sigma(sigma)
-    occ = remap_iso(phi.view(g, g, g).cpu().numpy(), float(model.iso_level))
-    voxel = size / g
-    return OccupancyGrid(occupancy=occ.astype(np.float32),
-                         origin_box=np.full(3, -size / 2 + voxel / 2), voxel_size=voxel)
+    def learned_shapes(self, objects: list[ObjectEstimate], seed: int, voxel_m: float
+                       ) -> list[LearnedShape]: ...
 
 
 def empty_seen_free(grid: OccupancyGrid, box: OrientedBox, table: TablePlane,
@@ -139,31 +55,67 @@ def empty_seen_free(grid: OccupancyGrid, box: OrientedBox, table: TablePlane,
                          grid.origin_box, grid.voxel_size)
 
 
-def complete_objects(objects: list[ObjectEstimate], model: CompletionNet,
-                     device: torch.device, cfg: PerceptionConfig, mesh_cfg: MeshConfig,
-                     seed: int = 0, seen: tuple[TablePlane, RGBDFrame] | None = None) -> None:
+def grid_is_usable(grid: OccupancyGrid, cfg: MeshConfig) -> bool:
+    """Whether the learned occupancy holds a solid worth meshing; an under-trained GRAF can
+    stay below phi_T everywhere, and the object must not be dropped for that (the caller
+    falls back to the carving and flags it)."""
+    solid_m3 = float((grid.occupancy > cfg.iso_level).sum()) * grid.voxel_size ** 3
+    return solid_m3 >= MIN_SOLID_VOLUMES * cfg.min_volume_m3
+
+
+def read_completion_weights(path: str | Path) -> tuple[CompletionConfig, dict, int]:
+    """(config, state dict of float32 arrays, step) of a completion net: a .npz export or a
+    training checkpoint (.pt, read through torch)."""
+    path = Path(path)
+    if path.suffix == ".npz":
+        return read_npz_weights(path)
+    from real2sim.model.completion_torch import read_torch_weights
+    return read_torch_weights(path)
+
+
+def completion_runner(cfg: ModelConfig) -> CompletionRunner:
+    """The completion net of cfg.completion_checkpoint on cfg.completion_runtime, loaded
+    once per process (again when the file changes)."""
+    from real2sim.model.assets import resolve_checkpoint
+    if cfg.completion_runtime not in RUNTIMES:
+        raise ConfigError(f"model.completion_runtime = {cfg.completion_runtime!r}; valid: "
+                          f"{', '.join(RUNTIMES)}")
+    path = resolve_checkpoint(cfg.completion_checkpoint)
+    key = (str(path), cfg.completion_runtime, cfg.device,
+           path.stat().st_mtime_ns if path.is_file() else 0)
+    if key not in _RUNNERS:
+        net_cfg, state, _ = read_completion_weights(path)
+        runtime = cfg.completion_runtime
+        if runtime == "auto":
+            runtime = "torch" if net_cfg.volume_channels > 0 or cfg.device == "cuda" else "numpy"
+        if runtime == "numpy":
+            from real2sim.model.completion_numpy import NumpyRunner
+            _RUNNERS[key] = NumpyRunner(net_cfg, state)
+        else:
+            from real2sim.model.completion_torch import TorchRunner
+            _RUNNERS[key] = TorchRunner.from_state(net_cfg, state, cfg.device, path)
+    return _RUNNERS[key]
+
+
+def complete_objects(objects: list[ObjectEstimate], runner: CompletionRunner,
+                     cfg: PerceptionConfig, mesh_cfg: MeshConfig, seed: int = 0,
+                     seen: tuple[TablePlane, RGBDFrame] | None = None) -> None:
     """Replace each object's box and grid by the learned ones, in place (module docstring).
     seen: (table, frame) to empty the voxels the camera saw through (empty_seen_free)."""
-    from real2sim.model.backend import grid_is_usable
     if not objects:
         return
-    with torch.no_grad():
-        out = model(object_inputs(objects, model.cfg, seed, device))
-    for i, obj in enumerate(objects):
-        grid = learned_grid(model, out, i, cfg.completion_voxel_m)
-        boxes = out.object_boxes
-        box = OrientedBox(center=boxes.center[i, 0].cpu().numpy().astype(float),
-                          rotation=boxes.rotation[i, 0].cpu().numpy().astype(float),
-                          extents=boxes.extents[i, 0].cpu().numpy().astype(float))
+    for obj, shape in zip(objects, runner.learned_shapes(objects, seed,
+                                                         cfg.completion_voxel_m)):
+        grid = shape.grid
         if seen is not None:
-            grid = empty_seen_free(grid, box, *seen)
+            grid = empty_seen_free(grid, shape.box, *seen)
         if not grid_is_usable(grid, mesh_cfg):
             obj.flags = sorted(set(obj.flags) | {FALLBACK})
             continue
         obj.carved = (obj.box, obj.grid)
-        obj.box = box
+        obj.box = shape.box
         obj.grid = grid
-        obj.latent = out.z_mu[i].cpu().numpy().astype(np.float32)
+        obj.latent = shape.latent.astype(np.float32)
         obj.flags = sorted(set(obj.flags) | {LEARNED})
 
 
@@ -174,9 +126,9 @@ def complete_perception(result: PerceptionResult, model_cfg: ModelConfig,
     pixels, boxes and carvings) completed in place by the net; returns it. With the frame
     (and model_cfg.empty_seen_free) the learned grids keep out of the seen free space."""
     t0 = time.perf_counter()
-    model, device = get_completion_model(model_cfg)
+    runner = completion_runner(model_cfg)
     seen = (result.table, frame) if frame is not None and model_cfg.empty_seen_free else None
-    complete_objects(result.objects, model, device, cfg, mesh_cfg, seed, seen)
+    complete_objects(result.objects, runner, cfg, mesh_cfg, seed, seen)
     result.timings_s["learned_completion"] = time.perf_counter() - t0
     return result
 

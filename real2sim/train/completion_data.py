@@ -24,7 +24,7 @@ from real2sim.config import PerceptionConfig
 from real2sim.errors import DataError
 from real2sim.model.completion import CompletionConfig
 from real2sim.native import load_open3d
-from real2sim.model.completion_backend import carving_in_cube, cube_edge
+from real2sim.model.completion_io import carving_in_cube, cube_edge
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.denoise import remove_outliers
 from real2sim.perception.geometric import carve_object

@@ -122,11 +122,10 @@ def test_unknown_collision_mode_lists_choices(tmp_path):
 
 
 @pytest.mark.parametrize("flags, expected", [
-    (("--backend", "geometric"), []), (("--fast",), []), ((), ["torch"])])
+    (("--backend", "geometric"), []), (("--fast",), []), ((), [])])
 def test_a_build_imports_only_what_its_backend_runs(tmp_path, flags, expected):
-    # The geometric backend (and --fast, which uses it) runs no network: torch (~1 s to
-    # import) has no place in its process; the default (dreamup3d_completion) needs torch and
-    # nothing else heavy. No build imports open3d's plotly/dash viewer (native.load_open3d)
+    # No build imports torch (~2 s): the geometric backend (and --fast) runs no network and
+    # the default (dreamup3d_completion) runs its net in NumPy (model/completion_numpy.py). No build imports open3d's plotly/dash viewer (native.load_open3d)
     # or the export and batch back-ends. A real build in a fresh process, so function-local
     # imports count too.
     heavy = ("torch", "dash", "plotly", "open3d.visualization", "ray", "pxr", "yourdfpy")

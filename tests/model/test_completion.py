@@ -7,7 +7,8 @@ import torch
 
 from real2sim.model.compose import make_voxel_centres
 from real2sim.model.completion import (CarvePlanes, CarveVolume, CompletionInputs,
-                                       CompletionNet, cube_boxes, tiny_completion_config)
+                                       CompletionNet, cube_boxes)
+from real2sim.model.completion_config import tiny_completion_config
 from real2sim.model.triplane import sample_triplane
 
 

@@ -10,9 +10,11 @@ from tiny_dataset import tiny_frame
 
 from real2sim.config import BuildConfig, ModelConfig
 from real2sim.errors import ModelError
-from real2sim.model.completion import CompletionNet, tiny_completion_config
-from real2sim.model.completion_backend import (LEARNED, load_completion_model,
-                                               perceive_dreamup3d_completion, remap_iso)
+from real2sim.model.completion import CompletionNet
+from real2sim.model.completion_config import tiny_completion_config
+from real2sim.model.completion_backend import LEARNED, perceive_dreamup3d_completion
+from real2sim.model.completion_io import remap_iso
+from real2sim.model.completion_torch import load_completion_model
 from real2sim.model.weights import save_weights
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.train.completion_loop import CompletionTrainConfig, config_to_json

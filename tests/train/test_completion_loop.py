@@ -11,8 +11,9 @@ import trimesh
 from tiny_dataset import write_tiny_dataset
 
 from real2sim.errors import ConfigError, DataError
-from real2sim.model.completion import CompletionNet, tiny_completion_config
-from real2sim.model.completion_backend import load_completion_model
+from real2sim.model.completion import CompletionNet
+from real2sim.model.completion_config import tiny_completion_config
+from real2sim.model.completion_torch import load_completion_model
 from real2sim.train.completion_data import LabelConfig, build_completion_cache, label_queries
 from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
                                             init_weights, split_samples, train_completion)

@@ -46,10 +46,10 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="-0.000280003 0.00453165 -0.000892059" quat="0.502721 0.502721 0.497264 0.497264" mass="0.0671056" diaginertia="5.16107e-05 5.16107e-05 1.62554e-05"/>
+      <inertial pos="-0.000276801 0.00454155 -0.000883064" quat="0.502642 0.502642 0.497344 0.497344" mass="0.0671641" diaginertia="5.16671e-05 5.16671e-05 1.62828e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0220107 0.0440901" pos="-0.000280003 0.00453165 -0.000892059" quat="0.502721 0.502721 0.497264 0.497264" type="cylinder"/>
+      <geom name="object_00_collision" class="collision" size="0.0220197 0.0440925" pos="-0.000276801 0.00454155 -0.000883064" quat="0.502642 0.502642 0.497344 0.497344" type="cylinder"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
@@ -64,19 +64,19 @@
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
-      <inertial pos="0.010017 0.00142432 -0.0103422" quat="0.00343842 0.620254 -0.00177093 0.784392" mass="0.204414" diaginertia="0.000410843 0.000404519 0.000113502"/>
+      <inertial pos="0.0100171 0.00142432 -0.0103422" quat="0.0034376 0.620254 -0.00177156 0.784392" mass="0.204415" diaginertia="0.000410843 0.000404519 0.000113503"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
       <geom name="object_02_collision_00" class="collision" pos="2.46331e-16 -1.14925e-17 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
-      <geom name="object_02_collision_01" class="collision" pos="-2.498e-16 -7.80626e-18 -1.04083e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
-      <geom name="object_02_collision_02" class="collision" pos="-2.91434e-16 -1.04083e-17 1.21431e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
+      <geom name="object_02_collision_01" class="collision" pos="-3.33067e-16 -1.06252e-17 -1.35308e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_collision_02" class="collision" pos="-3.40006e-16 -1.21431e-17 1.42247e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="-4.27921e-18 -5.96311e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
-      <inertial pos="0.00110757 0.00445821 -0.000954067" mass="0.0336168" diaginertia="8.59189e-06 8.59189e-06 8.48672e-06"/>
+      <inertial pos="0.00100712 0.00438832 -0.000983748" mass="0.0333644" diaginertia="8.49231e-06 8.49231e-06 8.36631e-06"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0250622 0.0003279" pos="0.00110757 0.00445821 -0.000954067" quat="0.993759 0 0 0.111548" type="capsule"/>
+      <geom name="object_03_collision" class="collision" size="0.0249653 0.0003961" pos="0.00100712 0.00438832 -0.000983748" quat="0.998235 0 0 0.0593889" type="capsule"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">

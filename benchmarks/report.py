@@ -11,7 +11,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 
 STAGE_COLUMNS = ("load", "perception", "meshing", "decomposition", "mass", "mjcf", "validation",
-                 "fidelity", "preview", "total", "decomposition_cpu", "total_cpu")
+                 "render", "fidelity", "preview", "total", "decomposition_cpu", "total_cpu")
 SUB_STAGES = ("backproject", "denoise", "plane", "segment", "boxes", "completion", "labels")
 LOAD_WARNING = 1.5  # 1-minute load above this on 2 cores: the figures are pessimistic
 NOTES_MARKER = "<!-- hand-written notes below: kept when benchmarks/run.py rewrites this file -->"

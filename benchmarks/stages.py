@@ -142,7 +142,8 @@ def time_build(scene: BenchScene, cfg: BuildConfig, work_dir: Path, cache_dir: P
     t = result.timings_s
     stages = {k: float(v) for k, v in t.items() if k.startswith("perception.")}
     stages.update({k: float(t.get(k, 0.0)) for k in
-                   ("load", "perception", "mjcf", "validation", "fidelity", "preview")})
+                   ("load", "perception", "mjcf", "validation", "render", "fidelity",
+                    "preview")})
     stages.update(split.seconds)
     stages["mass"] = max(0.0, t["geometry"] - split.seconds["meshing"]
                          - split.seconds["decomposition"])

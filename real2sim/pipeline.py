@@ -416,22 +416,27 @@ def _repair(xml_path: Path, objects: list, stability: StabilityReport, write: Ca
 
 
 def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -> dict:
+    """Fidelity numbers and preview.png from one load and one renderer of scene.xml."""
     from real2sim.errors import SimulationError
     fidelity: dict = {}
     try:
+        from real2sim.sim.render import render_input_views
+        with timer.stage("render"):
+            height, width = frame.depth_m.shape
+            views = render_input_views(xml_path, width, height, color=cfg.render.preview,
+                                       depth=cfg.render.fidelity)
         if cfg.render.fidelity:
-            from real2sim.sim.fidelity import measure_fidelity
+            from real2sim.sim.fidelity import fidelity_of_views
             with timer.stage("fidelity"):
                 scene_from_table = scene_from_table_frame(frame, perception.table)
                 points_scene = [transform_points(scene_from_table, o.points_table)
                                 for o in perception.objects]
-                fidelity = measure_fidelity(xml_path, frame.depth_m, frame.intrinsics,
-                                            points_scene)
+                fidelity = fidelity_of_views(views, frame.depth_m, points_scene)
         if cfg.render.preview:
-            from real2sim.sim.render import render_scene_preview
+            from real2sim.sim.render import write_preview
             with timer.stage("preview"):
-                render_scene_preview(xml_path, frame.color, perception.labels,
-                                     out_dir / "preview.png")
+                write_preview(frame.color, perception.labels, views.rgb,
+                              out_dir / "preview.png")
     except SimulationError as exc:
         # Rendering needs an offscreen GL; a machine without one still gets a valid scene.
         fidelity = {**fidelity, "render_error": str(exc)}

@@ -44,8 +44,9 @@ STAGES = {
     "geometry": ("real2sim.geometry.object", "build_objects_geometry"),
     "mjcf": ("real2sim.sim.write", "place_and_write_scene"),
     "validation": ("real2sim.sim.stability", "check_stability"),
-    "fidelity": ("real2sim.sim.fidelity", "measure_fidelity"),
-    "preview": ("real2sim.sim.render", "render_scene_preview"),
+    "render": ("real2sim.sim.render", "render_input_views"),
+    "fidelity": ("real2sim.sim.fidelity", "fidelity_of_views"),
+    "preview": ("real2sim.sim.render", "write_preview"),
     "scene.json": ("real2sim.pipeline", "_write_json"),
     "swap": ("real2sim.io.atomic", "_exchange_paths"),
 }

@@ -12,8 +12,7 @@ import trimesh
 
 from real2sim.errors import SimulationError
 from real2sim.geometry.primitives import primitive_mesh
-from real2sim.sim.render import render_camera
-from real2sim.sim.write import load_model
+from real2sim.sim.render import InputViews, render_input_views
 from real2sim.types import CameraIntrinsics, CollisionPrimitive
 
 COLLISION_GROUP = 3
@@ -84,9 +83,6 @@ def distance_to_parts(points_scene: np.ndarray, parts: list[trimesh.Trimesh]) ->
     return np.where(inside > 0, inside, outside)
 
 
-HIDDEN_GROUP = 5  # a geom group render_camera never shows
-
-
 def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
                      intrinsics: CameraIntrinsics,
                      points_scene_per_object: list[np.ndarray] | dict[str, np.ndarray],
@@ -107,15 +103,23 @@ def measure_fidelity(xml_path: str | Path, input_depth_m: np.ndarray,
     if depth_in.shape != (intrinsics.height, intrinsics.width):
         raise SimulationError(f"input depth is {depth_in.shape} but the intrinsics say "
                               f"{(intrinsics.height, intrinsics.width)}; pass matching inputs")
-    model = load_model(xml_path)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    # The floor stands in for whatever is behind the table in the photo (walls, chairs): it
-    # would dominate the error without saying anything about the scene, so it is not rendered.
-    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    if floor >= 0:
-        model.geom_group[floor] = HIDDEN_GROUP
-    _, depth_render = render_camera(model, data, camera, intrinsics.width, intrinsics.height)
+    views = render_input_views(xml_path, intrinsics.width, intrinsics.height, color=False,
+                               camera=camera)
+    return fidelity_of_views(views, depth_in, points_scene_per_object)
+
+
+def fidelity_of_views(views: InputViews, input_depth_m: np.ndarray,
+                      points_scene_per_object: list[np.ndarray] | dict[str, np.ndarray]
+                      ) -> dict:
+    """measure_fidelity's numbers from a scene already rendered (render_input_views at the
+    input depth's size)."""
+    model, data = views.model, views.data
+    depth_in = np.asarray(input_depth_m, dtype=np.float32)
+    depth_render = views.depth_m
+    if depth_render is None or depth_render.shape != depth_in.shape:
+        raise SimulationError(f"fidelity needs the depth rendered at the input's size "
+                              f"{depth_in.shape}; got "
+                              f"{None if depth_render is None else depth_render.shape}")
     far_m = float(model.vis.map.zfar * model.stat.extent)
     valid = (depth_in > 0) & np.isfinite(depth_in) & (depth_render < FAR_FRACTION * far_m)
     mae = float(np.abs(depth_render[valid] - depth_in[valid]).mean()) if valid.any() else None

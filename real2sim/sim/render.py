@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -21,6 +22,7 @@ from real2sim.sim.write import load_model
 
 VISUAL_GROUP = 2
 COLLISION_GROUP = 3
+HIDDEN_GROUP = 5  # a geom group the render options never show
 # Segmentation palette (Okabe-Ito, colour-blind safe), cycled by label; fixed, never random.
 PALETTE = np.array([[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66],
                     [0, 114, 178], [213, 94, 0], [204, 121, 167], [120, 120, 120]], np.uint8)
@@ -66,12 +68,17 @@ def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Ren
 
 
 def render_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width: int,
-                  height: int) -> tuple[np.ndarray, np.ndarray]:
-    """Colour and depth from the named camera.
+                  height: int, color: bool = True, depth: bool = True,
+                  hidden_in_depth: tuple[int, ...] = ()
+                  ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Colour and depth from the named camera, from one renderer (making one costs about as
+    much as a colour pass under OSMesa).
 
     Returns rgb (H, W, 3) uint8 and depth_m (H, W) float32, metres along the camera's viewing
-    axis (like a depth sensor); pixels that see nothing hold the far clip distance.
-    Raises SimulationError when the camera is unknown or offscreen rendering is unavailable.
+    axis (like a depth sensor); pixels that see nothing hold the far clip distance. A pass
+    not asked for (color / depth False) returns None. hidden_in_depth: geom ids left out of the
+    depth pass only. Raises SimulationError when the camera is unknown or offscreen rendering
+    is unavailable.
     """
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
         names = [model.camera(i).name for i in range(model.ncam)]
@@ -80,16 +87,50 @@ def render_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(width))
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(height))
     renderer = _make_renderer(model, width, height)
+    rgb = depth_m = None
+    groups = {g: int(model.geom_group[g]) for g in hidden_in_depth}
     try:
         option = _render_options()
-        renderer.update_scene(data, camera=camera, scene_option=option)
-        rgb = renderer.render().copy()
-        renderer.enable_depth_rendering()
-        renderer.update_scene(data, camera=camera, scene_option=option)
-        depth_m = renderer.render().astype(np.float32)
+        if color:
+            renderer.update_scene(data, camera=camera, scene_option=option)
+            rgb = renderer.render().copy()
+        if depth:
+            for g in groups:
+                model.geom_group[g] = HIDDEN_GROUP
+            renderer.enable_depth_rendering()
+            renderer.update_scene(data, camera=camera, scene_option=option)
+            depth_m = renderer.render().astype(np.float32)
     finally:
+        for g, group in groups.items():
+            model.geom_group[g] = group
         renderer.close()
     return rgb, depth_m
+
+
+@dataclass
+class InputViews:
+    """scene.xml loaded and seen from input_camera: the model and data at its initial state,
+    rgb (H, W, 3) uint8 or None, and depth_m (H, W) float32 without the floor or None."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    rgb: np.ndarray | None
+    depth_m: np.ndarray | None
+
+
+def render_input_views(xml_path: str | Path, width: int, height: int, color: bool = True,
+                       depth: bool = True, camera: str = "input_camera") -> InputViews:
+    """Load scene.xml once and render what the preview (colour, with the floor) and the
+    fidelity check (depth, without it) need, from one renderer. The floor stands in for
+    whatever is behind the table in the photo (walls, chairs): in the depth it would dominate
+    the fidelity error without saying anything about the scene."""
+    model = load_model(xml_path)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    rgb, depth_m = render_camera(model, data, camera, width, height, color, depth,
+                                 hidden_in_depth=(floor,) if floor >= 0 else ())
+    return InputViews(model, data, rgb, depth_m)
 
 
 def overlay_labels(color: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -135,9 +176,6 @@ def write_preview(color: np.ndarray, labels: np.ndarray, render_rgb: np.ndarray,
 def render_scene_preview(xml_path: str | Path, color: np.ndarray, labels: np.ndarray,
                          path: str | Path, camera: str = "input_camera") -> Path:
     """Load scene.xml from disk, render `camera` at the photo's size, write the preview PNG."""
-    model = load_model(xml_path)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
     height, width = np.asarray(color).shape[:2]
-    rgb, _ = render_camera(model, data, camera, width, height)
-    return write_preview(color, labels, rgb, path)
+    views = render_input_views(xml_path, width, height, depth=False, camera=camera)
+    return write_preview(color, labels, views.rgb, path)

@@ -76,9 +76,9 @@ class DecompositionConfig:
     max_convex_hull: int = 16  # cap on parts per object; -1 no cap; measured enough on blurred grids
     preprocess_mode: str = "off"  # "auto" | "on" | "off"; our meshes are already manifold
     preprocess_resolution: int = 50  # CoACD default
-    resolution: int = 500  # CoACD sampling resolution (default 2000); 500 measured as enough
+    resolution: int = 300  # CoACD sampling resolution (default 2000); docs/decomposition.md
     mcts_nodes: int = 20  # CoACD default
-    mcts_iterations: int = 60  # CoACD default 150; 60 measured as good enough
+    mcts_iterations: int = 30  # CoACD default 150; 30: half the CPU of 60, same quality (docs)
     mcts_max_depth: int = 2  # CoACD default 3
     pca: bool = False  # CoACD default
     merge: bool = True  # CoACD default

@@ -25,11 +25,11 @@
     <mesh name="object_01_collision_02" content_type="model/obj" file="object_01_collision_02.obj"/>
     <mesh name="object_01_collision_03" content_type="model/obj" file="object_01_collision_03.obj"/>
     <mesh name="object_01_collision_04" content_type="model/obj" file="object_01_collision_04.obj"/>
+    <mesh name="object_01_collision_05" content_type="model/obj" file="object_01_collision_05.obj"/>
     <mesh name="object_01_base" content_type="model/obj" file="object_01_base.obj"/>
     <mesh name="object_02_visual" content_type="model/obj" file="object_02_visual.obj"/>
     <mesh name="object_02_collision_00" content_type="model/obj" file="object_02_collision_00.obj"/>
     <mesh name="object_02_collision_01" content_type="model/obj" file="object_02_collision_01.obj"/>
-    <mesh name="object_02_collision_02" content_type="model/obj" file="object_02_collision_02.obj"/>
     <mesh name="object_02_base" content_type="model/obj" file="object_02_base.obj"/>
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
@@ -53,24 +53,24 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00182817 0.00877624 -0.00895071" quat="0.629927 -0.257725 0.2525 0.68776" mass="0.0949286" diaginertia="6.28777e-05 5.7438e-05 4.53319e-05"/>
+      <inertial pos="0.0017875 0.00891546 -0.00876312" quat="0.630542 -0.256357 0.253151 0.687468" mass="0.0941486" diaginertia="6.17926e-05 5.67866e-05 4.50003e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
       <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
-      <geom name="object_01_collision_02" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
+      <geom name="object_01_collision_02" class="collision" pos="-1.77809e-17 -1.11022e-16 2.70617e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
       <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
+      <geom name="object_01_collision_05" class="collision" pos="-1.45283e-17 1.70003e-16 2.91434e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
-      <inertial pos="0.0100171 0.00142432 -0.0103422" quat="0.0034376 0.620254 -0.00177156 0.784392" mass="0.204415" diaginertia="0.000410843 0.000404519 0.000113503"/>
+      <inertial pos="0.00983592 0.00149395 -0.0101456" quat="-0.0125869 0.619405 -0.0153149 0.784821" mass="0.206502" diaginertia="0.000408274 0.000400954 0.000114624"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.46331e-16 -1.14925e-17 1.52656e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
-      <geom name="object_02_collision_01" class="collision" pos="-3.33067e-16 -1.06252e-17 -1.35308e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
-      <geom name="object_02_collision_02" class="collision" pos="-3.40006e-16 -1.21431e-17 1.42247e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="-4.27921e-18 -5.96311e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_01" class="collision" pos="-2.84495e-16 -9.54098e-18 -1.11022e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_base" class="collision" pos="-4.11997e-18 6.17995e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
       <inertial pos="0.00100712 0.00438832 -0.000983748" mass="0.0333644" diaginertia="8.49231e-06 8.49231e-06 8.36631e-06"/>

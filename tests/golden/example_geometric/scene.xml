@@ -25,6 +25,7 @@
     <mesh name="object_01_collision_02" content_type="model/obj" file="object_01_collision_02.obj"/>
     <mesh name="object_01_collision_03" content_type="model/obj" file="object_01_collision_03.obj"/>
     <mesh name="object_01_collision_04" content_type="model/obj" file="object_01_collision_04.obj"/>
+    <mesh name="object_01_collision_05" content_type="model/obj" file="object_01_collision_05.obj"/>
     <mesh name="object_01_base" content_type="model/obj" file="object_01_base.obj"/>
     <mesh name="object_02_visual" content_type="model/obj" file="object_02_visual.obj"/>
     <mesh name="object_02_collision_00" content_type="model/obj" file="object_02_collision_00.obj"/>
@@ -53,24 +54,25 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00177303 0.00874411 -0.00894141" quat="0.635017 -0.260612 0.249024 0.683244" mass="0.0947676" diaginertia="6.26668e-05 5.73682e-05 4.5093e-05"/>
+      <inertial pos="0.00173254 0.00888295 -0.00875522" quat="0.635631 -0.259473 0.249489 0.682937" mass="0.0939861" diaginertia="6.15787e-05 5.67134e-05 4.47659e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
       <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
-      <geom name="object_01_collision_02" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
+      <geom name="object_01_collision_02" class="collision" pos="-1.82146e-17 -1.16226e-16 2.84495e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
       <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
+      <geom name="object_01_collision_05" class="collision" pos="-1.45283e-17 1.70003e-16 2.91434e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102498 0.0012654 -0.0101625" quat="-0.0417645 0.62467 -0.0219007 0.779463" mass="0.272739" diaginertia="0.00061676 0.000613561 0.000186266"/>
+      <inertial pos="0.0102459 0.0012601 -0.0101669" quat="-0.0451833 0.624548 -0.0245815 0.779291" mass="0.272782" diaginertia="0.000616862 0.000613629 0.000186332"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.91434e-16 -3.7405e-18 1.70003e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
-      <geom name="object_02_collision_01" class="collision" pos="-4.16334e-16 -1.66967e-17 1.76942e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_collision_00" class="collision" pos="2.77556e-16 -3.46945e-18 1.59595e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_01" class="collision" pos="-3.747e-16 -1.51788e-17 1.63064e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
-      <geom name="object_02_base" class="collision" pos="1.00831e-17 -5.20417e-18 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
+      <geom name="object_02_base" class="collision" pos="5.42101e-18 -4.66207e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
     <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
       <inertial pos="0.000777528 0.00394368 -0.00225069" mass="0.0394517" diaginertia="1.1172e-05 1.1172e-05 1.1172e-05"/>

@@ -28,6 +28,7 @@ PALETTE = np.array([[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66]
                     [0, 114, 178], [213, 94, 0], [204, 121, 167], [120, 120, 120]], np.uint8)
 INVALID_RGB = np.array([40, 40, 40], np.uint8)  # pixels with label -1 (no depth)
 OVERLAY_ALPHA = 0.55
+PNG_COMPRESS_LEVEL = 3
 
 
 def _render_options() -> mujoco.MjvOption:
@@ -167,7 +168,9 @@ def write_preview(color: np.ndarray, labels: np.ndarray, render_rgb: np.ndarray,
     panel = np.concatenate([color, overlay_labels(color, labels), np.asarray(render)], axis=1)
     path = Path(path)
     try:
-        Image.fromarray(panel).save(path, format="PNG")
+        # zlib level 3: a third of level 6's time (0.07 against 0.22 s for the example's
+        # 1920x480 panel) for a 22 % larger file
+        Image.fromarray(panel).save(path, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write the preview ({exc}); check the folder") from None
     return path

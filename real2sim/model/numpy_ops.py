@@ -13,7 +13,8 @@ F32 = np.float32
 
 
 def leaky_relu(x: np.ndarray, slope: float = 0.1) -> np.ndarray:
-    return np.where(x >= 0, x, x * F32(slope))
+    """max(x, slope x) for 0 < slope < 1: the same values as where(x >= 0, x, slope x)."""
+    return np.maximum(x, x * F32(slope))
 
 
 def mlp(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

@@ -54,9 +54,10 @@ def format_obj(vertices: np.ndarray, faces: np.ndarray) -> bytes:
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     # Round first so -0.0000001 and 0.0 print the same ("-0.000000" would differ by platform).
     vertices = np.round(vertices, 6) + 0.0
-    lines = ["v %.6f %.6f %.6f" % tuple(v) for v in vertices]
-    lines += ["f %d %d %d" % tuple(f) for f in faces + 1]
-    return ("\n".join(lines) + "\n").encode("ascii")
+    # one % over the whole array: a third of the time of a format per row, the same text
+    text = ("v %.6f %.6f %.6f\n" * len(vertices)) % tuple(vertices.ravel().tolist())
+    text += ("f %d %d %d\n" * len(faces)) % tuple((faces + 1).ravel().tolist())
+    return (text or "\n").encode("ascii")
 
 
 def new_scene_spec(cfg: SceneConfig, meshdir: str = "meshes") -> mujoco.MjSpec:

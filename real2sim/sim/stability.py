@@ -42,6 +42,8 @@ def _free_bodies(model: mujoco.MjModel) -> list[tuple[str, int]]:
 
 
 def _warning_names(data: mujoco.MjData) -> list[str]:
+    if not data.warning.number.any():  # the usual case, checked once a step: keep it cheap
+        return []
     names = []
     for i in range(mujoco.mjtWarning.mjNWARNING.value):
         count = int(data.warning[i].number)

@@ -78,7 +78,7 @@ class DecompositionConfig:
     preprocess_resolution: int = 50  # CoACD default
     resolution: int = 300  # CoACD sampling resolution (default 2000); docs/decomposition.md
     mcts_nodes: int = 20  # CoACD default
-    mcts_iterations: int = 30  # CoACD default 150; 30: half the CPU of 60, same quality (docs)
+    mcts_iterations: int = 40  # CoACD default 150; 40: 70 % of the CPU of 60, same quality (docs)
     mcts_max_depth: int = 2  # CoACD default 3
     pca: bool = False  # CoACD default
     merge: bool = True  # CoACD default

@@ -60,8 +60,8 @@ class CompletionTrainConfig:
     time_budget_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = off
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     threads: int = 1  # torch CPU threads (the team shares two cores)
-    init_from: str = ""  # a fresh run starts from these weights (a checkpoint of a net
-    # without the 3D carving branch); the added branch starts at zero, so at step 0 the net
+    init_from: str = ""  # a fresh run starts from these weights (a .pt checkpoint or an .npz
+    # export of a net without the 3D carving branch); the added branch starts at zero, so at step 0 the net
     # answers what those weights answered
 
 
@@ -170,13 +170,19 @@ def init_weights(path: str | Path, model: CompletionNet, cfg: CompletionTrainCon
                  device: torch.device) -> None:
     """Warm start: load path's weights; only the 3D carving branch (absent there) may be
     missing, and the two model configs may differ only in volume_channels."""
-    data = read_checkpoint(path, map_location=device)
-    theirs = parse_checkpoint_config(data, path, partial(config_from_json,
-                                                         CompletionTrainConfig)).model
+    if Path(path).suffix == ".npz":  # an export (the shipped asset): arrays and config
+        from real2sim.model.completion_io import read_npz_weights
+        theirs, arrays, _ = read_npz_weights(Path(path))
+        state = {k: torch.from_numpy(v).to(device) for k, v in arrays.items()}
+    else:
+        data = read_checkpoint(path, map_location=device)
+        theirs = parse_checkpoint_config(data, path, partial(config_from_json,
+                                                             CompletionTrainConfig)).model
+        state = data["state_dict"]
     if dataclasses.replace(theirs, volume_channels=cfg.model.volume_channels) != cfg.model:
         raise ConfigError(f"init_from {path}: its model config differs from this run's in "
                           "more than volume_channels; warm start needs the same net")
-    result = model.load_state_dict(data["state_dict"], strict=False)
+    result = model.load_state_dict(state, strict=False)
     added = ("carve_volume.", "volume_mlp.")
     wrong = list(result.unexpected_keys) + [k for k in result.missing_keys
                                             if not any(a in k for a in added)]

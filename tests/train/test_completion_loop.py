@@ -132,6 +132,13 @@ def test_a_warm_start_adds_the_volume_branch_and_answers_as_before(object_data, 
         a, b = old(batch.inputs()), new(batch.inputs())
         assert torch.allclose(old.object_occupancy(a, batch.queries),
                               new.object_occupancy(b, batch.queries), atol=1e-6)
+    from real2sim.model.completion_torch import export_completion_weights
+    exported = export_completion_weights(ckpt, tmp_path / "base.npz")  # what assets/ ships
+    from_npz = CompletionNet(grown.model).eval()
+    init_weights(exported, from_npz, grown, torch.device("cpu"))
+    with torch.no_grad():
+        assert torch.allclose(new.object_occupancy(b, batch.queries),
+                              from_npz.object_occupancy(from_npz(batch.inputs()), batch.queries))
     wider = tiny_train_cfg(init_from=str(ckpt),
                            model=tiny_completion_config(volume_channels=4, latent_dim=12))
     with pytest.raises(ConfigError, match="more than volume_channels"):

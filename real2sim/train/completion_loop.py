@@ -60,9 +60,10 @@ class CompletionTrainConfig:
     time_budget_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = off
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     threads: int = 1  # torch CPU threads (the team shares two cores)
-    init_from: str = ""  # a fresh run starts from these weights (a .pt checkpoint or an .npz
-    # export of a net without the 3D carving branch); the added branch starts at zero, so at step 0 the net
+    # a fresh run starts from these weights (a .pt checkpoint or an .npz export of a net
+    # without the 3D carving branch); the added branch starts at zero, so at step 0 the net
     # answers what those weights answered
+    init_from: str = ""
 
 
 def config_task(path: str | Path) -> str:

@@ -22,8 +22,12 @@ def test_golden_scene_links(golden_scene_dir):
     assert [s.name for s in table.colliders] == ["table_collision"]
     assert [s.name for s in table.visuals] == ["table_visual"]
     obj = next(link for link in scene.links if link.name == "object_01")
-    # five hulls and the footprint base collide; the visual mesh does not
-    assert len(obj.colliders) == 6 and [s.name for s in obj.visuals] == ["object_01_visual"]
+    # every hull and the footprint base collide; the visual mesh does not
+    meshes = Path(golden_scene_dir) / "meshes"
+    hulls = sorted(p.stem for p in meshes.glob("object_01_collision_*"))
+    assert len(hulls) >= 2
+    assert sorted(s.name for s in obj.colliders) == sorted(hulls + ["object_01_base"])
+    assert [s.name for s in obj.visuals] == ["object_01_visual"]
     # the mass MuJoCo compiled is the one scene.json records (6 significant digits there)
     recorded = {o["name"]: o["mass_kg"] for o in
                 json.loads((Path(golden_scene_dir) / "scene.json").read_text())["objects"]}

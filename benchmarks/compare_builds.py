@@ -12,16 +12,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "assets" / "examples" / "tabletop"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from interleaved import build_once  # noqa: E402
 
 
 def export_commit(commit: str, root: Path) -> Path:
@@ -36,17 +37,9 @@ def export_commit(commit: str, root: Path) -> Path:
 
 
 def time_build(tree: Path, fast: bool, work: Path) -> float:
-    out, cache = work / "out", work / "cache"
-    shutil.rmtree(out, ignore_errors=True)
-    shutil.rmtree(cache, ignore_errors=True)
-    env = {**os.environ, "PYTHONPATH": str(tree), "REAL2SIM_CACHE_DIR": str(cache),
-           "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
-    command = [sys.executable, "-c", "from real2sim_cli.main import run; run()", "build",
-               str(EXAMPLE / "color.png"), str(EXAMPLE / "depth.png"), "--out", str(out),
-               "--quiet"] + (["--fast"] if fast else [])
-    start = time.perf_counter()
-    subprocess.run(command, env=env, check=True, capture_output=True, cwd=work)
-    return time.perf_counter() - start
+    """Wall seconds of one build of the example (interleaved.build_once: a new process, an
+    empty CoACD cache)."""
+    return build_once(tree, EXAMPLE, ["--fast"] if fast else [], work)[0]
 
 
 def main() -> None:

@@ -14,6 +14,7 @@ from real2sim.model.completion import CompletionInputs, CompletionNet, cube_boxe
 from real2sim.model.completion_io import (LearnedShape, cube_grid, grid_cells, object_arrays,
                                           parse_completion_config, read_npz_weights)
 from real2sim.model.completion_config import CompletionConfig
+from real2sim.model.compose import make_voxel_centres
 from real2sim.model.triplane import occupancy_from_sigma
 from real2sim.model.weights import read_checkpoint
 from real2sim.types import ObjectEstimate, OrientedBox
@@ -91,12 +92,10 @@ class TorchRunner:
         for i in range(len(objects)):
             size = float(boxes.size[i, 0])
             g = grid_cells(size, voxel_m)
-            c = (torch.arange(g, dtype=torch.float32) + 0.5) / g * 2 - 1
-            pts = torch.stack(torch.meshgrid(c, c, c, indexing="ij"), -1).reshape(1, -1, 3)
+            pts = make_voxel_centres(g, self.device)[None]  # (1, g^3, 3)
             with torch.no_grad():
                 sigma = self.model.object_graf.query(out.object_planes[i:i + 1],
-                                                     out.carved_object[i:i + 1],
-                                                     pts.to(self.device))  # (1, g^3)
+                                                     out.carved_object[i:i + 1], pts)
             phi = occupancy_from_sigma(sigma).view(g, g, g).cpu().numpy()
             box = OrientedBox(center=boxes.center[i, 0].cpu().numpy().astype(float),
                               rotation=boxes.rotation[i, 0].cpu().numpy().astype(float),

@@ -99,12 +99,15 @@ class DecompositionConfig:
 @dataclass(frozen=True)
 class CollisionConfig:
     mode: str = "auto"  # "auto": a primitive where it fits, else hulls | "primitive" | "mesh"
-    # A primitive fits when the completed mesh's surface is this close to it (RMS, m), ...
-    max_rms_m: float = 0.0035
+    # A primitive fits when the completed mesh's surface is this close to it (RMS, m; loose:
+    # the completion's hidden side is a guess, and a can's fitted cylinder is often nearer the
+    # truth than the mesh it is compared with) ...
+    max_rms_m: float = 0.005
     # ... the observed points are this close to it (median and 90th percentile, m; sensor
-    # noise and bled pixels stay under these, a can's side on a box or a handle does not) ...
+    # noise and bled pixels stay under these, a can's side on a box, a gable or a handle
+    # does not) ...
     max_observed_median_m: float = 0.0015
-    max_observed_p90_m: float = 0.006
+    max_observed_p90_m: float = 0.004
     max_volume_rtol: float = 0.15  # ... and its volume is within this fraction of the mesh's
 
 

@@ -243,7 +243,8 @@ def _best_start_per_kind(starts: list[tuple]) -> list[tuple]:
 
 
 def _score(fit: CollisionPrimitive) -> tuple:
-    return (fit.accepted, -max(fit.rms_m, fit.observed_median_m))
+    # The observed points are real and the completed mesh a guess: the median counts twice.
+    return (fit.accepted, -(fit.rms_m + 2.0 * fit.observed_median_m))
 
 
 def check_collision_config(cfg: CollisionConfig) -> None:

@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -165,3 +167,34 @@ def test_a_fit_that_sank_below_its_base_is_refitted_standing_on_it():
     assert _lowest_z(fit.kind, fit.size, fit.pos_body, fit.rotation_body) == pytest.approx(
         flat.bounds[0, 2], abs=1e-6)
     assert fit.observed_median_m < 0.001
+
+
+LEARNED = Path(__file__).parent / "data" / "learned_fits.npz"
+
+
+def _learned(name: str) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """A completed mesh and its observed points (box frame) as the default build made them
+    on a training scene (build/c12/train, session 10); the observed points strided to 1,200."""
+    data = np.load(LEARNED)
+    mesh = trimesh.Trimesh(data[f"{name}_vertices"].astype(float), data[f"{name}_faces"],
+                           process=False)
+    return mesh, data[f"{name}_observed"].astype(float)
+
+
+@pytest.mark.parametrize("name", ["coke_can", "pepsi_can"])
+def test_a_can_whose_completed_back_is_bumpy_is_still_a_cylinder(name):
+    # Lying cans: the observed side fits a cylinder within sensor noise, the completion's
+    # hidden side is 3.5-5 mm RMS off it (3.5 mm used to veto the cylinder; the pepsi can's
+    # box also ranked first when the larger of the two errors decided).
+    mesh, seen = _learned(name)
+    fit = fit_primitive(mesh, AUTO, observed_body=seen)
+    assert fit.accepted and fit.kind == "cylinder"
+    assert fit.observed_median_m <= AUTO.max_observed_median_m
+
+
+def test_a_lidar_whose_side_bulges_from_its_box_gets_hulls():
+    # A scanner head on a block: median 1.4 mm from the best box, but a tenth of the observed
+    # points lie over 4 mm from it (6 mm used to let it pass).
+    mesh, seen = _learned("lidar")
+    fit = fit_primitive(mesh, AUTO, observed_body=seen)
+    assert not fit.accepted and fit.observed_p90_m > AUTO.max_observed_p90_m

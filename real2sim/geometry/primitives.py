@@ -46,7 +46,7 @@ _AXIS_ROTATIONS = (np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
                    np.eye(3))
 
 
-def _signed_distance(kind: str, size: np.ndarray, points_local: np.ndarray) -> np.ndarray:
+def signed_distance(kind: str, size: np.ndarray, points_local: np.ndarray) -> np.ndarray:
     """(N,) signed distance of points (N, 3), primitive frame, to the primitive's surface."""
     if kind == "box":
         q = np.abs(points_local) - size
@@ -65,7 +65,7 @@ def _signed_distance(kind: str, size: np.ndarray, points_local: np.ndarray) -> n
 
 def _rms(kind: str, size: np.ndarray, points_local: np.ndarray, weights: np.ndarray) -> float:
     """Weighted RMS distance (m) of points (N, 3), primitive frame, to the surface."""
-    return float(np.sqrt(np.sum(weights * _signed_distance(kind, size, points_local) ** 2)))
+    return float(np.sqrt(np.sum(weights * signed_distance(kind, size, points_local) ** 2)))
 
 
 def primitive_volume(kind: str, size: np.ndarray) -> float:
@@ -126,7 +126,7 @@ def _refine(kind: str, size: np.ndarray, rotation: np.ndarray, centre: np.ndarra
         c, rot, sz = _unpack(kind, rotation, params)
         if floor is not None:
             c = _not_below(kind, sz, c, rot, floor, lower=True)
-        return _signed_distance(kind, sz, (np.concatenate([surface, observed]) - c) @ rot)
+        return signed_distance(kind, sz, (np.concatenate([surface, observed]) - c) @ rot)
 
     start = np.concatenate([centre, [0.0], size[:_SIZE_PARAMS[kind]]])
     solution = least_squares(residuals, start, loss="soft_l1", f_scale=REFINE_SCALE_M,
@@ -164,7 +164,7 @@ def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | Non
     the surface; (0, 0) without points."""
     if points_local is None or len(points_local) == 0:
         return 0.0, 0.0
-    d = np.abs(_signed_distance(kind, size, points_local))
+    d = np.abs(signed_distance(kind, size, points_local))
     return float(np.median(d)), float(np.percentile(d, 90))
 
 
@@ -176,14 +176,22 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
 
     observed_body: (N, 3) the object's observed points in the box frame, metres, or None.
     The completion guesses the unseen side (often flat, so a ball can complete boxy); the
-    observed surface is real. Each candidate starts at the mesh's bounds (shrunk to its best
-    RMS); the best start of each kind is then fitted to the mesh and the observed points
-    together (centre, turn about z, sizes). A candidate is accepted when the mesh surface
-    (RMS), the observed points (median and 90th percentile) and the volume all agree with
-    it (CollisionConfig); the accepted one with the lowest error wins."""
+    observed surface is real. Of primitive_candidates, an accepted one beats one that is not,
+    then the lowest mesh RMS + 2 x observed median wins."""
     check_collision_config(cfg)
     if cfg.mode == "mesh" or len(mesh.faces) == 0:
         return None
+    return max(primitive_candidates(mesh, cfg, observed_body), key=_score)
+
+
+def primitive_candidates(mesh: trimesh.Trimesh, cfg: CollisionConfig,
+                         observed_body: np.ndarray | None = None) -> list[CollisionPrimitive]:
+    """One refined candidate per kind, with its errors and `accepted` under cfg's tolerances.
+
+    Each candidate starts at the mesh's bounds (shrunk to its best RMS); the best start of each
+    kind is then fitted to the mesh and the observed points together (centre, turn about z,
+    sizes). It is accepted when the mesh surface (RMS), the observed points (median and 90th
+    percentile) and the volume all agree with it (meets_tolerances)."""
     lo, hi = mesh.bounds
     centre = (lo + hi) / 2.0
     areas = mesh.area_faces
@@ -203,7 +211,7 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
         rms, size = min(((_rms(kind, scale * bounds_size, local, weights), scale * bounds_size)
                          for scale in SHRINK_SCALES), key=lambda fit: fit[0])
         starts.append((rms, kind, size, rotation))
-    best = None
+    found = []
     for start_rms, kind, size, rotation in _best_start_per_kind(starts):
         pos, rot = centre, rotation
         start_median, _ = _observed_errors(kind, size, (observed_few - centre) @ rotation)
@@ -221,16 +229,20 @@ def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
         median, p90 = _observed_errors(kind, size, None if observed is None
                                        else (observed - pos) @ rot)
         volume_error = abs(primitive_volume(kind, size) - volume) / max(volume, 1e-12)
-        accepted = bool(rms <= cfg.max_rms_m and median <= cfg.max_observed_median_m
-                        and p90 <= cfg.max_observed_p90_m
-                        and volume_error <= cfg.max_volume_rtol)
         candidate = CollisionPrimitive(kind=kind, size=np.round(size, 7), pos_body=pos,
                                        rotation_body=rot, rms_m=rms, volume_error=volume_error,
-                                       accepted=accepted, observed_median_m=median,
+                                       accepted=False, observed_median_m=median,
                                        observed_p90_m=p90)
-        if best is None or _score(candidate) > _score(best):
-            best = candidate
-    return best
+        candidate.accepted = meets_tolerances(candidate, cfg)
+        found.append(candidate)
+    return found
+
+
+def meets_tolerances(fit: CollisionPrimitive, cfg: CollisionConfig) -> bool:
+    """True when the fit's errors are all within cfg's tolerances."""
+    return bool(fit.rms_m <= cfg.max_rms_m and fit.observed_median_m <= cfg.max_observed_median_m
+                and fit.observed_p90_m <= cfg.max_observed_p90_m
+                and fit.volume_error <= cfg.max_volume_rtol)
 
 
 def _best_start_per_kind(starts: list[tuple]) -> list[tuple]:

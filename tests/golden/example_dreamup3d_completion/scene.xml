@@ -34,7 +34,6 @@
     <mesh name="object_03_visual" content_type="model/obj" file="object_03_visual.obj"/>
     <mesh name="object_03_base" content_type="model/obj" file="object_03_base.obj"/>
     <mesh name="object_04_visual" content_type="model/obj" file="object_04_visual.obj"/>
-    <mesh name="object_04_collision_00" content_type="model/obj" file="object_04_collision_00.obj"/>
     <mesh name="object_04_base" content_type="model/obj" file="object_04_base.obj"/>
   </asset>
 
@@ -46,10 +45,10 @@
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
     <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="-0.000276801 0.00454155 -0.000883064" quat="0.502642 0.502642 0.497344 0.497344" mass="0.0671641" diaginertia="5.16671e-05 5.16671e-05 1.62828e-05"/>
+      <inertial pos="-0.000191172 0.0046554 -0.00065952" quat="0.505613 0.505613 0.494324 0.494324" mass="0.0636189" diaginertia="4.45314e-05 4.45314e-05 1.45977e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0220197 0.0440925" pos="-0.000276801 0.00454155 -0.000883064" quat="0.502642 0.502642 0.497344 0.497344" type="cylinder"/>
+      <geom name="object_00_collision" class="collision" size="0.0222432 0.0261012" pos="-0.000191172 0.0046554 -0.00065952" quat="0.505613 0.505613 0.494324 0.494324" type="capsule"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
@@ -80,11 +79,11 @@
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00233695 0.00647733 -0.00200557" quat="0.69098 -0.11978 -0.264897 0.661837" mass="0.176864" diaginertia="0.000150363 0.000135961 0.000131402"/>
+      <inertial pos="0.00207644 0.00765169 0.000376327" mass="0.178276" diaginertia="0.000137989 0.000137989 0.000137988"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
-      <geom name="object_04_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_04_collision_00"/>
-      <geom name="object_04_base" class="collision" pos="-2.68882e-17 -5.29091e-17 3.40006e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+      <geom name="object_04_collision" class="collision" size="0.043989 2e-07" pos="0.00207644 0.00765169 0.000376327" quat="0.999942 0 0 -0.0108001" type="capsule"/>
+      <geom name="object_04_base" class="collision" pos="-1.12757e-17 -4.0766e-17 2.28983e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

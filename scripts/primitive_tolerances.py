@@ -37,6 +37,7 @@ WORSE_BY = 0.05
 def collect(data: Path, scenes: range) -> list[dict]:
     """Matched objects of the default build of each scene (see the module docstring)."""
     from real2sim.config import BuildConfig
+    from real2sim.errors import Real2SimError
     from real2sim.eval.runner import frame_from_view, map_build_to_gt
     from real2sim.eval.score import EvalConfig, make_gt_objects, score_scene
     from real2sim.geometry.object import build_visual_mesh
@@ -56,7 +57,11 @@ def collect(data: Path, scenes: range) -> list[dict]:
         kinds = {o["name"]: FAMILIES.get(o.get("family"), FAMILIES.get(o["kind"], ""))
                  for o in json.loads((scene.path / "scene.json").read_text())["objects"]}
         gt = make_gt_objects(scene, fit_min_volume_box)
-        build = build_scene_from_frame(frame_from_view(view, cfg.input), cfg, out_dir=None)
+        try:
+            build = build_scene_from_frame(frame_from_view(view, cfg.input), cfg, out_dir=None)
+        except Real2SimError as exc:  # e.g. a bin whose objects are not found: nothing to fit
+            print(f"{scene.scene_id} {scene.layout}: skipped ({exc})", flush=True)
+            continue
         record = score_scene(map_build_to_gt(build, view.world_from_cam, 0.0), gt, view.masks,
                              EvalConfig(), cfg.seed + 1000 * i)
         perception = build.perception

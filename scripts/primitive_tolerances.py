@@ -118,11 +118,11 @@ def measure(objects: list[dict]) -> list[dict]:
 
 def choose(candidates: list, tolerances, score: str):
     """The (candidate, IoU) a build with these tolerances would write, or None (hulls)."""
-    from real2sim.geometry.primitives import meets_tolerances
+    from real2sim.geometry.primitives import fit_error, meets_tolerances
 
     kept = [(c, i) for c, i in candidates if meets_tolerances(c, tolerances)]
     if score == "sum":
-        rank = lambda ci: ci[0].rms_m + 2.0 * ci[0].observed_median_m  # noqa: E731
+        rank = lambda ci: fit_error(ci[0])  # noqa: E731
     else:
         rank = lambda ci: max(ci[0].rms_m, ci[0].observed_median_m)  # noqa: E731
     return min(kept, key=rank) if kept else None

@@ -254,9 +254,14 @@ def _best_start_per_kind(starts: list[tuple]) -> list[tuple]:
     return list(best.values())
 
 
+def fit_error(fit: CollisionPrimitive) -> float:
+    """The error that ranks candidates (m): the observed points are real and the completed
+    mesh a guess, so the observed median counts twice."""
+    return fit.rms_m + 2.0 * fit.observed_median_m
+
+
 def _score(fit: CollisionPrimitive) -> tuple:
-    # The observed points are real and the completed mesh a guess: the median counts twice.
-    return (fit.accepted, -(fit.rms_m + 2.0 * fit.observed_median_m))
+    return (fit.accepted, -fit_error(fit))
 
 
 def check_collision_config(cfg: CollisionConfig) -> None:

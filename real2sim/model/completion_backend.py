@@ -16,7 +16,6 @@ export-completion`, what `assets/` ships) or a training checkpoint .pt (read thr
 from __future__ import annotations
 
 import time
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -24,7 +23,7 @@ import numpy as np
 from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.model.completion_config import CompletionConfig
-from real2sim.model.completion_io import LearnedShape, read_npz_weights
+from real2sim.model.completion_io import LearnedShape, read_completion_weights
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             RGBDFrame, TablePlane)
 
@@ -61,16 +60,6 @@ def grid_is_usable(grid: OccupancyGrid, cfg: MeshConfig) -> bool:
     falls back to the carving and flags it)."""
     solid_m3 = float((grid.occupancy > cfg.iso_level).sum()) * grid.voxel_size ** 3
     return solid_m3 >= MIN_SOLID_VOLUMES * cfg.min_volume_m3
-
-
-def read_completion_weights(path: str | Path) -> tuple[CompletionConfig, dict, int]:
-    """(config, state dict of float32 arrays, step) of a completion net: a .npz export or a
-    training checkpoint (.pt, read through torch)."""
-    path = Path(path)
-    if path.suffix == ".npz":
-        return read_npz_weights(path)
-    from real2sim.model.completion_torch import read_torch_weights
-    return read_torch_weights(path)
 
 
 def completion_runner(cfg: ModelConfig) -> CompletionRunner:

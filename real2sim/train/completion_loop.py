@@ -20,9 +20,10 @@ import torch
 from real2sim.config import PerceptionConfig, load_config
 from real2sim.errors import ConfigError
 from real2sim.model.completion import CompletionConfig, CompletionNet, cube_boxes
+from real2sim.model.completion_io import read_completion_weights
 from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
-from real2sim.model.weights import parse_checkpoint_config, read_checkpoint, save_weights
+from real2sim.model.weights import save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples,
                                             build_completion_cache)
@@ -171,15 +172,8 @@ def init_weights(path: str | Path, model: CompletionNet, cfg: CompletionTrainCon
                  device: torch.device) -> None:
     """Warm start: load path's weights; only the 3D carving branch (absent there) may be
     missing, and the two model configs may differ only in volume_channels."""
-    if Path(path).suffix == ".npz":  # an export (the shipped asset): arrays and config
-        from real2sim.model.completion_io import read_npz_weights
-        theirs, arrays, _ = read_npz_weights(Path(path))
-        state = {k: torch.from_numpy(v).to(device) for k, v in arrays.items()}
-    else:
-        data = read_checkpoint(path, map_location=device)
-        theirs = parse_checkpoint_config(data, path, partial(config_from_json,
-                                                             CompletionTrainConfig)).model
-        state = data["state_dict"]
+    theirs, arrays, _ = read_completion_weights(path)
+    state = {k: torch.from_numpy(np.asarray(v)).to(device) for k, v in arrays.items()}
     if dataclasses.replace(theirs, volume_channels=cfg.model.volume_channels) != cfg.model:
         raise ConfigError(f"init_from {path}: its model config differs from this run's in "
                           "more than volume_channels; warm start needs the same net")

@@ -13,7 +13,8 @@ import typer
 from real2sim_cli.main import app, handles_errors, out
 
 SHOWN_TERMS = ("total", "obs", "empty", "shape", "att", "sparsity", "mask", "kl", "occ_shape",
-               "occ_object", "iou", "carved_iou", "val_iou", "val_carved_iou", "val_iso")
+               "occ_object", "iou", "carved_iou", "val_iou", "val_carved_iou", "val_iso",
+               "loss", "val_accuracy", "val_accuracy_rule", "threshold")
 
 
 def format_record(record: dict, shown_terms=SHOWN_TERMS) -> str:
@@ -44,13 +45,19 @@ def train(
                                 "torchrun leave it out"),
 ) -> None:
     """Train DreamUp3D (or, with `task = "completion"` in the TOML, the per-object completion
-    net) on a synthetic data set (CUDA when present)."""
+    net; with `task = "crease_join"`, the crease judge) on a synthetic data set (CUDA when
+    present)."""
     from real2sim.train.completion_loop import config_task
     from real2sim.train.distributed import is_first_process, launch_training
-    if config is not None and config_task(config) == "completion":
+    task = config_task(config) if config is not None else ""
+    if task == "completion":
         from real2sim.train.completion_loop import load_completion_config, train_completion
         cfg = load_completion_config(config)
         train_model = train_completion
+    elif task == "crease_join":
+        from real2sim.train.crease_join import load_crease_join_config, train_crease_join
+        cfg = load_crease_join_config(config)
+        train_model = train_crease_join
     else:
         from real2sim.train.config import TrainConfig, load_train_config
         from real2sim.train.loop import train as train_model

@@ -55,6 +55,10 @@ class PerceptionConfig:
     # segment what lies on a bin's floor with the floor as its support
     # (perception/container_floor.py), instead of losing it in the excluded bin cluster
     container_floor_objects: bool = True
+    # "rule" | "learned": which crease splits are undone (perception/creases.py); learned adds
+    # the pair classifier of perception/crease_judge.py to the rule (docs/model.md)
+    crease_join: str = "rule"
+    crease_join_weights: str = "assets/models/crease_judge.npz"  # repo-relative or absolute
 
 
 @dataclass(frozen=True)

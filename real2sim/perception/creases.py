@@ -108,16 +108,16 @@ def graph_components(edges: np.ndarray, n: int) -> np.ndarray:
     return connected_components(graph, directed=False)[1]
 
 
-def merge_grounded_parts(parts: np.ndarray, points: np.ndarray, edges: np.ndarray
-                         ) -> np.ndarray:
-    """Undo the crease splits that do not separate two objects: two parts that share a kept
-    grid edge (E, 2) become one when both stand on the support (lowest points,
-    support.LOW_PERCENTILE, within support.CONTACT_M: a cup's inside and outside, an
-    L-shape's arms), or when one does not rest on top of the other (its lowest points are
-    more than STACK_GAP_M below the other's top, the 95th percentile: a cup's inner wall
-    seen over its rim). A box on a box stays apart, and a container's floor and walls
-    (support.is_container_floor, support.container_kind) never merge, so objects in a bin
-    do not join its walls. Returns (N,) labels 0..L-1."""
+def crease_candidates(parts: np.ndarray, points: np.ndarray, edges: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(parts (N,) relabelled 0..L-1, the unique part pairs (P, 2) sharing a kept grid edge
+    (E, 2), neither a container's floor or walls, and (P,) whether the crease rule joins
+    them): both stand on the support (lowest points, support.LOW_PERCENTILE, within
+    support.CONTACT_M: a cup's inside and outside, an L-shape's arms), or one does not rest
+    on top of the other (its lowest points are more than STACK_GAP_M below the other's top,
+    the 95th percentile: a cup's inner wall seen over its rim). A box on a box stays apart,
+    and a container's floor and walls (support.is_container_floor, support.container_kind)
+    never join, so objects in a bin do not join its walls."""
     _, parts = np.unique(parts, return_inverse=True)
     n_parts = int(parts.max()) + 1 if len(parts) else 0
     low, top, fixed = np.zeros(n_parts), np.zeros(n_parts), np.zeros(n_parts, bool)
@@ -127,11 +127,23 @@ def merge_grounded_parts(parts: np.ndarray, points: np.ndarray, edges: np.ndarra
         fixed[part] = is_container_floor(pts) or container_kind(pts, low[part]) is not None
     a, b = parts[edges[:, 0]], parts[edges[:, 1]]
     pick = (a != b) & ~fixed[a] & ~fixed[b]
-    a, b = a[pick], b[pick]
+    pairs = np.unique(np.sort(np.stack([a[pick], b[pick]], axis=1), axis=1), axis=0)
+    a, b = pairs[:, 0], pairs[:, 1]
     grounded = (low[a] <= CONTACT_M) & (low[b] <= CONTACT_M)
     on_top = (low[a] >= top[b] - STACK_GAP_M) | (low[b] >= top[a] - STACK_GAP_M)
-    join = grounded | ~on_top
-    return graph_components(np.stack([a[join], b[join]], axis=1), n_parts)[parts]
+    return parts, pairs, grounded | ~on_top
+
+
+def merge_grounded_parts(parts: np.ndarray, points: np.ndarray, edges: np.ndarray,
+                         judge=None) -> np.ndarray:
+    """Undo the crease splits that do not separate two objects: the pairs the crease rule
+    joins (crease_candidates), less those judge(parts, pairs (P, 2)) -> (P,) bool refuses
+    (perception/crease_judge.py; None: the rule alone). Returns (N,) labels 0..L-1."""
+    parts, pairs, join = crease_candidates(parts, points, edges)
+    if judge is not None and join.any():
+        join[join] = judge(parts, pairs[join])
+    n_parts = int(parts.max()) + 1 if len(parts) else 0
+    return graph_components(pairs[join], n_parts)[parts]
 
 
 def hand_band_to_stacked(comps: list[np.ndarray], flags: list[list[str]], touch: np.ndarray,

@@ -51,12 +51,15 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from real2sim.config import PerceptionConfig
+from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
 from real2sim.perception.container_floor import clear_around, is_wide_floor, objects_on_floor
+from real2sim.perception.crease_judge import load_crease_judge
 from real2sim.perception.denoise import voxelize_points
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
+from real2sim.perception.part_pairs import PartView
 from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
 from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M,
@@ -320,14 +323,16 @@ class Segmentation:
 
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
-                     edge_keep=None
+                     edge_keep=None, crease_judge=None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
     points above the table.
     edge_keep: optional further cue (model/segment_learned.LearnedEdgeCue):
     callable(pts, cols, normals, edges, geometric keep (E,), colour-only cut (E,),
     cluster_distance_m) -> (keep (E,) bool, use_creases); it replaces or amends the
-    geometric edge test."""
+    geometric edge test.
+    crease_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the crease joins allowed
+    (perception/crease_judge.py); None: the one cfg.crease_join names."""
     edges = build_grid_edges(pixels, shape)
     normals = estimate_normals(pts, camera_table)
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
@@ -347,7 +352,13 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
         parts = split_leaks(parts, groups, edges[off_crease], keep[off_crease],
                             lambda idx: is_object_sized(pts[idx], cfg))
     parts = attach_crease_points(parts, crease, normals, edges[keep])
-    labels = merge_grounded_parts(parts, pts, edges[keep])
+    if cfg.crease_join not in ("rule", "learned"):
+        raise ConfigError(f"perception.crease_join = {cfg.crease_join!r}; valid: rule, learned")
+    if crease_judge is None and cfg.crease_join == "learned":
+        crease_judge = load_crease_judge(cfg.crease_join_weights)
+    judge = None if crease_judge is None else (lambda labelled, pairs: crease_judge(
+        PartView(labelled, pts, cols, normals, edges[keep], pixels), pairs))
+    labels = merge_grounded_parts(parts, pts, edges[keep], judge)
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
     return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges, \
         keep
@@ -401,11 +412,12 @@ def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarra
 
 def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                   table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
-                  edge_keep=None) -> Segmentation:
+                  edge_keep=None, crease_judge=None) -> Segmentation:
     """Instance segmentation of the points above the support and their classification.
 
     points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
-    pixel_indices (N,) flat indices into the (H, W) image. edge_keep: see component_labels.
+    pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge: see
+    component_labels.
     """
     shape = frame.depth_m.shape
     selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
@@ -414,7 +426,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
     labels, normals, edges, keep = component_labels(pts, cols, pixels,
                                                     table.table_from_cam[:3, 3], shape, cfg,
-                                                    edge_keep)
+                                                    edge_keep, crease_judge)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -1,0 +1,215 @@
+"""Training of the crease judge (perception/crease_judge.py) on a synth data set.
+
+Two stages, both resumable in out_dir:
+  * collection: each scene's views are segmented with the crease rule alone while every
+    pair the rule joins is recorded with its features (perception/part_pairs.py) and its
+    label, 1 when both parts belong mostly to the same true object (the masks), 0 when not;
+    pairs of which a part is less than MIN_PURITY one object are ambiguous and left out.
+    Written to out_dir/pairs.npz every `save_every` scenes, so a stopped run goes on from
+    the last scene saved (the slow part: a perception pass per view).
+  * fitting: a ReLU MLP on the standardised features, AdamW on the class-balanced binary
+    cross-entropy (wrong joins are the rarer class), full batch, a few seconds on a CPU.
+    The last val_fraction of the scenes is never trained on; the threshold is the one of
+    the best validation accuracy (ties: the higher, which keeps more splits undone). The
+    result is out_dir/crease_judge.npz, with log.jsonl of the fit.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from real2sim.config import PerceptionConfig, load_config
+from real2sim.errors import DataError, PerceptionError
+from real2sim.perception.crease_judge import CreaseJudge
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+
+MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
+PAIRS_NAME = "pairs.npz"
+JUDGE_NAME = "crease_judge.npz"
+THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
+
+
+@dataclass(frozen=True)
+class CreaseJoinTrainConfig:
+    task: str = "crease_join"  # marks the TOML for `real2sim train`
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    seed: int = 0
+    scenes: int = 0  # the first this many scenes of the data set; 0 = all
+    views: int = 1  # views per scene (view_00 first)
+    save_every: int = 25  # scenes between saves of pairs.npz
+    val_fraction: float = 0.2  # last share of the scenes, only for the threshold
+    hidden: tuple[int, ...] = (32, 32)  # MLP hidden widths
+    steps: int = 3000  # full-batch AdamW steps
+    lr: float = 3e-3
+    weight_decay: float = 1e-3
+    threads: int = 1
+    device: str = "cpu"  # the fit is tiny; kept for `real2sim train`'s device check
+    log_every: int = 500
+    batch_size: int = 1  # unused: `real2sim train` checks it divides over the processes
+
+
+class PairRecorder:
+    """A crease judge that allows every join and records the pairs with their labels."""
+
+    def __init__(self, masks: np.ndarray):
+        self.masks = masks.reshape(-1)
+        self.features: list[np.ndarray] = []
+        self.labels: list[np.ndarray] = []
+
+    def __call__(self, view: PartView, pairs: np.ndarray) -> np.ndarray:
+        truth = self.masks[view.pixels]
+        owner, purity = {}, {}
+        for part in np.unique(pairs):
+            counts = np.bincount(truth[view.parts == part])
+            owner[part], purity[part] = counts.argmax(), counts.max() / counts.sum()
+        clear = np.array([min(purity[p], purity[q]) >= MIN_PURITY for p, q in pairs], bool)
+        if clear.any():
+            self.features.append(pair_features(view, pairs[clear]))
+            self.labels.append(np.array([owner[p] == owner[q] for p, q in pairs[clear]],
+                                        np.float32))
+        return np.ones(len(pairs), bool)
+
+
+def _read_pairs(path: Path) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    if not path.is_file():
+        return 0, np.zeros((0, len(FEATURE_NAMES)), np.float32), np.zeros(0, np.float32), \
+            np.zeros(0, np.int64)
+    with np.load(path, allow_pickle=False) as data:
+        if str(data["features_names"]) != ",".join(FEATURE_NAMES):
+            raise DataError(f"{path}: recorded with other pair features; delete it to collect "
+                            "again")
+        return int(data["scenes_done"]), data["features"], data["labels"], data["scene"]
+
+
+def _write_pairs(path: Path, done: int, features, labels, scene) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp.npz")
+    np.savez(tmp, scenes_done=np.int64(done), features=features, labels=labels, scene=scene,
+             features_names=np.array(",".join(FEATURE_NAMES)))
+    tmp.replace(path)
+
+
+def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Path,
+                  progress: Callable[[dict], None] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(features (P, F), labels (P,), scene index (P,)) of the data set, from out_dir's
+    pairs.npz as far as it goes, the rest collected and saved."""
+    from real2sim.perception.geometric import perceive_geometric
+    from real2sim.synth.dataset import load_dataset
+    from real2sim.types import RGBDFrame
+    dataset = load_dataset(data_dir)
+    n_scenes = len(dataset) if cfg.scenes <= 0 else min(cfg.scenes, len(dataset))
+    path = out_dir / PAIRS_NAME
+    done, features, labels, scene = _read_pairs(path)
+    feats, labs, scns = [features], [labels], [scene]
+    for index in range(done, n_scenes):
+        synth = dataset.load_scene(index)
+        for view in synth.views[:cfg.views]:
+            recorder = PairRecorder(view.masks)
+            frame = RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics)
+            try:
+                perceive_geometric(frame, cfg.perception, complete=False, crease_judge=recorder)
+            except PerceptionError as exc:  # a view with no table gives no pairs, no stop
+                if progress:
+                    progress({"cache_scene": index, "of": n_scenes, "skipped": str(exc)})
+                continue
+            feats += recorder.features
+            labs += recorder.labels
+            scns += [np.full(len(x), index, np.int64) for x in recorder.labels]
+        if progress:
+            progress({"cache_scene": index + 1, "of": n_scenes})
+        if (index + 1) % cfg.save_every == 0 or index + 1 == n_scenes:
+            _write_pairs(path, index + 1, np.concatenate(feats), np.concatenate(labs),
+                         np.concatenate(scns))
+    return np.concatenate(feats), np.concatenate(labs), np.concatenate(scns)
+
+
+def fit_judge(features: np.ndarray, labels: np.ndarray, scene: np.ndarray,
+              cfg: CreaseJoinTrainConfig, log: Callable[[dict], None] | None = None
+              ) -> tuple[CreaseJudge, dict]:
+    """The MLP fitted on the training scenes' pairs, its threshold chosen on the validation
+    scenes'; returns (judge, validation figures)."""
+    import torch
+    torch.manual_seed(cfg.seed)
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    scenes = np.unique(scene)
+    n_val = int(round(cfg.val_fraction * len(scenes)))
+    val_scenes = scenes[len(scenes) - n_val:] if n_val else scenes[:0]
+    val = np.isin(scene, val_scenes)
+    train = ~val
+    if train.sum() < 10 or len(np.unique(labels[train])) < 2:
+        raise DataError(f"crease judge: {int(train.sum())} training pairs of "
+                        f"{len(np.unique(labels[train]))} classes; use more scenes (need both "
+                        "right and wrong joins)")
+    mean = features[train].mean(axis=0)
+    std = np.maximum(features[train].std(axis=0), 1e-3)
+    x = torch.as_tensor((features - mean) / std, dtype=torch.float32)
+    y = torch.as_tensor(labels, dtype=torch.float32)
+    widths = (len(FEATURE_NAMES),) + tuple(cfg.hidden) + (1,)
+    layers: list[torch.nn.Module] = []
+    for k in range(len(widths) - 1):
+        layers.append(torch.nn.Linear(widths[k], widths[k + 1]))
+        if k < len(widths) - 2:
+            layers.append(torch.nn.ReLU())
+    net = torch.nn.Sequential(*layers)
+    positive = float(y[train].mean())
+    weight = torch.where(y > 0.5, 0.5 / positive, 0.5 / (1.0 - positive))
+    optimizer = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    xt, yt, wt = x[train], y[train], weight[train]
+    start = time.perf_counter()
+    for step in range(1, cfg.steps + 1):
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(net(xt)[:, 0], yt, wt)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        if log and (step % cfg.log_every == 0 or step == 1):
+            log({"step": step, "loss": float(loss.detach()),
+                 "elapsed_s": round(time.perf_counter() - start, 2)})
+    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+    judge = CreaseJudge(mean, std, [(m.weight.detach().numpy().T.copy(),
+                                     m.bias.detach().numpy().copy()) for m in linears],
+                        threshold=0.5, step=cfg.steps)
+    pick = val if val.any() else train
+    prob = judge.probabilities(features[pick])
+    truth = labels[pick] > 0.5
+    scores = [(float(np.mean((prob >= t) == truth)), t) for t in THRESHOLDS]
+    accuracy, judge.threshold = max(scores)
+    vetoed = prob < judge.threshold
+    figures = {"val_pairs": int(pick.sum()), "val_wrong_joins": int((~truth).sum()),
+               "val_accuracy": accuracy, "val_accuracy_rule": float(truth.mean()),
+               "val_vetoed_wrong": int((vetoed & ~truth).sum()),
+               "val_vetoed_right": int((vetoed & truth).sum()), "threshold": judge.threshold,
+               "train_pairs": int(train.sum())}
+    return judge, figures
+
+
+def train_crease_join(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: str | Path,
+                      resume: bool = True, progress: Callable[[dict], None] | None = None
+                      ) -> Path:
+    """Collect (or resume collecting) the pairs, fit the judge; returns crease_judge.npz."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        (out_dir / PAIRS_NAME).unlink(missing_ok=True)
+    start = time.perf_counter()
+    features, labels, scene = collect_pairs(data_dir, cfg, out_dir, progress)
+    log_path = out_dir / "log.jsonl"
+
+    def log(record: dict) -> None:
+        if progress:
+            progress(record)
+        with log_path.open("a") as f:
+            f.write(json.dumps(record) + "\n")
+
+    judge, figures = fit_judge(features, labels, scene, cfg, log)
+    log({**figures, "step": cfg.steps, "elapsed_s": round(time.perf_counter() - start, 1)})
+    return judge.save(out_dir / JUDGE_NAME)
+
+
+def load_crease_join_config(path: str | Path) -> CreaseJoinTrainConfig:
+    return load_config(path, base=CreaseJoinTrainConfig())

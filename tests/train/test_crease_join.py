@@ -1,0 +1,64 @@
+"""Training of the crease judge (real2sim/train/crease_join.py)."""
+import numpy as np
+import pytest
+
+from real2sim.errors import DataError
+from real2sim.perception.part_pairs import FEATURE_NAMES
+from real2sim.train import crease_join
+from real2sim.train.crease_join import CreaseJoinTrainConfig, fit_judge, train_crease_join
+
+RGB = FEATURE_NAMES.index("rgb_distance")
+
+
+def colour_pairs(n=600, seed=0):
+    """Pairs that are one object exactly when their colours are close (a fifth are not)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0, 1, (n, len(FEATURE_NAMES))).astype(np.float32)
+    wrong = rng.uniform(size=n) < 0.2
+    x[:, RGB] = np.where(wrong, rng.uniform(0.3, 0.9, n), rng.uniform(0.0, 0.2, n))
+    return x, (~wrong).astype(np.float32), np.arange(n) // 6
+
+
+def test_fit_learns_what_the_rule_gets_wrong():
+    x, y, scene = colour_pairs()
+    records = []
+    judge, figures = fit_judge(x, y, scene, CreaseJoinTrainConfig(steps=300, log_every=50),
+                               records.append)
+    losses = [r["loss"] for r in records]
+    assert losses[-1] < 0.5 * losses[0]
+    # the rule joins every pair: right for the 80 % that are one object
+    assert figures["val_accuracy_rule"] < 0.9
+    assert figures["val_accuracy"] > 0.97
+    assert figures["val_vetoed_wrong"] > 0.9 * figures["val_wrong_joins"]
+    x_new, y_new, _ = colour_pairs(seed=1)
+    agree = (judge.probabilities(x_new) >= judge.threshold) == (y_new > 0.5)
+    assert agree.mean() > 0.95
+
+
+def test_one_class_of_pairs_is_a_clear_error():
+    x, y, scene = colour_pairs()
+    with pytest.raises(DataError, match="both right and wrong joins"):
+        fit_judge(x, np.ones_like(y), scene, CreaseJoinTrainConfig(steps=5))
+
+
+def test_collection_resumes_from_its_saved_pairs(tmp_path, tiny_data, monkeypatch):
+    cfg = CreaseJoinTrainConfig(steps=50, views=1)
+    x, y, scene = colour_pairs(n=60)
+    crease_join._write_pairs(tmp_path / crease_join.PAIRS_NAME, 2, x, y, scene)
+
+    def no_perception(*args, **kwargs):
+        raise AssertionError("all scenes were collected; nothing to perceive")
+
+    monkeypatch.setattr("real2sim.perception.geometric.perceive_geometric", no_perception)
+    path = train_crease_join(tiny_data, cfg, tmp_path)
+    assert path.name == crease_join.JUDGE_NAME and path.is_file()
+    assert (tmp_path / "log.jsonl").read_text().count("val_accuracy_rule") == 1
+
+
+def test_collection_records_labelled_pairs_of_a_data_set(tmp_path, tiny_data):
+    cfg = CreaseJoinTrainConfig(views=2)
+    features, labels, scene = crease_join.collect_pairs(tiny_data, cfg, tmp_path)
+    assert features.shape[1] == len(FEATURE_NAMES) and len(features) == len(labels)
+    assert set(np.unique(labels)) <= {0.0, 1.0} and set(np.unique(scene)) <= {0, 1}
+    done, saved, _, _ = crease_join._read_pairs(tmp_path / crease_join.PAIRS_NAME)
+    assert done == 2 and np.array_equal(saved, features)

@@ -1,7 +1,7 @@
 """Dev check of segmentation, perception only: every gt object and every unmatched prediction,
 and why a gt object was missed.
 
-    .venv/bin/python scripts/segmentation_misses.py DATA N OUT.json
+    .venv/bin/python scripts/segmentation_misses.py DATA N OUT.json [KEY=VALUE ...]
     .venv/bin/python scripts/segmentation_misses.py --summary OUT.json [OUT2.json ...]
 
 Predicted labels against masks.png, matched one-to-one by mask IoU > 0.3 (gt objects of 50+
@@ -9,6 +9,7 @@ valid pixels). A missed gt object is "unlabelled" (under 30 % of its pixels in a
 "merged" (the prediction covering most of it is under 60 % this object) or "split". An
 unmatched prediction is a false object "on" the background or on an object (a piece of a
 split one). The summary prints precision, recall and matched mask IoU per layout.
+KEY=VALUE pairs set PerceptionConfig fields (e.g. crease_join=learned; numbers as numbers).
 """
 import sys, json, collections, numpy as np
 from real2sim.synth.dataset import load_dataset
@@ -34,12 +35,17 @@ def match_masks(gt, pred, valid):
 
 def main():
     ds = load_dataset(sys.argv[1]); n = int(sys.argv[2]); out = sys.argv[3]
+    overrides = {}
+    for item in sys.argv[4:]:
+        key, value = item.split('=', 1)
+        overrides[key] = json.loads(value) if value[:1].isdigit() or value in ('true', 'false') else value
+    cfg = PerceptionConfig(**overrides)
     rows = []
     for i in range(n):
         sc = ds.load_scene(i); v = sc.views[0]
         frame = RGBDFrame(color=v.color, depth_m=v.depth_m, intrinsics=v.intrinsics)
         try:
-            r = perceive_geometric(frame, PerceptionConfig(), complete=False)
+            r = perceive_geometric(frame, cfg, complete=False)
             pred = r.labels.reshape(-1)
         except Exception as e:
             print(i, 'ERR', e); continue

@@ -134,11 +134,41 @@ def crease_candidates(parts: np.ndarray, points: np.ndarray, edges: np.ndarray
     return parts, pairs, grounded | ~on_top
 
 
+def absorb_slivers(parts: np.ndarray, edges: np.ndarray, min_points: int) -> np.ndarray:
+    """(N,) labels 0..L-1: each part under min_points points takes the label of the part it
+    shares the most grid edges (E, 2) with, the larger on a tie (repeated, so slivers next
+    to slivers reach a larger part); a part with no neighbour stays. Slivers along a crease band would
+    otherwise bridge two parts that a judge keeps apart (joins are transitive)."""
+    _, parts = np.unique(parts, return_inverse=True)
+    for _ in range(4):
+        sizes = np.bincount(parts)
+        a, b = parts[edges[:, 0]], parts[edges[:, 1]]
+        pick = a != b
+        src = np.r_[a[pick], b[pick]]
+        dst = np.r_[b[pick], a[pick]]
+        small = sizes[src] < min_points
+        if not small.any():
+            break
+        key = src[small].astype(np.int64) * len(sizes) + dst[small]
+        keys, counts = np.unique(key, return_counts=True)
+        order = np.lexsort((-sizes[keys % len(sizes)], -counts, keys // len(sizes)))
+        keys = keys[order]
+        first = np.r_[True, keys[1:] // len(sizes) != keys[:-1] // len(sizes)]
+        links = np.stack([keys[first] // len(sizes), keys[first] % len(sizes)], axis=1)
+        # one link out of each sliver: a group holds at most one part of min_points or more
+        parts = graph_components(links, len(sizes))[parts]
+    return parts
+
+
 def merge_grounded_parts(parts: np.ndarray, points: np.ndarray, edges: np.ndarray,
-                         judge=None) -> np.ndarray:
+                         judge=None, min_judged_points: int = 30) -> np.ndarray:
     """Undo the crease splits that do not separate two objects: the pairs the crease rule
     joins (crease_candidates), less those judge(parts, pairs (P, 2)) -> (P,) bool refuses
-    (perception/crease_judge.py; None: the rule alone). Returns (N,) labels 0..L-1."""
+    (perception/crease_judge.py; None: the rule alone). A judge sees the parts after the
+    slivers (under min_judged_points) joined their main neighbour (absorb_slivers).
+    Returns (N,) labels 0..L-1."""
+    if judge is not None:
+        parts = absorb_slivers(parts, edges, min_judged_points)
     parts, pairs, join = crease_candidates(parts, points, edges)
     if judge is not None and join.any():
         join[join] = judge(parts, pairs[join])

@@ -134,3 +134,15 @@ def test_unknown_crease_join_mode_is_refused(two_touching_boxes):
     from test_segment import segment
     with pytest.raises(ConfigError, match="crease_join"):
         segment(two_touching_boxes, cfg=PerceptionConfig(crease_join="magic"))
+
+
+def test_slivers_join_their_main_neighbour_and_bridge_nothing():
+    from real2sim.perception.creases import absorb_slivers
+    # parts 0 and 2 are large; sliver 1 touches 0 by three edges and 2 by one; 3 and 4 are
+    # slivers that only touch each other and 2
+    parts = np.r_[np.zeros(50), np.ones(5), np.full(50, 2), np.full(4, 3), np.full(4, 4)]
+    edges = np.array([(0, 50), (1, 51), (2, 52), (53, 60), (105, 109), (109, 60)])
+    labels = absorb_slivers(parts.astype(int), edges, 30)
+    assert labels[50] == labels[0] != labels[60]
+    assert labels[105] == labels[109] == labels[60]
+    assert len(np.unique(labels)) == 2

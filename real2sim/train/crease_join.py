@@ -1,4 +1,4 @@
-"""Training of the crease judge (perception/crease_judge.py) on a synth data set.
+"""Training of the crease judge (perception/crease_judge.py) on synth data sets.
 
 Two stages, both resumable in out_dir:
   * collection: each scene's views are segmented with the crease rule alone while every
@@ -9,9 +9,9 @@ Two stages, both resumable in out_dir:
     the last scene saved (the slow part: a perception pass per view).
   * fitting: a ReLU MLP on the standardised features, AdamW on the class-balanced binary
     cross-entropy (wrong joins are the rarer class), full batch, a few seconds on a CPU.
-    The last val_fraction of the scenes is never trained on; the threshold is the one of
-    the best validation accuracy (ties: the higher, which keeps more splits undone). The
-    result is out_dir/crease_judge.npz, with log.jsonl of the fit.
+    Every (1 / val_fraction)-th scene is never trained on; the threshold is the one of the
+    best validation accuracy (ties: the higher, which undoes fewer splits). The result is
+    out_dir/crease_judge.npz, with log.jsonl of the fit.
 """
 from __future__ import annotations
 
@@ -39,10 +39,13 @@ class CreaseJoinTrainConfig:
     task: str = "crease_join"  # marks the TOML for `real2sim train`
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     seed: int = 0
-    scenes: int = 0  # the first this many scenes of the data set; 0 = all
+    scenes: int = 0  # the first this many scenes of each data set; 0 = all
+    # further synth data sets collected after the one `real2sim train` names, in this order
+    # (their scenes numbered on after it); repo-relative or absolute
+    more_data: tuple[str, ...] = ()
     views: int = 1  # views per scene (view_00 first)
     save_every: int = 25  # scenes between saves of pairs.npz
-    val_fraction: float = 0.2  # last share of the scenes, only for the threshold
+    val_fraction: float = 0.2  # share of the scenes (spread) only for the threshold
     hidden: tuple[int, ...] = (32, 32)  # MLP hidden widths
     steps: int = 3000  # full-batch AdamW steps
     lr: float = 3e-3
@@ -93,20 +96,30 @@ def _write_pairs(path: Path, done: int, features, labels, scene) -> None:
     tmp.replace(path)
 
 
+def _scene_list(data_dir: str | Path, cfg: CreaseJoinTrainConfig) -> list[tuple[object, int]]:
+    """(data set, scene index) of every scene to collect, in collection order."""
+    from real2sim.synth.dataset import load_dataset
+    out = []
+    for path in (data_dir, *cfg.more_data):
+        dataset = load_dataset(path)
+        n = len(dataset) if cfg.scenes <= 0 else min(cfg.scenes, len(dataset))
+        out += [(dataset, k) for k in range(n)]
+    return out
+
+
 def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Path,
                   progress: Callable[[dict], None] | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(features (P, F), labels (P,), scene index (P,)) of the data set, from out_dir's
+    """(features (P, F), labels (P,), scene number (P,)) of the data sets, from out_dir's
     pairs.npz as far as it goes, the rest collected and saved."""
     from real2sim.perception.geometric import perceive_geometric
-    from real2sim.synth.dataset import load_dataset
     from real2sim.types import RGBDFrame
-    dataset = load_dataset(data_dir)
-    n_scenes = len(dataset) if cfg.scenes <= 0 else min(cfg.scenes, len(dataset))
+    scenes = _scene_list(data_dir, cfg)
     path = out_dir / PAIRS_NAME
     done, features, labels, scene = _read_pairs(path)
     feats, labs, scns = [features], [labels], [scene]
-    for index in range(done, n_scenes):
+    for number in range(done, len(scenes)):
+        dataset, index = scenes[number]
         synth = dataset.load_scene(index)
         for view in synth.views[:cfg.views]:
             recorder = PairRecorder(view.masks)
@@ -115,15 +128,15 @@ def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Pat
                 perceive_geometric(frame, cfg.perception, complete=False, crease_judge=recorder)
             except PerceptionError as exc:  # a view with no table gives no pairs, no stop
                 if progress:
-                    progress({"cache_scene": index, "of": n_scenes, "skipped": str(exc)})
+                    progress({"cache_scene": number, "of": len(scenes), "skipped": str(exc)})
                 continue
             feats += recorder.features
             labs += recorder.labels
-            scns += [np.full(len(x), index, np.int64) for x in recorder.labels]
+            scns += [np.full(len(x), number, np.int64) for x in recorder.labels]
         if progress:
-            progress({"cache_scene": index + 1, "of": n_scenes})
-        if (index + 1) % cfg.save_every == 0 or index + 1 == n_scenes:
-            _write_pairs(path, index + 1, np.concatenate(feats), np.concatenate(labs),
+            progress({"cache_scene": number + 1, "of": len(scenes)})
+        if (number + 1) % cfg.save_every == 0 or number + 1 == len(scenes):
+            _write_pairs(path, number + 1, np.concatenate(feats), np.concatenate(labs),
                          np.concatenate(scns))
     return np.concatenate(feats), np.concatenate(labs), np.concatenate(scns)
 
@@ -137,10 +150,8 @@ def fit_judge(features: np.ndarray, labels: np.ndarray, scene: np.ndarray,
     torch.manual_seed(cfg.seed)
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
-    scenes = np.unique(scene)
-    n_val = int(round(cfg.val_fraction * len(scenes)))
-    val_scenes = scenes[len(scenes) - n_val:] if n_val else scenes[:0]
-    val = np.isin(scene, val_scenes)
+    # every (1 / val_fraction)-th scene number, so each data set and layout is in it
+    val = np.floor((scene + 1) * cfg.val_fraction) > np.floor(scene * cfg.val_fraction)
     train = ~val
     if train.sum() < 10 or len(np.unique(labels[train])) < 2:
         raise DataError(f"crease judge: {int(train.sum())} training pairs of "

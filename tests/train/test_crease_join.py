@@ -62,3 +62,10 @@ def test_collection_records_labelled_pairs_of_a_data_set(tmp_path, tiny_data):
     assert set(np.unique(labels)) <= {0.0, 1.0} and set(np.unique(scene)) <= {0, 1}
     done, saved, _, _ = crease_join._read_pairs(tmp_path / crease_join.PAIRS_NAME)
     assert done == 2 and np.array_equal(saved, features)
+
+
+def test_more_data_sets_are_numbered_on(tmp_path, tiny_data):
+    cfg = CreaseJoinTrainConfig(views=1, more_data=(str(tiny_data),))
+    assert [k for _, k in crease_join._scene_list(tiny_data, cfg)] == [0, 1, 0, 1]
+    crease_join.collect_pairs(tiny_data, cfg, tmp_path)
+    assert crease_join._read_pairs(tmp_path / crease_join.PAIRS_NAME)[0] == 4

@@ -46,10 +46,10 @@ class CreaseJoinTrainConfig:
     views: int = 1  # views per scene (view_00 first)
     save_every: int = 25  # scenes between saves of pairs.npz
     val_fraction: float = 0.2  # share of the scenes (spread) only for the threshold
-    hidden: tuple[int, ...] = (32, 32)  # MLP hidden widths
+    hidden: tuple[int, ...] = (16,)  # MLP hidden widths
     steps: int = 3000  # full-batch AdamW steps
     lr: float = 3e-3
-    weight_decay: float = 1e-3
+    weight_decay: float = 1e-2
     threads: int = 1
     device: str = "cpu"  # the fit is tiny; kept for `real2sim train`'s device check
     log_every: int = 500

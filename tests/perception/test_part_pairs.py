@@ -146,3 +146,30 @@ def test_slivers_join_their_main_neighbour_and_bridge_nothing():
     assert labels[50] == labels[0] != labels[60]
     assert labels[105] == labels[109] == labels[60]
     assert len(np.unique(labels)) == 2
+
+
+def step_scene(upper_rgb):
+    """A 5 cm box against a 7 cm one, fronts 2 cm apart (a concave crease between them)."""
+    from perception_scenes import Box, Scene
+    return Scene(shapes=[Box((-0.04, 0.0), (0.08, 0.06, 0.05), 0.0, (0.8, 0.35, 0.2)),
+                         Box((0.04, 0.01), (0.08, 0.04, 0.07), 0.0, upper_rgb)],
+                 eye=(0.25, -0.4, 0.4), size=(320, 240), focal_px=290.0)
+
+
+def test_shipped_judge_parts_touching_boxes_the_rule_joins():
+    # RGB distance 0.33: under the colour cut (0.83), so only the crease separates them
+    from test_segment import best_iou, segment
+    scene = step_scene((0.55, 0.5, 0.35))
+    rule, _ = segment(scene, noise_m=0.001, cfg=PerceptionConfig(crease_join="rule"))
+    learned, gt = segment(scene, noise_m=0.001, cfg=PerceptionConfig(crease_join="learned"))
+    assert len(rule) == 1
+    assert len(learned) == 2
+    assert sorted(best_iou(m, gt)[0] for m in learned) == [1, 2]
+    assert all(best_iou(m, gt)[1] > 0.85 for m in learned)
+
+
+def test_shipped_judge_keeps_a_one_colour_step_whole():
+    from test_segment import segment
+    masks, _ = segment(step_scene((0.8, 0.35, 0.2)), noise_m=0.001,
+                       cfg=PerceptionConfig(crease_join="learned"))
+    assert len(masks) == 1

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from real2sim.errors import ModelError
-from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, hollow_pairs, pair_features
 
 JUDGE_FORMAT = 1
 _LOADED: dict[tuple[str, int], "CreaseJudge"] = {}
@@ -40,8 +40,13 @@ class CreaseJudge:
         return 1.0 / (1.0 + np.exp(-x[:, 0]))
 
     def __call__(self, view: PartView, pairs: np.ndarray) -> np.ndarray:
-        """(P,) bool: the pairs (P, 2) that may join."""
-        return self.probabilities(pair_features(view, pairs)) >= self.threshold
+        """(P,) bool: the pairs (P, 2) that may join: those the net finds one object, and
+        the inside and outside of a hollow object (part_pairs.hollow_pairs) whatever it
+        finds."""
+        join = self.probabilities(pair_features(view, pairs)) >= self.threshold
+        if not join.all():
+            join[~join] = hollow_pairs(view, pairs[~join])
+        return join
 
     def save(self, path: str | Path) -> Path:
         """Write the weights as .npz (arrays only, no pickles), atomically."""

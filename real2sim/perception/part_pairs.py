@@ -24,6 +24,16 @@ from scipy.spatial import ConvexHull, QhullError
 from real2sim.perception.support import CONTACT_M, LOW_PERCENTILE, STACK_GAP_M
 
 HULL_POINTS = 1500  # points of a part used for its hulls (seeded subsample), bounds the cost
+# A round wall (a cup's or bowl's outside seen from one side): a circle fits its footprint
+# within RIM_FIT_SHARE of its radius (RMS; a filled footprint, a box's top, fits no better
+# than a third of it), the radius is at most RIM_MAX_RADIUS_M, and the other part lies
+# inside it (RIM_INSIDE_SHARE of its points within the radius + RIM_MARGIN_M) up to the same
+# rim height (tops within RIM_TOP_M): then the other part is its inside.
+RIM_FIT_SHARE = 0.15
+RIM_MAX_RADIUS_M = 0.15
+RIM_INSIDE_SHARE = 0.8
+RIM_MARGIN_M = 0.005
+RIM_TOP_M = 0.015
 HIST_BINS = 4  # per RGB channel, for the histogram overlap
 FEATURE_NAMES = (
     "log_points_small", "log_points_large", "boundary_share", "log_boundary_edges",
@@ -95,6 +105,37 @@ class _PartStats:
     @property
     def volume(self) -> float:
         return self.hull3.volume if self.hull3 is not None else 0.0
+
+
+def _circle(xy: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """(centre (2,), radius, RMS distance to the circle) of the least-squares (Kasa) circle
+    through xy (M, 2)."""
+    design = np.c_[xy, np.ones(len(xy))]
+    (a, b, c), *_ = np.linalg.lstsq(design, -(xy ** 2).sum(axis=1), rcond=None)
+    centre = -0.5 * np.array([a, b])
+    radius = float(np.sqrt(max(centre @ centre - c, 0.0)))
+    rms = float(np.sqrt(np.mean((np.linalg.norm(xy - centre, axis=1) - radius) ** 2)))
+    return centre, radius, rms
+
+
+def _inside_round_wall(wall: "_PartStats", other: "_PartStats") -> bool:
+    if wall.n < 20 or abs(wall.top - other.top) > RIM_TOP_M:
+        return False
+    centre, radius, rms = _circle(wall.sample[:, :2])
+    if rms > RIM_FIT_SHARE * radius or radius > RIM_MAX_RADIUS_M:
+        return False
+    inside = np.linalg.norm(other.sample[:, :2] - centre, axis=1) <= radius + RIM_MARGIN_M
+    return float(inside.mean()) >= RIM_INSIDE_SHARE
+
+
+def hollow_pairs(view: PartView, pairs: np.ndarray) -> np.ndarray:
+    """(P,) bool: one part of the pair is a round wall and the other lies inside it up to its
+    rim, i.e. the inside and outside of one hollow object (a geometric test the judge may
+    not overrule: in the synth data such pairs are few, and a real red mug's inside and
+    outside differ in shading as much as two objects do)."""
+    stats = {int(p): _PartStats(view, int(p)) for p in np.unique(pairs)} if len(pairs) else {}
+    return np.array([_inside_round_wall(stats[int(p)], stats[int(q)])
+                     or _inside_round_wall(stats[int(q)], stats[int(p)]) for p, q in pairs], bool)
 
 
 def pair_features(view: PartView, pairs: np.ndarray) -> np.ndarray:

@@ -173,3 +173,22 @@ def test_shipped_judge_keeps_a_one_colour_step_whole():
     masks, _ = segment(step_scene((0.8, 0.35, 0.2)), noise_m=0.001,
                        cfg=PerceptionConfig(crease_join="learned"))
     assert len(masks) == 1
+
+
+def test_a_cups_front_wall_and_its_inside_are_one_hollow_object():
+    from real2sim.perception.part_pairs import hollow_pairs
+    rng = np.random.default_rng(5)
+    angle = rng.uniform(np.pi * 1.1, np.pi * 1.9, 600)  # the front half of the wall
+    front = np.c_[0.04 * np.cos(angle), 0.04 * np.sin(angle), rng.uniform(0, 0.08, 600)]
+    back = rng.uniform(np.pi * 0.1, np.pi * 0.9, 400)  # the inside: its far wall, seen over the rim
+    inside = np.c_[0.036 * np.cos(back), 0.036 * np.sin(back), rng.uniform(0.01, 0.08, 400)]
+    cup = view_of([front, inside], [(0.5, 0.1, 0.1), (0.45, 0.2, 0.2)], [(0, 600)])
+    assert hollow_pairs(cup, np.array([[0, 1]])).tolist() == [True]
+    left = box_points([-0.08, -0.03, 0.0], [0.0, 0.03, 0.08], 400, rng)
+    right = box_points([0.0, -0.03, 0.0], [0.08, 0.03, 0.08], 400, rng)
+    boxes = view_of([left, right], [(0.5, 0.1, 0.1), (0.45, 0.2, 0.2)], [(0, 400)])
+    assert hollow_pairs(boxes, np.array([[0, 1]])).tolist() == [False]
+    n = len(FEATURE_NAMES)
+    refuse_all = CreaseJudge(np.zeros(n), np.ones(n), [(np.zeros((n, 1)), np.array([-10.0]))], 0.5)
+    assert refuse_all(cup, np.array([[0, 1]])).tolist() == [True]
+    assert refuse_all(boxes, np.array([[0, 1]])).tolist() == [False]

@@ -14,7 +14,7 @@ def segmentation_cue(cfg: BuildConfig):
     (model/segment_learned.py) of the configured checkpoint."""
     if cfg.perception.segmentation == "geometric":
         return None
-    from real2sim.model.assets import resolve_checkpoint
+    from real2sim.config import resolve_checkpoint
     from real2sim.model.segment_learned import LearnedEdgeCue
     return LearnedEdgeCue(resolve_checkpoint(cfg.perception.segmentation_checkpoint),
                           cfg.perception.segmentation, seed=cfg.seed)

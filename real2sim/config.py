@@ -56,8 +56,10 @@ class PerceptionConfig:
     # (perception/container_floor.py), instead of losing it in the excluded bin cluster
     container_floor_objects: bool = True
     # "rule" | "learned": which crease splits are undone (perception/creases.py); learned adds
-    # the pair classifier of perception/crease_judge.py to the rule (docs/model.md)
-    crease_join: str = "rule"
+    # the pair classifier of perception/crease_judge.py to the rule (docs/model.md). Learned:
+    # on the 100 held-out scenes recall 0.71 -> 0.76, volume IoU 0.34 -> 0.37, 98 -> 99 %
+    # stable (docs/results.md, "Session 11")
+    crease_join: str = "learned"
     crease_join_weights: str = "assets/models/crease_judge.npz"  # repo-relative or absolute
 
 
@@ -276,3 +278,15 @@ def load_config(path: str | Path | None, base: Any = None) -> Any:
     except (ValueError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.') or 'TOML'}: {exc}") from None
     return merge_config(base, data, where=str(path))
+
+
+def resolve_checkpoint(path: str) -> Path:
+    """A config's model path (weights named in the config): absolute as given; relative, the
+    repository's file when it exists (the shipped assets/), else relative to the working
+    directory. Torch-free, so a build that runs the NumPy models never imports torch to
+    locate its weights."""
+    p = Path(path)
+    if not p.is_absolute():
+        repo = Path(__file__).resolve().parents[1]
+        p = (repo / p) if (repo / p).exists() else p.resolve()
+    return p

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
 from real2sim.errors import ConfigError, PerceptionError
-from real2sim.model.assets import resolve_checkpoint
+from real2sim.config import resolve_checkpoint
 from real2sim.model.completion_backend import grid_is_usable
 from real2sim.model.compose import SlotBoxes
 from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,

@@ -16,6 +16,7 @@ export-completion`, what `assets/` ships) or a training checkpoint .pt (read thr
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -23,7 +24,7 @@ import numpy as np
 from real2sim.config import MeshConfig, ModelConfig, PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.model.completion_config import CompletionConfig
-from real2sim.model.completion_io import LearnedShape, read_completion_weights
+from real2sim.model.completion_io import LearnedShape, read_npz_weights
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             RGBDFrame, TablePlane)
 
@@ -62,10 +63,20 @@ def grid_is_usable(grid: OccupancyGrid, cfg: MeshConfig) -> bool:
     return solid_m3 >= MIN_SOLID_VOLUMES * cfg.min_volume_m3
 
 
+def read_completion_weights(path: str | Path) -> tuple[CompletionConfig, dict, int]:
+    """(config, state dict of float32 arrays, step) of a completion net: a .npz export or a
+    training checkpoint (.pt, read through torch, imported only then)."""
+    path = Path(path)
+    if path.suffix == ".npz":
+        return read_npz_weights(path)
+    from real2sim.model.completion_torch import read_torch_weights
+    return read_torch_weights(path)
+
+
 def completion_runner(cfg: ModelConfig) -> CompletionRunner:
     """The completion net of cfg.completion_checkpoint on cfg.completion_runtime, loaded
     once per process (again when the file changes)."""
-    from real2sim.model.assets import resolve_checkpoint
+    from real2sim.config import resolve_checkpoint
     if cfg.completion_runtime not in RUNTIMES:
         raise ConfigError(f"model.completion_runtime = {cfg.completion_runtime!r}; valid: "
                           f"{', '.join(RUNTIMES)}")

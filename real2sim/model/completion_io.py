@@ -108,13 +108,3 @@ def read_npz_weights(path: Path) -> tuple[CompletionConfig, dict, int]:
         raise ModelError(f"{path}: cannot read completion weights ({type(exc).__name__}: "
                          f"{exc}); re-export it with `real2sim export-completion`") from None
     return parse_completion_config(config, path), arrays, step
-
-
-def read_completion_weights(path: str | Path) -> tuple[CompletionConfig, dict, int]:
-    """(config, state dict of float32 arrays, step) of a completion net: a .npz export or a
-    training checkpoint (.pt, read through torch, imported only then)."""
-    path = Path(path)
-    if path.suffix == ".npz":
-        return read_npz_weights(path)
-    from real2sim.model.completion_torch import read_torch_weights
-    return read_torch_weights(path)

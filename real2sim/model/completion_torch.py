@@ -12,7 +12,7 @@ import torch
 from real2sim.errors import ModelError
 from real2sim.model.completion import CompletionInputs, CompletionNet, cube_boxes
 from real2sim.model.completion_io import (LearnedShape, cube_grid, grid_cells, object_arrays,
-                                          parse_completion_config, read_completion_weights)
+                                          parse_completion_config, read_npz_weights)
 from real2sim.model.completion_config import CompletionConfig
 from real2sim.model.compose import make_voxel_centres
 from real2sim.model.triplane import occupancy_from_sigma
@@ -42,7 +42,9 @@ def net_from_state(cfg: CompletionConfig, state: dict, path: str | Path,
 def load_completion_model(path: str | Path, device: str | torch.device = "cpu"
                           ) -> CompletionNet:
     """CompletionNet in eval mode from a checkpoint (.pt) or an export (.npz)."""
-    cfg, state, _ = read_completion_weights(path)
+    path = Path(path)  # the backend's read_completion_weights would import this module
+    read = read_npz_weights if path.suffix == ".npz" else read_torch_weights
+    cfg, state, _ = read(path)
     return net_from_state(cfg, state, path, device)
 
 

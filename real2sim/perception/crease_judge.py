@@ -87,7 +87,7 @@ class CreaseJudge:
 
 def load_crease_judge(path: str) -> CreaseJudge:
     """The judge of a config path (repo-relative or absolute), loaded once per process."""
-    from real2sim.model.assets import resolve_checkpoint
+    from real2sim.config import resolve_checkpoint
     resolved = resolve_checkpoint(path)
     key = (str(resolved), resolved.stat().st_mtime_ns if resolved.is_file() else 0)
     if key not in _LOADED:

@@ -20,7 +20,7 @@ import torch
 from real2sim.config import PerceptionConfig, load_config
 from real2sim.errors import ConfigError
 from real2sim.model.completion import CompletionConfig, CompletionNet, cube_boxes
-from real2sim.model.completion_io import read_completion_weights
+from real2sim.model.completion_backend import read_completion_weights
 from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
 from real2sim.model.weights import save_weights

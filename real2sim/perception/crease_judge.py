@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from real2sim.errors import ModelError
-from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, hollow_pairs, pair_features
+from real2sim.perception.part_pairs import (FEATURE_NAMES, PartView, hollow_pairs,
+                                            pair_features, part_stats)
 
 JUDGE_FORMAT = 1
 _LOADED: dict[tuple[str, int], "CreaseJudge"] = {}
@@ -43,9 +44,10 @@ class CreaseJudge:
         """(P,) bool: the pairs (P, 2) that may join: those the net finds one object, and
         the inside and outside of a hollow object (part_pairs.hollow_pairs) whatever it
         finds."""
-        join = self.probabilities(pair_features(view, pairs)) >= self.threshold
+        stats = part_stats(view, pairs)
+        join = self.probabilities(pair_features(view, pairs, stats)) >= self.threshold
         if not join.all():
-            join[~join] = hollow_pairs(view, pairs[~join])
+            join[~join] = hollow_pairs(view, pairs[~join], stats)
         return join
 
     def save(self, path: str | Path) -> Path:

@@ -137,8 +137,8 @@ def crease_candidates(parts: np.ndarray, points: np.ndarray, edges: np.ndarray
 def absorb_slivers(parts: np.ndarray, edges: np.ndarray, min_points: int) -> np.ndarray:
     """(N,) labels 0..L-1: each part under min_points points takes the label of the part it
     shares the most grid edges (E, 2) with, the larger on a tie (repeated, so slivers next
-    to slivers reach a larger part); a part with no neighbour stays. Slivers along a crease band would
-    otherwise bridge two parts that a judge keeps apart (joins are transitive)."""
+    to slivers reach a larger part); a part with no neighbour stays. Slivers along a crease
+    band would otherwise bridge two parts that a judge keeps apart (joins are transitive)."""
     _, parts = np.unique(parts, return_inverse=True)
     for _ in range(4):
         sizes = np.bincount(parts)

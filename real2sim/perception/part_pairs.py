@@ -128,22 +128,28 @@ def _inside_round_wall(wall: "_PartStats", other: "_PartStats") -> bool:
     return float(inside.mean()) >= RIM_INSIDE_SHARE
 
 
-def hollow_pairs(view: PartView, pairs: np.ndarray) -> np.ndarray:
+def part_stats(view: PartView, pairs: np.ndarray) -> dict:
+    """{part: its summaries} for the parts of pairs (P, 2); pass it to pair_features and
+    hollow_pairs so a part's hulls are computed once."""
+    return {int(p): _PartStats(view, int(p)) for p in np.unique(pairs)}
+
+
+def hollow_pairs(view: PartView, pairs: np.ndarray, stats: dict | None = None) -> np.ndarray:
     """(P,) bool: one part of the pair is a round wall and the other lies inside it up to its
     rim, i.e. the inside and outside of one hollow object (a geometric test the judge may
     not overrule: in the synth data such pairs are few, and a real red mug's inside and
     outside differ in shading as much as two objects do)."""
-    stats = {int(p): _PartStats(view, int(p)) for p in np.unique(pairs)} if len(pairs) else {}
+    stats = part_stats(view, pairs) if stats is None else stats
     return np.array([_inside_round_wall(stats[int(p)], stats[int(q)])
                      or _inside_round_wall(stats[int(q)], stats[int(p)]) for p, q in pairs], bool)
 
 
-def pair_features(view: PartView, pairs: np.ndarray) -> np.ndarray:
+def pair_features(view: PartView, pairs: np.ndarray, stats: dict | None = None) -> np.ndarray:
     """(P, len(FEATURE_NAMES)) float32 features of the part pairs (P, 2)."""
     out = np.zeros((len(pairs), len(FEATURE_NAMES)), np.float32)
     if len(pairs) == 0:
         return out
-    stats = {int(p): _PartStats(view, int(p)) for p in np.unique(pairs)}
+    stats = part_stats(view, pairs) if stats is None else stats
     a, b = view.parts[view.edges[:, 0]], view.parts[view.edges[:, 1]]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     for row, (p, q) in enumerate(pairs):

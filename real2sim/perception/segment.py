@@ -351,14 +351,15 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
                               edges[off_crease], keep[off_crease])
         parts = split_leaks(parts, groups, edges[off_crease], keep[off_crease],
                             lambda idx: is_object_sized(pts[idx], cfg))
-    parts = attach_crease_points(parts, crease, normals, edges[keep])
+    kept = edges[keep]
+    parts = attach_crease_points(parts, crease, normals, kept)
     if cfg.crease_join not in ("rule", "learned"):
         raise ConfigError(f"perception.crease_join = {cfg.crease_join!r}; valid: rule, learned")
     if crease_judge is None and cfg.crease_join == "learned":
         crease_judge = load_crease_judge(cfg.crease_join_weights)
     judge = None if crease_judge is None else (lambda labelled, pairs: crease_judge(
-        PartView(labelled, pts, cols, normals, edges[keep], pixels), pairs))
-    labels = merge_grounded_parts(parts, pts, edges[keep], judge)
+        PartView(labelled, pts, cols, normals, kept, pixels), pairs))
+    labels = merge_grounded_parts(parts, pts, kept, judge)
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
     return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges, \
         keep

@@ -148,8 +148,15 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     if cfg.validation.default_options and cfg.validation.revert_on_default_options:
         from real2sim.sim.stability import check_stability
         default_check = functools.partial(check_stability, cfg=cfg.validation, options="default")
+    from real2sim.sim.write import read_scene_files, restore_scene_files
     (perception, xml_path, objects, stability, checks), under_defaults = _carving_fallback(
-        perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check)
+        perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check,
+        keep=functools.partial(read_scene_files, out_dir),
+        put_back=functools.partial(restore_scene_files, out_dir))
+    if cfg.validation.push_test:  # once, on the scene kept: the fallback does not read it
+        from real2sim.sim.repair import push_test
+        with timer.stage("push_test"):
+            checks["push"] = push_test(xml_path, cfg.validation)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -209,7 +216,8 @@ PRIMITIVE_FALLBACK = "primitive_reverted"  # flag of an object whose primitive g
 
 
 def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildConfig,
-                      default_check: Callable | None = None):
+                      default_check: Callable | None = None, *, keep: Callable,
+                      put_back: Callable):
     """Learned shapes that do not stand as photographed fall back to the carving their
     completion replaced (ObjectEstimate.carved). Wrong, worst first: the scene fails
     validation (the objects that moved), or a learned object had to be pushed from its
@@ -220,7 +228,8 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     shape instead (an exact box or cylinder leaning on a bin wall can tip where the hulls of
     its completed shape stand); then the wrong learned objects are rebuilt from the carving,
     then every learned object; the least wrong scene is kept, the learned one on a tie,
-    rebuilt again when a later attempt was written last. first: (scene.xml, objects,
+    put back when a later attempt was written last (keep() -> the files the last assemble
+    wrote, put_back(files) writes them again: the kept scene is not assembled twice). first: (scene.xml, objects,
     stability, checks) of the learned scene. Returns (the kept scene as _assemble returns it,
     its StabilityReport under MuJoCo's defaults or None when not stepped)."""
     from real2sim.scene_report import object_names
@@ -251,8 +260,7 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     severity, bad, report = problems(result, perceived.objects)
     if severity == 0:
         return result, report
-    best, best_severity, best_report = result, severity, report
-    best_estimates, best_attempt = perceived.objects, None
+    best, best_severity, best_report, best_files = result, severity, report, keep()
     with_primitive = {o.name for o in first[1] if o.geometry.primitive is not None}
     attempts = [(_to_hulls, bad & with_primitive, "primitive_fallback"),
                 (_to_carving, bad & learned, "carving_fallback")]
@@ -267,14 +275,12 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
         severity, _, report = problems(result, estimates)
         if severity < best_severity:
             best, best_severity, best_report = result, severity, report
-            best_estimates, best_attempt = estimates, (key, revert)
+            if severity > 0:  # a later attempt may be written over it
+                best_files = keep()
         if severity == 0:
             break
-    if best is not result:  # the files on disk are the last attempt's: write the best again
-        # (the same estimates build the same files, so best_report still describes them)
-        best = assemble(dataclasses.replace(perceived, objects=best_estimates))
-        if best_attempt:
-            best[4][best_attempt[0]] = sorted(best_attempt[1])
+    if best is not result:  # the files on disk are the last attempt's: the best goes back
+        put_back(best_files)
     return best, best_report
 
 
@@ -352,8 +358,9 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
 
 def _validate(xml_path: Path, objects: list, write: Callable, cfg: BuildConfig,
               scene_from_table, timer: _Timer) -> tuple[Path, list, StabilityReport, dict]:
-    """Settle check, then --settle or the bounded repair, then the push test; returns the
-    scene as written and the checks merged into scene.json's "validation"."""
+    """Settle check, then --settle or the bounded repair; returns the scene as written and
+    the checks merged into scene.json's "validation" (the push test runs once, on the scene
+    the carving fallback keeps)."""
     with timer.stage("validation"):
         from real2sim.sim.stability import check_stability
         stability = check_stability(xml_path, cfg.validation)
@@ -368,10 +375,6 @@ def _validate(xml_path: Path, objects: list, write: Callable, cfg: BuildConfig,
         with timer.stage("repair"):
             xml_path, objects, stability, checks = _repair(xml_path, objects, stability, write,
                                                            cfg, scene_from_table)
-    if cfg.validation.push_test:
-        from real2sim.sim.repair import push_test
-        with timer.stage("push_test"):
-            checks["push"] = push_test(xml_path, cfg.validation)
     return xml_path, objects, stability, checks
 
 

@@ -57,6 +57,13 @@ def fake_assemble(stands_when_carved: set[int], calls: list, pushed_when_learned
     return assemble
 
 
+def fallback(calls: list, *args, restored: list | None = None):
+    """_carving_fallback whose scene files are the name of the attempt that wrote them
+    (calls[-1]); `restored` collects the files put back."""
+    restored = [] if restored is None else restored
+    return _carving_fallback(*args, keep=lambda: calls[-1], put_back=restored.append)
+
+
 def perceived(learned=(True, True, True)) -> PerceptionResult:
     return PerceptionResult(table=None, objects=[estimate(i, ok) for i, ok in enumerate(learned)],
                             labels=np.zeros((1, 1), np.int32))
@@ -66,9 +73,12 @@ def test_only_the_moved_learned_object_is_rebuilt_from_its_carving():
     calls = []
     first = perceived()
     assemble = fake_assemble({1}, calls)
-    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    restored = []
+    result, defaults_run = fallback(calls, first, assemble(first)[1:], assemble, BuildConfig(),
+                                    restored=restored)
     perception, _, _, stability, checks = result
     assert stability.passed and calls == [set(), {1}]
+    assert restored == []  # the scene kept is the one written last
     assert checks["carving_fallback"] == ["object_01"]
     estimates = perception.objects
     assert CARVING_FALLBACK in estimates[1].flags
@@ -82,7 +92,7 @@ def test_a_learned_object_pushed_from_its_photographed_pose_is_reverted():
     calls = []
     first = perceived()
     assemble = fake_assemble(set(), calls, pushed_when_learned={2})
-    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    result, defaults_run = fallback(calls, first, assemble(first)[1:], assemble, BuildConfig())
     assert calls == [set(), {2}] and result[4]["carving_fallback"] == ["object_02"]
 
 
@@ -98,7 +108,7 @@ def test_every_learned_object_is_reverted_when_the_moved_ones_are_not_enough():
         moved = set() if {0, 2} <= carved else {"object_02"}
         return (*out[:3], report(moved), out[4])
 
-    result, defaults_run = _carving_fallback(first, coupled(first)[1:], coupled, BuildConfig())
+    result, defaults_run = fallback(calls, first, coupled(first)[1:], coupled, BuildConfig())
     assert calls == [set(), {2}, {0, 1, 2}]
     assert result[3].passed and result[4]["carving_fallback"] == ["object_00", "object_01",
                                                                    "object_02"]
@@ -119,7 +129,7 @@ def test_a_primitive_that_does_not_stand_gives_way_to_hulls_before_any_carving()
         return perceived, "scene.xml", objects, report(moved), {"repaired": False}
 
     first = perceived()
-    result, _ = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    result, _ = fallback(calls, first, assemble(first)[1:], assemble, BuildConfig())
     perception, _, objects, stability, checks = result
     assert stability.passed and calls == [(set(), set()), ({1}, set())]
     assert checks["primitive_fallback"] == ["object_01"] and "carving_fallback" not in checks
@@ -132,7 +142,7 @@ def test_a_scene_without_learned_shapes_is_left_as_it_was():
     first = perceived(learned=(False, False, False))
     assemble = fake_assemble({1}, calls)
     original = assemble(first)
-    result, defaults_run = _carving_fallback(first, original[1:], assemble, BuildConfig())
+    result, defaults_run = fallback(calls, first, original[1:], assemble, BuildConfig())
     assert calls == [set()] and not result[3].passed and result[1:] == original[1:]
 
 
@@ -144,8 +154,8 @@ def test_a_scene_that_stands_only_with_our_options_reverts_what_moves_under_the_
     def under_defaults(xml_path):  # object 0 tips under MuJoCo's defaults while learned
         return report(set() if 0 in calls[-1] else {"object_00"})
 
-    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble,
-                                             BuildConfig(), under_defaults)
+    result, defaults_run = fallback(calls, first, assemble(first)[1:], assemble,
+                                    BuildConfig(), under_defaults)
     assert calls == [set(), {0}] and result[4]["carving_fallback"] == ["object_00"]
     assert defaults_run.passed  # the kept scene's own run under the defaults, for scene.json
 
@@ -158,11 +168,12 @@ def test_the_learned_scene_is_kept_and_rewritten_when_no_revert_helps():
     def under_defaults(xml_path):  # something tips under the defaults whatever is carved
         return report({"object_01"})
 
-    result, defaults_run = _carving_fallback(first, assemble(first)[1:], assemble,
-                                             BuildConfig(), under_defaults)
+    restored = []
+    result, defaults_run = fallback(calls, first, assemble(first)[1:], assemble,
+                                    BuildConfig(), under_defaults, restored=restored)
     assert not defaults_run.passed  # the learned scene's run under the defaults
-    # tried object 1, then all three; kept the learned scene, written again last
-    assert calls == [set(), {1}, {0, 1, 2}, set()]
+    # tried object 1, then all three; kept the learned scene, its files put back last
+    assert calls == [set(), {1}, {0, 1, 2}] and restored == [set()]
     assert "carving_fallback" not in result[4]
     assert all(o.carved is not None for o in result[0].objects)
 
@@ -180,9 +191,11 @@ def test_a_scene_that_stands_beats_one_that_fails_even_with_an_object_pushed():
         return perceived, "scene.xml", objects, report(moved), {"repaired": False}
 
     first = perceived()
-    result, _ = _carving_fallback(first, assemble(first)[1:], assemble, BuildConfig())
+    restored = []
+    result, _ = fallback(calls, first, assemble(first)[1:], assemble, BuildConfig(),
+                         restored=restored)
     assert result[3].passed and result[4]["carving_fallback"] == ["object_01"]
-    assert calls == [set(), {1}, {0, 1, 2}, {1}]  # the kept attempt is written again last
+    assert calls == [set(), {1}, {0, 1, 2}] and restored == [{1}]  # the kept files put back
 
 
 def test_a_rebuild_makes_only_the_reverted_objects_geometry_again(tmp_path, monkeypatch):

@@ -125,3 +125,29 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
                       statics=statics)
     return write_scene(spec, out_dir), placed
 
+
+
+def read_scene_files(out_dir: str | Path, meshdir: str = "meshes") -> dict[str, bytes]:
+    """The bytes of scene.xml and every file under out_dir/meshdir, by path relative to
+    out_dir: what a write of the folder left, kept so that it can be put back
+    (restore_scene_files) instead of building that scene again."""
+    out_dir = Path(out_dir)
+    paths = [out_dir / SCENE_FILE, *sorted(p for p in (out_dir / meshdir).rglob("*")
+                                           if p.is_file())]
+    return {p.relative_to(out_dir).as_posix(): p.read_bytes() for p in paths}
+
+
+def restore_scene_files(out_dir: str | Path, files: dict[str, bytes],
+                        meshdir: str = "meshes") -> Path:
+    """Write `files` (from read_scene_files) back into out_dir and delete the mesh files a
+    later write added; returns scene.xml's path."""
+    out_dir = Path(out_dir)
+    try:
+        for name, data in files.items():
+            (out_dir / name).parent.mkdir(parents=True, exist_ok=True)
+            (out_dir / name).write_bytes(data)
+        _remove_stale_meshes(out_dir, out_dir / meshdir, {out_dir / name for name in files})
+    except OSError as exc:
+        raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
+                          "check the folder's permissions and free space") from None
+    return out_dir / SCENE_FILE

@@ -11,7 +11,8 @@ import pytest
 from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
 from real2sim.sim.spec import build_spec
-from real2sim.sim.write import load_model, place_and_write_scene, write_scene
+from real2sim.sim.write import (load_model, place_and_write_scene, read_scene_files,
+                                restore_scene_files, write_scene)
 
 from sim_scenes import assemble_scene, example_scene
 
@@ -120,3 +121,22 @@ def _mesh_size(model: mujoco.MjModel, name: str) -> float:
     """Largest extent (m) of a compiled mesh's vertices."""
     start, count = model.mesh_vertadr[model.mesh(name).id], model.mesh_vertnum[model.mesh(name).id]
     return float(np.ptp(model.mesh_vert[start:start + count], axis=0).max())
+
+
+def test_scene_files_put_back_give_the_folder_that_was_kept(tmp_path):
+    # The carving fallback keeps an earlier attempt's files and puts them back over a later
+    # write that has other meshes (more parts, other names): the folder must be the kept one.
+    table, objects, intrinsics, cam = example_scene()
+    write_scene(build_spec(table, objects, intrinsics, cam, SceneConfig()), tmp_path)
+    kept = read_scene_files(tmp_path)
+    assert kept == _files(tmp_path)
+    obj = objects[0]
+    more_parts = dataclasses.replace(obj, geometry=dataclasses.replace(
+        obj.geometry, collision_parts=[*obj.geometry.collision_parts,
+                                       obj.geometry.collision_parts[0].copy().apply_scale(0.5)]))
+    write_scene(build_spec(table, [more_parts, *objects[1:]], intrinsics, cam, SceneConfig()),
+                tmp_path)
+    assert _files(tmp_path) != kept
+    xml = restore_scene_files(tmp_path, kept)
+    assert _files(tmp_path) == kept
+    assert load_model(xml).nmesh == 6

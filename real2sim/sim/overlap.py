@@ -18,12 +18,10 @@ from typing import Sequence
 
 import mujoco
 import numpy as np
-import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.scene import FLAG_LIFTED, FLAG_PUSHED, FLAG_UNRESOLVED, SceneObject
-from real2sim.sim.spec import (add_object_body, add_table, compile_spec, format_obj,
-                               new_scene_spec)
+from real2sim.sim.spec import add_object_body, add_table, compile_spec, hull_obj, new_scene_spec
 from real2sim.types import TablePlane
 
 MAX_ITERATIONS = 100  # each iteration removes the deepest penetration of every pair
@@ -43,8 +41,7 @@ def add_static_collision(spec: mujoco.MjSpec, statics: Sequence) -> None:
     for part in statics:
         for k, hull_table in enumerate(part.hulls_table):
             name = f"{part.name}_collision_{k:02d}"
-            hull = trimesh.convex.convex_hull(np.asarray(hull_table, dtype=float))
-            spec.assets[f"{name}.obj"] = format_obj(hull.vertices, hull.faces)
+            spec.assets[f"{name}.obj"] = hull_obj(hull_table)
             spec.add_mesh(name=name, file=f"{name}.obj")
             spec.worldbody.add_geom(spec.find_default("collision"), name=name,
                                     type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name)

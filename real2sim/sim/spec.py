@@ -91,6 +91,26 @@ def new_scene_spec(cfg: SceneConfig, meshdir: str = "meshes") -> mujoco.MjSpec:
     return spec
 
 
+# Static parts' hulls go unchanged into every collision model a build makes (a bin scene:
+# ~2,000 hulls in 24 models, 8 s of trimesh hulling), so their OBJ text is memoised.
+_HULL_OBJ: dict[bytes, bytes] = {}
+HULL_OBJ_MEMO_SIZE = 8192
+
+
+def hull_obj(vertices: np.ndarray) -> bytes:
+    """format_obj of the convex hull of (V, 3) vertices (metres), memoised by their bytes."""
+    points = np.ascontiguousarray(vertices, dtype=float).reshape(-1, 3)
+    key = points.tobytes()
+    text = _HULL_OBJ.get(key)
+    if text is None:
+        hull = trimesh.convex.convex_hull(points)
+        text = format_obj(hull.vertices, hull.faces)
+        if len(_HULL_OBJ) >= HULL_OBJ_MEMO_SIZE:
+            _HULL_OBJ.clear()
+        _HULL_OBJ[key] = text
+    return text
+
+
 def _add_mesh(spec: mujoco.MjSpec, name: str, mesh) -> None:
     spec.assets[f"{name}.obj"] = format_obj(mesh.vertices, mesh.faces)
     spec.add_mesh(name=name, file=f"{name}.obj")
@@ -137,10 +157,11 @@ def add_static_parts(spec: mujoco.MjSpec, statics: Sequence[StaticPart],
     visual), meshes of the part's convex hull in the scene frame."""
     for part in statics:
         for k, hull_table in enumerate(part.hulls_table):
-            hull = trimesh.convex.convex_hull(transform_points(scene_from_table, hull_table))
+            text = hull_obj(transform_points(scene_from_table, hull_table))
             for kind in ("collision", "visual"):
                 name = f"{part.name}_{kind}_{k:02d}"
-                _add_mesh(spec, name, hull)
+                spec.assets[f"{name}.obj"] = text
+                spec.add_mesh(name=name, file=f"{name}.obj")
                 extra = {"rgba": list(STATIC_RGBA)} if kind == "visual" else {}
                 spec.worldbody.add_geom(spec.find_default(kind), name=name,
                                         type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **extra)

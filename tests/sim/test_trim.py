@@ -32,6 +32,22 @@ def test_cut_hull_keeps_the_negative_side_and_drops_slivers():
     assert cut_hull(cube, np.array([1.0, 0.0, 0.0]), np.array([-0.05 + 1e-7, 0.0, 0.0])) is None
 
 
+def test_an_oblique_cut_of_a_random_hull_is_the_sliced_and_capped_polytope():
+    # Reference: trimesh's plane slice with a cap, which the cut replaced (6x slower).
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        points = rng.normal(scale=0.03, size=(40, 3))
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        point = rng.normal(scale=0.01, size=3)
+        kept = cut_hull(points, normal, point)
+        reference = trimesh.intersections.slice_mesh_plane(
+            trimesh.convex.convex_hull(points), -normal, point, cap=True)
+        assert np.all((kept - point) @ normal <= 1e-5)  # the snap grid is 10 um
+        assert trimesh.convex.convex_hull(kept).volume == pytest.approx(reference.volume,
+                                                                        rel=1e-3)
+
+
 def test_deeply_overlapping_boxes_are_cut_apart_in_place():
     table = example_scene()[0]
     objects = [_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),

@@ -52,7 +52,7 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.0017875 0.00891546 -0.00876312" quat="0.630542 -0.256357 0.253151 0.687468" mass="0.0941486" diaginertia="6.17926e-05 5.67866e-05 4.50003e-05"/>
+      <inertial pos="0.00178749 0.00891545 -0.00876312" quat="0.630544 -0.256357 0.25315 0.687466" mass="0.0941485" diaginertia="6.17925e-05 5.67865e-05 4.50002e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>

@@ -54,22 +54,22 @@
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
     <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00173254 0.00888295 -0.00875522" quat="0.635631 -0.259473 0.249489 0.682937" mass="0.0939861" diaginertia="6.15787e-05 5.67134e-05 4.47659e-05"/>
+      <inertial pos="0.00173252 0.00888293 -0.00875521" quat="0.635633 -0.259474 0.249487 0.682935" mass="0.0939861" diaginertia="6.15786e-05 5.67134e-05 4.47659e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
       <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
-      <geom name="object_01_collision_02" class="collision" pos="-1.82146e-17 -1.16226e-16 2.84495e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
+      <geom name="object_01_collision_02" class="collision" pos="-1.9082e-17 -1.21431e-16 2.98372e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
       <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
       <geom name="object_01_collision_05" class="collision" pos="-1.45283e-17 1.70003e-16 2.91434e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
     <body name="object_02" pos="-0.03863 0.010911 0.0412181" quat="0.903229 0 0 -0.429158">
-      <inertial pos="0.0102459 0.0012601 -0.0101669" quat="-0.0451833 0.624548 -0.0245815 0.779291" mass="0.272782" diaginertia="0.000616862 0.000613629 0.000186332"/>
+      <inertial pos="0.0102459 0.0012601 -0.0101669" quat="-0.0451786 0.624548 -0.0245777 0.779291" mass="0.272782" diaginertia="0.000616862 0.000613629 0.000186332"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
-      <geom name="object_02_collision_00" class="collision" pos="2.77556e-16 -3.46945e-18 1.59595e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
+      <geom name="object_02_collision_00" class="collision" pos="3.26128e-16 -3.84892e-18 1.8735e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
       <geom name="object_02_collision_01" class="collision" pos="-3.747e-16 -1.51788e-17 1.63064e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="5.42101e-18 -4.66207e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>

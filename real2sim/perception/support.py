@@ -7,7 +7,8 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
   * "outside_support": its median xy lies outside the outline (+ EXTENT_MARGIN_M): far
     furniture, a wall behind the table, a box on the floor;
   * "container_wall": it stands on the support and is a container's wall: a hollow ring
-    (footprint fill < RING_FILL of its convex hull, hull longer than CONTAINER_MIN_M) or a
+    (footprint fill < RING_FILL of its convex hull, or < RING_FILL_HOLLOW with an empty
+    inside, hull longer than CONTAINER_MIN_M) or a
     thin, long, upright wall piece (thinner than WALL_MAX_THICK_M, longer than
     CONTAINER_MIN_M, taller than WALL_MIN_HEIGHT_M), or a ring above a floor band
     (FLOOR_MAX_HEIGHT_M) when the bin's floor segmented with its walls; also such a thin,
@@ -52,6 +53,13 @@ STACK_GAP_M = 0.015  # 3D gap across which two clusters touch
 STACK_OVER_SHARE = 0.3
 CONTAINER_MIN_M = 0.18  # container walls are longer than this (horizontal hull extent)
 RING_FILL = 0.35  # a footprint filling less of its hull than this is a ring (bin walls)
+# ... and up to this fill when its inside is empty (HOLLOW_INSIDE_MAX of the hull shrunk by
+# HOLLOW_INSET_CELLS footprint cells): a bin seen close up, its walls' inner faces and rims
+# a band 3-4 cells wide, filled 0.36-0.41 of the hull on training bins (build/cj/train2),
+# where the fullest non-container with an empty inside filled 0.45 (two objects in an L)
+RING_FILL_HOLLOW = 0.42
+HOLLOW_INSIDE_MAX = 0.15
+HOLLOW_INSET_CELLS = 3
 FOOTPRINT_CELL_M = 0.01  # cell of the footprint raster used for the fill ratio
 WALL_MAX_THICK_M = 0.03  # an upright wall piece is thinner than this (its rim and one face)
 WALL_MIN_HEIGHT_M = 0.03  # and taller than this
@@ -119,6 +127,34 @@ def footprint_fill(points_table: np.ndarray) -> tuple[float, float, float]:
         float(extent.max()), float(extent.min())
 
 
+def inside_share(points_table: np.ndarray) -> float:
+    """Share of the cells of the xy footprint's hull, shrunk by HOLLOW_INSET_CELLS cells,
+    that hold a point (1.0 when nothing is left of the hull): near 0 for a ring of walls."""
+    keys = np.floor(points_table[:, :2] / FOOTPRINT_CELL_M).astype(np.int64)
+    keys -= keys.min(axis=0) - HOLLOW_INSET_CELLS
+    occupied = np.zeros(keys.max(axis=0) + 1 + HOLLOW_INSET_CELLS, bool)
+    occupied[tuple(keys.T)] = True
+    try:
+        hull = ConvexHull(np.unique(keys, axis=0) + 0.5)
+    except QhullError:
+        return 1.0
+    cells = np.stack(np.meshgrid(*(np.arange(n) + 0.5 for n in occupied.shape),
+                                 indexing="ij"), axis=-1).reshape(-1, 2)
+    in_hull = np.all(cells @ hull.equations[:, :2].T + hull.equations[:, 2] <= 0, axis=1)
+    core = ndimage.binary_erosion(in_hull.reshape(occupied.shape),
+                                  iterations=HOLLOW_INSET_CELLS)
+    return float(occupied[core].mean()) if core.any() else 1.0
+
+
+def is_ring(points_table: np.ndarray) -> tuple[bool, float]:
+    """(the footprint is a ring of walls, its longest horizontal extent): it fills less than
+    RING_FILL of its hull, or less than RING_FILL_HOLLOW with an empty inside."""
+    fill, longest, _ = footprint_fill(points_table)
+    ring = fill < RING_FILL or (fill < RING_FILL_HOLLOW
+                                and inside_share(points_table) < HOLLOW_INSIDE_MAX)
+    return ring, longest
+
+
 def is_container_floor(points_table: np.ndarray) -> bool:
     """A large flat part: 90 % of it lower than FLOOR_MAX_HEIGHT_M (a crease band of wall
     points may cling to it), longer than CONTAINER_MIN_M."""
@@ -132,17 +168,17 @@ def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
     piece (module docstring), else None."""
     if low_m > CONTACT_M or len(points_table) < 10:
         return None
-    fill, longest, thinnest = footprint_fill(points_table)
+    _, longest, thinnest = footprint_fill(points_table)
     height = float(np.percentile(points_table[:, 2], 98))
     if longest < CONTAINER_MIN_M or height < WALL_MIN_HEIGHT_M:
         return None
-    if fill < RING_FILL or _wall_strip(longest, thinnest, height):
+    if _wall_strip(longest, thinnest, height) or is_ring(points_table)[0]:
         return "container_wall"
     # A bin whose floor segmented with its walls: the walls above the floor are the ring.
     above = points_table[points_table[:, 2] > FLOOR_MAX_HEIGHT_M]
     if len(above) >= 10 and len(above) < 0.9 * len(points_table):
-        fill, longest, _ = footprint_fill(above)
-        if fill < RING_FILL and longest >= CONTAINER_MIN_M:
+        ring, longest = is_ring(above)
+        if ring and longest >= CONTAINER_MIN_M:
             return "container_wall"
     return None
 

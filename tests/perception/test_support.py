@@ -7,7 +7,8 @@ from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.container_floor import floor_level, is_wide_floor
 from real2sim.perception.geometric import perceive_geometric
-from real2sim.perception.support import classify_clusters, footprint_fill, static_hulls
+from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
+                                        static_hulls)
 
 CFG = PerceptionConfig()
 GREY = (0.6, 0.6, 0.62)
@@ -80,6 +81,33 @@ def test_ring_footprint_and_static_hulls():
     hulls = static_hulls(wall, np.tile([-1.0, 0.0, 0.0], (60, 1)))
     assert len(hulls) == 1
     assert hulls[0][:, 2].min() == 0.0 and np.ptp(hulls[0][:, 0]) >= 0.0099  # thickened
+
+
+def _square_band(side: float, band: float, step: float = 0.004) -> np.ndarray:
+    """Points (5 cm high) on a step grid over a side x side square minus its inner square:
+    the footprint of a bin's walls seen close up (inner faces and rims, a band wide)."""
+    g = np.arange(0.0, side, step) + step / 2
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    keep = np.maximum(np.abs(x - side / 2), np.abs(y - side / 2)) > side / 2 - band
+    return np.c_[x[keep], y[keep], np.full(keep.sum(), 0.05)]
+
+
+def test_a_wide_band_ring_with_an_empty_inside_is_a_ring_but_a_filled_one_is_not():
+    # A 30 cm bin whose walls' band fills 0.35-0.42 of its hull (held-out bins 48 and 78 seen
+    # close up: 0.36) was taken for one object; its empty inside says it is a ring.
+    walls = _square_band(0.30, 0.026)
+    fill = footprint_fill(walls)[0]
+    assert 0.35 < fill < 0.42
+    assert inside_share(walls) < 0.05 and is_ring(walls)[0]
+    # the same band around a full inside (an object merged with the walls) is no ring
+    g = np.arange(0.06, 0.24, 0.004)
+    inner = np.c_[np.repeat(g, len(g)), np.tile(g, len(g)), np.full(len(g) ** 2, 0.05)]
+    assert not is_ring(np.vstack([walls, inner]))[0]
+    # nor two long boxes' tops in an L, 4 or 5 cm wide (filling 0.42 and 0.49 of the hull)
+    square = _square_band(0.30, 0.15)  # the band is the whole square
+    for arm in (0.04, 0.05):
+        assert not is_ring(square[(square[:, 0] < arm) | (square[:, 1] < arm)])[0]
+    assert footprint_fill(_square_band(0.30, 0.02))[0] < 0.35  # a thin band: a ring either way
 
 
 def test_static_hulls_stay_flat_when_one_normal_group_joins_two_walls():

@@ -147,7 +147,10 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     default_check = None
     if cfg.validation.default_options and cfg.validation.revert_on_default_options:
         from real2sim.sim.stability import check_stability
-        default_check = functools.partial(check_stability, cfg=cfg.validation, options="default")
+
+        def default_check(xml_path):  # timed: the fallback runs it for every attempt
+            with timer.stage("default_options"):
+                return check_stability(xml_path, cfg=cfg.validation, options="default")
     from real2sim.sim.write import read_scene_files, restore_scene_files
     (perception, xml_path, objects, stability, checks), under_defaults = _carving_fallback(
         perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check,

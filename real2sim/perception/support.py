@@ -56,7 +56,7 @@ RING_FILL = 0.35  # a footprint filling less of its hull than this is a ring (bi
 # ... and up to this fill when its inside is empty (HOLLOW_INSIDE_MAX of the hull shrunk by
 # HOLLOW_INSET_CELLS footprint cells): a bin seen close up, its walls' inner faces and rims
 # a band 3-4 cells wide, filled 0.36-0.41 of the hull on training bins (build/cj/train2),
-# where the fullest non-container with an empty inside filled 0.45 (two objects in an L)
+# where the two non-containers with an empty inside (clutter-scene clusters) filled 0.45-0.49
 RING_FILL_HOLLOW = 0.42
 HOLLOW_INSIDE_MAX = 0.15
 HOLLOW_INSET_CELLS = 3

@@ -232,8 +232,8 @@ def _carving_fallback(perceived, first: tuple, assemble: Callable, cfg: BuildCon
     its completed shape stand); then the wrong learned objects are rebuilt from the carving,
     then every learned object; the least wrong scene is kept, the learned one on a tie,
     put back when a later attempt was written last (keep() -> the files the last assemble
-    wrote, put_back(files) writes them again: the kept scene is not assembled twice). first: (scene.xml, objects,
-    stability, checks) of the learned scene. Returns (the kept scene as _assemble returns it,
+    wrote, put_back(files) writes them again: the kept scene is not assembled twice).
+    first: (scene.xml, objects, stability, checks) of the learned scene. Returns (the kept scene as _assemble returns it,
     its StabilityReport under MuJoCo's defaults or None when not stepped)."""
     from real2sim.scene_report import object_names
     names = object_names(len(perceived.objects))

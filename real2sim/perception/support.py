@@ -146,13 +146,12 @@ def inside_share(points_table: np.ndarray) -> float:
     return float(occupied[core].mean()) if core.any() else 1.0
 
 
-def is_ring(points_table: np.ndarray) -> tuple[bool, float]:
-    """(the footprint is a ring of walls, its longest horizontal extent): it fills less than
-    RING_FILL of its hull, or less than RING_FILL_HOLLOW with an empty inside."""
-    fill, longest, _ = footprint_fill(points_table)
-    ring = fill < RING_FILL or (fill < RING_FILL_HOLLOW
+def is_ring(points_table: np.ndarray, fill: float | None = None) -> bool:
+    """The footprint is a ring of walls: it fills less than RING_FILL of its hull, or less
+    than RING_FILL_HOLLOW with an empty inside. fill: footprint_fill's, when known."""
+    fill = footprint_fill(points_table)[0] if fill is None else fill
+    return fill < RING_FILL or (fill < RING_FILL_HOLLOW
                                 and inside_share(points_table) < HOLLOW_INSIDE_MAX)
-    return ring, longest
 
 
 def is_container_floor(points_table: np.ndarray) -> bool:
@@ -168,17 +167,17 @@ def container_kind(points_table: np.ndarray, low_m: float) -> str | None:
     piece (module docstring), else None."""
     if low_m > CONTACT_M or len(points_table) < 10:
         return None
-    _, longest, thinnest = footprint_fill(points_table)
+    fill, longest, thinnest = footprint_fill(points_table)
     height = float(np.percentile(points_table[:, 2], 98))
     if longest < CONTAINER_MIN_M or height < WALL_MIN_HEIGHT_M:
         return None
-    if _wall_strip(longest, thinnest, height) or is_ring(points_table)[0]:
+    if _wall_strip(longest, thinnest, height) or is_ring(points_table, fill):
         return "container_wall"
     # A bin whose floor segmented with its walls: the walls above the floor are the ring.
     above = points_table[points_table[:, 2] > FLOOR_MAX_HEIGHT_M]
     if len(above) >= 10 and len(above) < 0.9 * len(points_table):
-        ring, longest = is_ring(above)
-        if ring and longest >= CONTAINER_MIN_M:
+        fill, longest, _ = footprint_fill(above)
+        if longest >= CONTAINER_MIN_M and is_ring(above, fill):
             return "container_wall"
     return None
 

@@ -82,20 +82,26 @@ def write_scene(spec: mujoco.MjSpec, out_dir: str | Path) -> Path:
         xml = spec.to_xml()
     except ValueError as exc:
         raise SimulationError(f"scene spec could not be written as MJCF: {exc}") from None
+    contents = {(Path(folder) / name).as_posix(): spec.assets[name] for folder, name in files}
+    contents[SCENE_FILE] = xml.encode("utf-8")
+    xml_path = _write_folder(out_dir, contents, meshdir)
+    load_model(xml_path)
+    return xml_path
+
+
+def _write_folder(out_dir: Path, files: dict[str, bytes], meshdir: str) -> Path:
+    """Write files (path relative to out_dir -> bytes) and delete the mesh files an earlier
+    write left beside them; returns scene.xml's path."""
     try:
         (out_dir / meshdir).mkdir(parents=True, exist_ok=True)
-        for folder, name in files:
-            (out_dir / folder / name).parent.mkdir(parents=True, exist_ok=True)
-            (out_dir / folder / name).write_bytes(spec.assets[name])
-        xml_path = out_dir / SCENE_FILE
-        xml_path.write_text(xml, encoding="utf-8")
-        _remove_stale_meshes(out_dir, out_dir / meshdir,
-                             {out_dir / folder / name for folder, name in files})
+        for name, data in files.items():
+            (out_dir / name).parent.mkdir(parents=True, exist_ok=True)
+            (out_dir / name).write_bytes(data)
+        _remove_stale_meshes(out_dir, out_dir / meshdir, {out_dir / name for name in files})
     except OSError as exc:
         raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
                           "check the folder's permissions and free space") from None
-    load_model(xml_path)
-    return xml_path
+    return out_dir / SCENE_FILE
 
 
 def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
@@ -126,7 +132,6 @@ def place_and_write_scene(table: TablePlane, objects: list[SceneObject],
     return write_scene(spec, out_dir), placed
 
 
-
 def read_scene_files(out_dir: str | Path, meshdir: str = "meshes") -> dict[str, bytes]:
     """The bytes of scene.xml and every file under out_dir/meshdir, by path relative to
     out_dir: what a write of the folder left, kept so that it can be put back
@@ -141,13 +146,4 @@ def restore_scene_files(out_dir: str | Path, files: dict[str, bytes],
                         meshdir: str = "meshes") -> Path:
     """Write `files` (from read_scene_files) back into out_dir and delete the mesh files a
     later write added; returns scene.xml's path."""
-    out_dir = Path(out_dir)
-    try:
-        for name, data in files.items():
-            (out_dir / name).parent.mkdir(parents=True, exist_ok=True)
-            (out_dir / name).write_bytes(data)
-        _remove_stale_meshes(out_dir, out_dir / meshdir, {out_dir / name for name in files})
-    except OSError as exc:
-        raise OutputError(f"{out_dir}: cannot write the scene ({exc.strerror}); "
-                          "check the folder's permissions and free space") from None
-    return out_dir / SCENE_FILE
+    return _write_folder(Path(out_dir), files, meshdir)

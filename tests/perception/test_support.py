@@ -98,15 +98,15 @@ def test_a_wide_band_ring_with_an_empty_inside_is_a_ring_but_a_filled_one_is_not
     walls = _square_band(0.30, 0.026)
     fill = footprint_fill(walls)[0]
     assert 0.35 < fill < 0.42
-    assert inside_share(walls) < 0.05 and is_ring(walls)[0]
+    assert inside_share(walls) < 0.05 and is_ring(walls)
     # the same band around a full inside (an object merged with the walls) is no ring
     g = np.arange(0.06, 0.24, 0.004)
     inner = np.c_[np.repeat(g, len(g)), np.tile(g, len(g)), np.full(len(g) ** 2, 0.05)]
-    assert not is_ring(np.vstack([walls, inner]))[0]
+    assert not is_ring(np.vstack([walls, inner]))
     # nor two long boxes' tops in an L, 4 or 5 cm wide (filling 0.42 and 0.49 of the hull)
     square = _square_band(0.30, 0.15)  # the band is the whole square
     for arm in (0.04, 0.05):
-        assert not is_ring(square[(square[:, 0] < arm) | (square[:, 1] < arm)])[0]
+        assert not is_ring(square[(square[:, 0] < arm) | (square[:, 1] < arm)])
     assert footprint_fill(_square_band(0.30, 0.02))[0] < 0.35  # a thin band: a ring either way
 
 

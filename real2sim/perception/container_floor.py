@@ -7,7 +7,10 @@ the object is lost (held-out bins: 17 of 47 missed objects lay inside a containe
 cluster). Here the floor is the support, as the table is for the rest of the scene: the
 container cluster's points more than floor_clearance above its floor level are split into
 components by the ordinary edge test (perception/segment.py), and a component becomes an
-object when it is object-sized, rests on the floor (its lowest points within CONTACT_M of
+object when it is object-sized by the lower bar of a lone component
+(cfg.min_isolated_object_points: standing on the floor clear of the walls, it is no
+fragment of a larger object; a small toy seen close up has too few 4 mm voxels for the
+ordinary bar), rests on the floor (its lowest points within CONTACT_M of
 it), and is no wall (under WALL_SHARE of it near the outline of a cluster that holds the
 walls, no thin upright strip, no ring or wall by support.container_kind); it takes back its
 lower sides (the floor band's points within SIDES_M of its points in xy), so it stands on

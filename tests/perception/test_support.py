@@ -6,6 +6,7 @@ import numpy as np
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.container_floor import floor_level, is_wide_floor
+from real2sim.perception.segment import count_voxels
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
                                         static_hulls)
@@ -211,6 +212,21 @@ def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():
                                     complete=False)
     # without it the phone was lost: the floor and the phone came out as one 30 cm body
     assert [round(float(o.box.extents.max()), 1) for o in result_off.objects] == [0.3]
+
+
+def test_a_small_tile_on_a_bin_floor_is_found_below_the_ordinary_size_bar():
+    # A small flat tile on a bin's floor joins the floor's cluster (as the phone above) and
+    # shows fewer 4 mm voxels than the ordinary noise bar (min_object_points); on the floor,
+    # clear of the walls, the lone-component bar holds.
+    floor = Box((0.0, 0.0), (0.30, 0.22, 0.012), 0.0, GREY)
+    block = Box((0.03, 0.0), (0.035, 0.028, 0.01), 15.0, (0.9, 0.45, 0.1), base_z=0.012)
+    scene = Scene(shapes=bin_walls(0.15, 0.11, 0.07) + [floor, block], size=(320, 240),
+                  focal_px=280)
+    result, gt = perceive(scene)
+    assert len(result.objects) == 1 and "on_container_floor" in result.objects[0].flags
+    found = result.objects[0]
+    assert count_voxels(found.points_table, CFG.voxel_size_m) < CFG.min_object_points
+    assert np.abs(found.box.center[:2] - np.array([0.03, 0.0])).max() < 0.01
 
 
 def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():

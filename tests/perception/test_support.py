@@ -5,7 +5,7 @@ import numpy as np
 
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
-from real2sim.perception.container_floor import floor_level, is_wide_floor
+from real2sim.perception.container_floor import floor_level, is_wide_floor, objects_on_floor
 from real2sim.perception.segment import count_voxels
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
@@ -227,6 +227,40 @@ def test_a_small_tile_on_a_bin_floor_is_found_below_the_ordinary_size_bar():
     found = result.objects[0]
     assert count_voxels(found.points_table, CFG.voxel_size_m) < CFG.min_object_points
     assert np.abs(found.box.center[:2] - np.array([0.03, 0.0])).max() < 0.01
+
+
+def _height_map_cloud(height: np.ndarray, cell: float):
+    """Points (N, 3) of a height map (rows x cols, metres) seen straight down, up normals,
+    and its 4-neighbour grid edges (E, 2)."""
+    rows, cols = np.mgrid[0:height.shape[0], 0:height.shape[1]]
+    pts = np.column_stack([cols.ravel() * cell, rows.ravel() * cell, height.ravel()])
+    index = np.arange(height.size).reshape(height.shape)
+    edges = np.vstack([np.column_stack([index[:, :-1].ravel(), index[:, 1:].ravel()]),
+                       np.column_stack([index[:-1].ravel(), index[1:].ravel()])])
+    return pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1)), edges
+
+
+def test_a_box_against_a_bin_wall_is_peeled_off_the_wall():
+    # Seen straight down, a box lying against a wall joins the wall's part across the short
+    # step from its top to the wall's; that part is mostly wall, so it was rejected whole.
+    # Without the points near the outline the box stands apart, and the floor along its
+    # outline (its hidden sides) brings it down to the floor.
+    cell = 0.002
+    height = np.full((110, 150), 0.012)  # the floor, 30 x 22 cm
+    height[:5], height[-5:], height[:, :5], height[:, -5:] = 0.07, 0.07, 0.07, 0.07  # walls
+    height[40:75, 110:145] = 0.055  # a 7 x 7 cm box touching the right wall
+    pts, normals, edges = _height_map_cloud(height, cell)
+    rng = np.random.default_rng(0)
+    pts[:, 2] += rng.normal(0.0, 0.0005, len(pts))
+    keep = np.abs(pts[edges[:, 0], 2] - pts[edges[:, 1], 2]) < 0.02  # the box-wall step holds
+    found = objects_on_floor(np.arange(len(pts)), pts, normals, edges, keep, CFG,
+                             lambda p: len(p) >= 300, with_walls=True)
+    assert len(found) == 1
+    box = pts[found[0]]
+    top = box[box[:, 2] > 0.03]
+    assert len(top) > 0.8 * 35 * 35 * (1 - 0.03 / 0.07)  # most of its top, but the sliver
+    assert top[:, 0].max() < 145 * cell and top[:, 1].min() >= 40 * cell - 1e-9
+    assert box[:, 2].min() < 0.015  # it takes back its sides: it rests on the floor
 
 
 def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():

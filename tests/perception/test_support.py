@@ -6,7 +6,7 @@ import numpy as np
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.container_floor import floor_level, is_wide_floor, objects_on_floor
-from real2sim.perception.segment import count_voxels
+from real2sim.perception.segment import count_voxels, is_object_sized
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
                                         static_hulls)
@@ -261,6 +261,35 @@ def test_a_box_against_a_bin_wall_is_peeled_off_the_wall():
     assert len(top) > 0.8 * 35 * 35 * (1 - 0.03 / 0.07)  # most of its top, but the sliver
     assert top[:, 0].max() < 145 * cell and top[:, 1].min() >= 40 * cell - 1e-9
     assert box[:, 2].min() < 0.015  # it takes back its sides: it rests on the floor
+
+
+def test_a_small_part_over_floor_seen_below_it_is_no_floor_object():
+    # A small part (below the ordinary size bar) takes back the floor points right below it
+    # as its sides; when the floor is seen under it (raised at one end, seen obliquely)
+    # those outnumber its own points and would make it a block down to the floor.
+    cell = 0.002
+    height = np.full((110, 150), 0.012)
+    height[:5], height[-5:], height[:, :5], height[:, -5:] = 0.07, 0.07, 0.07, 0.07
+    height[40:62, 60:84] = 0.03  # a 4.8 x 4.4 cm part 1.8 cm above the floor
+    pts, normals, edges = _height_map_cloud(height, cell)
+    raised = np.flatnonzero(pts[:, 2] == 0.03)
+    rng = np.random.default_rng(0)
+    below = np.repeat(pts[raised], 2, axis=0)
+    below[:, :2] += rng.uniform(-cell / 2, cell / 2, (len(below), 2))
+    below[:, 2] = 0.012
+    keep = np.abs(pts[edges[:, 0], 2] - pts[edges[:, 1], 2]) < 0.01
+
+    def objects(extra: np.ndarray) -> list:
+        cloud = np.vstack([pts, extra])
+        return objects_on_floor(np.arange(len(cloud)), cloud,
+                                np.vstack([normals, np.tile([0.0, 0.0, 1.0], (len(extra), 1))]),
+                                edges, keep, CFG,
+                                lambda p: is_object_sized(p, CFG, CFG.min_isolated_object_points),
+                                with_walls=True)
+
+    assert count_voxels(pts[raised], CFG.voxel_size_m) < CFG.min_object_points
+    assert len(objects(np.zeros((0, 3)))) == 1  # seen from above: the floor along its outline
+    assert objects(below) == []  # the floor seen under it
 
 
 def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():

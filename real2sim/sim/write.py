@@ -6,9 +6,11 @@ mesh files are written in sorted order and no path is absolute.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
-
-
+import hashlib
+import re
+from collections import OrderedDict
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -25,15 +27,59 @@ from real2sim.types import CameraIntrinsics, StaticPart, TablePlane
 SCENE_FILE = "scene.xml"
 
 
+# A build loads each scene it writes several times (the write's check, settle, repair, push
+# test, default options, preview): 13 loads of 42 ms on a 5-object photo, more with a bin's
+# hundreds of hulls. Compiled models are kept by the digest of what MuJoCo reads.
+MODEL_MEMO_SIZE = 4
+_MODELS: OrderedDict[str, mujoco.MjModel] = OrderedDict()
+_FILE_ATTR = re.compile(rb'\bfile="([^"]+)"')
+_DIR_ATTR = re.compile(rb'\b(meshdir|texturedir|assetdir)="([^"]+)"')
+
+
 def load_model(xml_path: str | Path) -> mujoco.MjModel:
-    """MjModel from an MJCF file on disk; MuJoCo's own message in SimulationError on failure."""
+    """MjModel from an MJCF file on disk; MuJoCo's own message in SimulationError on failure.
+    A copy of a memoised model when scene.xml and every file it names are byte for byte
+    those of a recent load (each caller may change its copy's options)."""
     xml_path = Path(xml_path)
     if not xml_path.is_file():
         raise SimulationError(f"{xml_path}: scene file does not exist; build the scene first")
+    key = _model_key(xml_path)
+    if key is not None and key in _MODELS:
+        _MODELS.move_to_end(key)
+        return copy.copy(_MODELS[key])
     try:
-        return mujoco.MjModel.from_xml_path(str(xml_path))
+        model = mujoco.MjModel.from_xml_path(str(xml_path))
     except ValueError as exc:
         raise SimulationError(f"{xml_path}: MuJoCo could not load the scene: {exc}") from None
+    if key is not None:
+        _MODELS[key] = copy.copy(model)
+        while len(_MODELS) > MODEL_MEMO_SIZE:
+            _MODELS.popitem(last=False)
+    return model
+
+
+def _model_key(xml_path: Path) -> str | None:
+    """Digest of scene.xml and the bytes of every asset file it names, found in its
+    meshdir, texturedir, assetdir or beside it; None (no memo) when a named file is not
+    found there or the scene includes other MJCF files (their assets resolve elsewhere)."""
+    try:
+        xml = xml_path.read_bytes()
+    except OSError:
+        return None
+    if b"<include" in xml:
+        return None
+    digest = hashlib.sha1(xml)
+    folders = [xml_path.parent / value.decode() for _, value in _DIR_ATTR.findall(xml)]
+    folders.append(xml_path.parent)
+    for name in _FILE_ATTR.findall(xml):
+        path = next((f / name.decode() for f in folders if (f / name.decode()).is_file()), None)
+        if path is None:
+            return None
+        try:
+            digest.update(name + b"\0" + path.read_bytes())
+        except OSError:
+            return None
+    return digest.hexdigest()
 
 
 def _asset_files(spec: mujoco.MjSpec) -> list[tuple[str, str]]:

@@ -117,6 +117,25 @@ def test_a_rewritten_scene_reloads_its_new_meshes(tmp_path):
     assert _mesh_size(after, mesh) == pytest.approx(1.5 * _mesh_size(before, mesh), rel=1e-3)
 
 
+def test_a_scene_loaded_again_is_an_independent_copy_of_the_same_model(tmp_path):
+    # load_model memoises compiled models by the bytes MuJoCo reads: a second load of the
+    # unchanged folder is the same model, and a caller changing its options (the default-
+    # options check does) changes nobody else's.
+    table, objects, intrinsics, cam = example_scene()
+    xml = write_scene(build_spec(table, objects, intrinsics, cam, SceneConfig()), tmp_path)
+    first = load_model(xml)
+    first.opt.timestep = 0.5
+    first.geom_friction[:] = 0.0
+    second = load_model(xml)
+    fresh = mujoco.MjModel.from_xml_path(str(xml))
+    assert second.opt.timestep == fresh.opt.timestep != 0.5
+    np.testing.assert_array_equal(second.geom_friction, fresh.geom_friction)
+    np.testing.assert_array_equal(second.mesh_vert, fresh.mesh_vert)
+    (tmp_path / "meshes" / "object_00_visual.obj").unlink()  # a named file gone: loads fail
+    with pytest.raises(SimulationError, match="object_00_visual.obj"):
+        load_model(xml)
+
+
 def _mesh_size(model: mujoco.MjModel, name: str) -> float:
     """Largest extent (m) of a compiled mesh's vertices."""
     start, count = model.mesh_vertadr[model.mesh(name).id], model.mesh_vertnum[model.mesh(name).id]

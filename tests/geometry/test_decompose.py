@@ -139,9 +139,15 @@ def test_pool_workers_run_coacd_without_trimesh_or_open3d(dec_cfg, tmp_path):
     assert [flags for _, flags in decompose_many(boxes, cfg)] == [[], [], []]
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 3  # stored by the caller
     pool = decompose._POOL[cfg.workers]
-    loaded = list(pool.map(eval, ["sorted(__import__('sys').modules)"] * 4))
+    # Each query holds its worker 0.2 s, so the 8 reach every worker, also the one that ran
+    # the CoACD jobs (4 instant ones could all land on an idle other worker).
+    query = ("(__import__('time').sleep(0.2), "
+             "(__import__('os').getpid(), sorted(__import__('sys').modules)))[1]")
+    answers = list(pool.map(eval, [query] * 8))
+    assert {pid for pid, _ in answers} == set(pool._processes)  # every worker answered
+    loaded = [modules for _, modules in answers]
     assert any("coacd" in modules for modules in loaded)
-    assert [sorted({"trimesh", "scipy", "open3d"} & set(m)) for m in loaded] == [[]] * 4
+    assert [sorted({"trimesh", "scipy", "open3d"} & set(m)) for m in loaded] == [[]] * 8
 
 
 def test_a_pool_whose_worker_died_between_builds_is_restarted(l_mesh, dec_cfg):

@@ -27,11 +27,10 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.creases import graph_components
-from real2sim.perception.denoise import voxelize_points
+from real2sim.perception.denoise import count_voxels
 from real2sim.perception.support import (CONTACT_M, CONTAINER_MIN_M, FLOOR_MAX_HEIGHT_M,
-                                         LOW_PERCENTILE, UPRIGHT_NZ, WALL_MAX_THICK_M,
-                                         WALL_MIN_HEIGHT_M, container_kind, footprint_fill,
-                                         inside_hull, _wall_strip)
+                                         LOW_PERCENTILE, UPRIGHT_NZ, container_kind,
+                                         footprint_fill, inside_hull, _wall_strip)
 
 FLOOR_CLEAR_M = 0.004  # points this far above the floor level are not floor (noise ~1-2 mm)
 FLOOR_MIN_POINTS = 200  # up-facing low points that make a floor level
@@ -114,18 +113,12 @@ def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
         part = np.flatnonzero((labels == label) & inside)
         if _floor_object(part, pts, floor, hull if with_walls else None, is_object_sized):
             whole = _with_sides(part, band, pts)
-            if not (_below_ordinary_bar(pts[part], cfg)
-                    and len(whole) > (1 + SIDES_MAX_SHARE) * len(part)):
+            small = count_voxels(pts[part], cfg.voxel_size_m) < cfg.min_object_points
+            if not (small and len(whole) > (1 + SIDES_MAX_SHARE) * len(part)):
                 found.append(whole)
         elif with_walls and len(part) >= PEEL_MIN_POINTS:
             found += _peeled_objects(part, pts, edges, sub, hull, band, floor, is_object_sized)
     return found
-
-
-def _below_ordinary_bar(points: np.ndarray, cfg: PerceptionConfig) -> bool:
-    """Fewer 4 mm voxels than the ordinary noise bar (cfg.min_object_points): a part only
-    the lone-component bar lets in."""
-    return voxelize_points(points, cfg.voxel_size_m)[0].shape[0] < cfg.min_object_points
 
 
 def _with_sides(part: np.ndarray, band: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -135,11 +128,12 @@ def _with_sides(part: np.ndarray, band: np.ndarray, pts: np.ndarray) -> np.ndarr
     return np.union1d(part, band[np.isfinite(gap)])
 
 
-def _floor_object(part: np.ndarray, pts: np.ndarray, floor: float, hull, is_object_sized
-                  ) -> bool:
+def _floor_object(part: np.ndarray, pts: np.ndarray, floor: float, hull, is_object_sized,
+                  strip_min_length: float = CONTAINER_MIN_M) -> bool:
     """A part above the floor level is an object: object-sized, resting on the floor, no
-    ring or wall by support.container_kind, no thin upright strip, and under WALL_SHARE of
-    it near the outline of a cluster that holds the walls (hull; None: no walls)."""
+    ring or wall by support.container_kind, no thin upright strip (of strip_min_length or
+    longer), and under WALL_SHARE of it near the outline of a cluster that holds the walls
+    (hull; None: no walls)."""
     p = pts[part]
     low = float(np.percentile(p[:, 2], LOW_PERCENTILE))
     if not is_object_sized(p) or low > floor + CONTACT_M or \
@@ -148,8 +142,8 @@ def _floor_object(part: np.ndarray, pts: np.ndarray, floor: float, hull, is_obje
     # within WALL_BAND_M of the outline: outside the outline shrunk by it
     near_wall = (~inside_hull(p[:, :2], hull, -WALL_BAND_M)).mean() if hull is not None else 0.0
     _, longest, thinnest = footprint_fill(p)
-    return near_wall < WALL_SHARE and not _wall_strip(longest, thinnest,
-                                                      float(np.percentile(p[:, 2], 98)))
+    return near_wall < WALL_SHARE and not _wall_strip(
+        longest, thinnest, float(np.percentile(p[:, 2], 98)), strip_min_length)
 
 
 def _peeled_objects(part: np.ndarray, pts: np.ndarray, edges: np.ndarray, sub: np.ndarray,
@@ -158,7 +152,7 @@ def _peeled_objects(part: np.ndarray, pts: np.ndarray, edges: np.ndarray, sub: n
     """The objects of a part that is mostly wall: an object touching a wall (a can lying
     against it) joins the wall's part, which the wall share then rejects whole. Without the
     points near the outline (the walls' faces and tops project there) the parts left that
-    pass _floor_object's tests, with their lower sides, are objects (they stay without their
+    pass _floor_object's tests (no upright strip of any length), with their lower sides, are objects (they stay without their
     sliver near the wall). Seen from above, a lying can shows only its upper half: the floor
     points along its outline, its sides, bring its lowest points down to the floor."""
     keep_pts = np.zeros(len(pts), bool)
@@ -168,18 +162,11 @@ def _peeled_objects(part: np.ndarray, pts: np.ndarray, edges: np.ndarray, sub: n
     found = []
     for label in np.unique(labels[keep_pts]):
         piece = _with_sides(np.flatnonzero((labels == label) & keep_pts), band, pts)
-        if _floor_object(piece, pts, floor, None, is_object_sized) and \
-                not _face_strip(pts[piece]):
+        # a strip of any length is what the peel leaves of a wall's inner face seen
+        # obliquely (held-out bin 43: 6-8 cm long, 8-9 mm thin, 10 cm high)
+        if _floor_object(piece, pts, floor, None, is_object_sized, strip_min_length=0.0):
             found.append(piece)
     return found
-
-
-def _face_strip(points: np.ndarray) -> bool:
-    """A thin upright strip of any length: what the peel leaves of a wall's inner face
-    seen obliquely (held-out bin 43: 6-8 cm long, 8-9 mm thin, 10 cm high)."""
-    _, _, thinnest = footprint_fill(points)
-    return thinnest < WALL_MAX_THICK_M and \
-        float(np.percentile(points[:, 2], 98)) >= WALL_MIN_HEIGHT_M
 
 
 def clear_around(rest: np.ndarray, found: list[np.ndarray], pts: np.ndarray,

@@ -36,6 +36,11 @@ def voxelize_points(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, 
     return centroids / counts[:, None], voxel_of_point
 
 
+def count_voxels(points: np.ndarray, voxel_size: float) -> int:
+    """Number of distinct voxels occupied by (N, 3) points."""
+    return int(voxelize_points(points, voxel_size)[0].shape[0]) if len(points) else 0
+
+
 def remove_outliers(points: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                     cfg: PerceptionConfig
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -55,7 +55,7 @@ from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
 from real2sim.perception.container_floor import clear_around, is_wide_floor, objects_on_floor
 from real2sim.perception.crease_judge import load_crease_judge
-from real2sim.perception.denoise import voxelize_points
+from real2sim.perception.denoise import count_voxels
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
@@ -176,11 +176,6 @@ def classify_edges(points: np.ndarray, colors: np.ndarray, normals: np.ndarray,
     crease_cut = (cos_angle < cos_break) & concave
     geometric_cut = (geometric > 1.0) | crease_cut
     return ~(spent | crease_cut), spent & ~geometric_cut
-
-
-def count_voxels(points: np.ndarray, voxel_size: float) -> int:
-    """Number of distinct voxels occupied by (N, 3) points."""
-    return int(voxelize_points(points, voxel_size)[0].shape[0]) if len(points) else 0
 
 
 def is_object_sized(points: np.ndarray, cfg: PerceptionConfig, min_voxels: int | None = None

@@ -193,9 +193,11 @@ def is_raised_wall_piece(points_table: np.ndarray) -> bool:
     return _wall_strip(longest, thinnest, float(np.percentile(points_table[:, 2], 98)))
 
 
-def _wall_strip(longest: float, thinnest: float, height: float) -> bool:
-    """A footprint this long and thin, this high: an upright wall piece (module docstring)."""
-    return longest >= CONTAINER_MIN_M and thinnest < WALL_MAX_THICK_M \
+def _wall_strip(longest: float, thinnest: float, height: float,
+                min_length: float = CONTAINER_MIN_M) -> bool:
+    """A footprint this long and thin, this high: an upright wall piece (module docstring).
+    min_length 0: a strip of any length (what a peel leaves of a wall's face)."""
+    return longest >= min_length and thinnest < WALL_MAX_THICK_M \
         and height >= WALL_MIN_HEIGHT_M
 
 

@@ -6,7 +6,8 @@ import numpy as np
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.container_floor import floor_level, is_wide_floor, objects_on_floor
-from real2sim.perception.segment import count_voxels, is_object_sized
+from real2sim.perception.denoise import count_voxels
+from real2sim.perception.segment import is_object_sized
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
                                         static_hulls)

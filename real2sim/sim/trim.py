@@ -7,7 +7,11 @@ wall thickened into the object leaning on it. Pushing the bodies apart (sim/over
 moves them centimetres from where the photo shows them. Here each deep pair of convex parts is
 cut at MuJoCo's contact: the plane through the contact point (midway between the two surfaces)
 normal to the contact normal; each part keeps its own side, so both stay convex and the photo's
-poses stay. Shallow overlaps are left to overlap resolution. Primitive colliders and the table
+poses stay. Where one object's observed points lie inside the other's part, the plane moves
+(at most to either end of the overlap) so that each keeps what the camera saw of it: the
+completion that grew into a seen neighbour gives up the whole overlap, not half of it and half
+of the neighbour's seen volume (held-out clutter: a toy block's hulls were cut from 139 to
+31 cm^3 by a neighbour's over-completion). Shallow overlaps are left to overlap resolution. Primitive colliders and the table
 are never cut (primitives fit the observed points; the table is exact).
 
 Mass properties are recomputed from the cut hulls at the object's density, so mass and
@@ -38,6 +42,10 @@ TRIM_MIN_DEPTH_M = 0.001
 TRIM_ROUNDS = 4  # a cut can expose another pair; each round cuts every deep pair once
 CUT_GRID_M = 1e-5  # cut hulls' vertices are snapped to this grid (10 um)
 MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
+# Fewer of an object's observed points inside the other part than this are depth noise at
+# the contact and do not move the cut.
+MIN_SEEN_INSIDE = 10
+MAX_SEEN_POINTS = 4000  # observed points per object tested against the parts (a fixed stride)
 FLAG_TRIMMED = "trimmed_overlap"
 
 # A cut: (owner, part index, plane normal n, plane point p), both in the table frame; the part
@@ -57,10 +65,46 @@ def _owner(name: str, object_index: dict, static_index: dict):
     return None
 
 
-def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence
-              ) -> list[Cut]:
+def _part_vertices(owner, part: int, objects: list, statics: Sequence) -> np.ndarray:
+    kind, i = owner
+    if kind == "static":
+        return np.asarray(statics[i].hulls_table[part], dtype=float)
+    obj = objects[i]
+    return transform_points(obj.table_from_body,
+                            np.asarray(obj.geometry.collision_parts[part].vertices, float))
+
+
+def _heights_inside(points: np.ndarray | None, vertices: np.ndarray, normal: np.ndarray,
+                    point: np.ndarray) -> np.ndarray:
+    """n . (x - p) of the points inside the convex hull of vertices (table frame)."""
+    if points is None or len(points) == 0:
+        return np.zeros(0)
+    try:
+        equations = ConvexHull(vertices).equations
+    except QhullError:
+        return np.zeros(0)
+    inside = np.all(points @ equations[:, :3].T + equations[:, 3] <= 0.0, axis=1)
+    return (points[inside] - point) @ normal
+
+
+def seen_offset(seen_a: np.ndarray, seen_b: np.ndarray, depth: float) -> float:
+    """Where the cut plane goes along the contact normal (from part a towards part b),
+    relative to the contact point: a keeps n . (x - p) <= d, b keeps >= d. seen_a: heights of
+    a's observed points inside b's part; seen_b: of b's inside a's part. d stays 0 (midway)
+    unless seen points ask otherwise, then the nearest value that leaves each its seen points,
+    within the overlap (+-depth / 2); conflicting asks keep 0."""
+    low = seen_a.max() if len(seen_a) >= MIN_SEEN_INSIDE else -np.inf
+    high = seen_b.min() if len(seen_b) >= MIN_SEEN_INSIDE else np.inf
+    if low > high:
+        return 0.0
+    return float(np.clip(np.clip(0.0, low, high), -depth / 2, depth / 2))
+
+
+def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence,
+              points_table: Sequence[np.ndarray | None] | None = None) -> list[Cut]:
     """The cuts of every pair of convex parts overlapping deeper than TRIM_MIN_DEPTH_M (the
-    deepest contact of each pair), in contact order."""
+    deepest contact of each pair), in contact order. points_table: each object's observed
+    points (table frame), which its cuts leave it (module docstring); None: midway cuts."""
     model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
@@ -81,6 +125,13 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
             continue
         normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 towards geom2
         point = np.asarray(contact.pos, dtype=float)
+        if points_table is not None:
+            seen = [points_table[o[1]] if o[0] == "object" else None for o, _ in owners]
+            verts = [_part_vertices(o, k, objects, statics) for o, k in owners]
+            offset = seen_offset(_heights_inside(seen[0], verts[1], normal, point),
+                                 _heights_inside(seen[1], verts[0], normal, point),
+                                 -float(contact.dist))
+            point = point + offset * normal
         cuts.append((*owners[0], normal, point))
         cuts.append((*owners[1], -normal, point))
     return cuts
@@ -154,13 +205,25 @@ def _apply_to_static(part: StaticPart, cuts: list[Cut]) -> StaticPart:
     return dataclasses.replace(part, hulls_table=[h for h in hulls if h is not None])
 
 
+def _thinned(points: np.ndarray | None) -> np.ndarray | None:
+    if points is None:
+        return None
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    stride = max(1, -(-len(points) // MAX_SEEN_POINTS))
+    return points[::stride]
+
+
 def trim_overlaps(objects: list, table: TablePlane, cfg: SceneConfig,
-                  statics: Sequence[StaticPart] = ()) -> tuple[list, list[StaticPart]]:
+                  statics: Sequence[StaticPart] = (),
+                  points_table: Sequence[np.ndarray | None] | None = None
+                  ) -> tuple[list, list[StaticPart]]:
     """(objects, statics) with every deep overlap of convex parts cut away (module docstring);
-    poses unchanged, table frame. Objects whose collider is a primitive are not cut."""
+    poses unchanged, table frame. Objects whose collider is a primitive are not cut.
+    points_table: one observed point array per object (table frame) or None."""
     objects, statics = list(objects), list(statics)
+    seen = None if points_table is None else [_thinned(p) for p in points_table]
     for _ in range(TRIM_ROUNDS):
-        cuts = deep_cuts(objects, table, cfg, statics)
+        cuts = deep_cuts(objects, table, cfg, statics, seen)
         if not cuts:
             break
         for i, obj in enumerate(objects):

@@ -8,7 +8,8 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.overlap import resolve_overlaps
-from real2sim.sim.trim import FLAG_TRIMMED, TRIM_MIN_DEPTH_M, cut_hull, trim_overlaps
+from real2sim.sim.trim import (FLAG_TRIMMED, MIN_SEEN_INSIDE, TRIM_MIN_DEPTH_M, cut_hull,
+                              seen_offset, trim_overlaps)
 from real2sim.types import StaticPart
 
 from sim_scenes import example_scene, object_from_mesh
@@ -87,6 +88,37 @@ def test_a_static_wall_gives_up_the_room_an_object_takes():
     assert np.asarray(statics[0].hulls_table[0])[:, 0].min() == pytest.approx(0.025, abs=1e-3)
     box_x = trimmed[0].collision_vertices_table()[:, 0].max()
     assert box_x == pytest.approx(0.025, abs=1e-3)
+
+
+def _top_face_points(x0: float, x1: float, z: float) -> np.ndarray:
+    """A grid of observed points on a box's top face, x in [x0, x1], |y| <= 2 cm."""
+    xs, ys = np.meshgrid(np.linspace(x0, x1, 25), np.linspace(-0.02, 0.02, 9))
+    return np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, z)])
+
+
+def test_a_completion_grown_into_a_seen_neighbour_gives_up_the_whole_overlap():
+    table = example_scene()[0]
+    seen = _box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03))  # x in [-3, 3] cm
+    grown = _box("object_01", (0.06, 0.06, 0.06), _pose(0.05, 0.0, 0.03))  # x in [2, 8] cm
+    points = [_top_face_points(-0.03, 0.03, 0.0595), _top_face_points(0.035, 0.08, 0.0595)]
+    midway, _ = trim_overlaps([seen, grown], table, CFG)
+    trimmed, _ = trim_overlaps([seen, grown], table, CFG, points_table=points)
+    # Without observed points both give up half; with them the seen box keeps its top face.
+    assert midway[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.025, abs=1e-3)
+    assert trimmed[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.03, abs=1e-3)
+    assert trimmed[1].collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=1e-3)
+    assert trimmed[0].geometry.mass.mass == pytest.approx(seen.geometry.mass.mass, rel=2e-2)
+    assert _deepest_penetration(trimmed) <= TRIM_MIN_DEPTH_M
+
+
+def test_the_cut_moves_only_for_enough_seen_points_and_never_past_the_overlap():
+    few = np.full(MIN_SEEN_INSIDE - 1, 0.004)
+    many = np.full(MIN_SEEN_INSIDE, 0.004)
+    assert seen_offset(few, np.zeros(0), 0.01) == 0.0  # noise at the contact
+    assert seen_offset(many, np.zeros(0), 0.01) == pytest.approx(0.004)
+    assert seen_offset(many + 0.01, np.zeros(0), 0.01) == pytest.approx(0.005)  # overlap's end
+    assert seen_offset(np.zeros(0), -many, 0.01) == pytest.approx(-0.004)
+    assert seen_offset(many, -many, 0.01) == 0.0  # both ask for the same room: midway
 
 
 def test_primitive_colliders_are_not_cut():

@@ -11,7 +11,9 @@ poses stay. Where one object's observed points lie inside the other's part, the 
 (at most to either end of the overlap) so that each keeps what the camera saw of it: the
 completion that grew into a seen neighbour gives up the whole overlap, not half of it and half
 of the neighbour's seen volume (held-out clutter: a toy block's hulls were cut from 139 to
-31 cm^3 by a neighbour's over-completion). Shallow overlaps are left to overlap resolution. Primitive colliders and the table
+31 cm^3 by a neighbour's over-completion). Between an object and a static part (its observed
+surface thickened behind it) the cut stays midway: cutting a bin's wall back for the object
+that leaned on it let that object topple in held-out bin 78. Shallow overlaps are left to overlap resolution. Primitive colliders and the table
 are never cut (primitives fit the observed points; the table is exact).
 
 Mass properties are recomputed from the cut hulls at the object's density, so mass and
@@ -65,11 +67,8 @@ def _owner(name: str, object_index: dict, static_index: dict):
     return None
 
 
-def _part_vertices(owner, part: int, objects: list, statics: Sequence) -> np.ndarray:
-    kind, i = owner
-    if kind == "static":
-        return np.asarray(statics[i].hulls_table[part], dtype=float)
-    obj = objects[i]
+def _part_vertices(obj, part: int) -> np.ndarray:
+    """Vertices of an object's convex part in the table frame."""
     return transform_points(obj.table_from_body,
                             np.asarray(obj.geometry.collision_parts[part].vertices, float))
 
@@ -104,7 +103,8 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
               points_table: Sequence[np.ndarray | None] | None = None) -> list[Cut]:
     """The cuts of every pair of convex parts overlapping deeper than TRIM_MIN_DEPTH_M (the
     deepest contact of each pair), in contact order. points_table: each object's observed
-    points (table frame), which its cuts leave it (module docstring); None: midway cuts."""
+    points (table frame), which its cuts against another object leave it (module
+    docstring); None: midway cuts."""
     model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
@@ -125,9 +125,9 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
             continue
         normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 towards geom2
         point = np.asarray(contact.pos, dtype=float)
-        if points_table is not None:
-            seen = [points_table[o[1]] if o[0] == "object" else None for o, _ in owners]
-            verts = [_part_vertices(o, k, objects, statics) for o, k in owners]
+        if points_table is not None and all(o[0] == "object" for o, _ in owners):
+            seen = [points_table[o[1]] for o, _ in owners]
+            verts = [_part_vertices(objects[o[1]], k) for o, k in owners]
             offset = seen_offset(_heights_inside(seen[0], verts[1], normal, point),
                                  _heights_inside(seen[1], verts[0], normal, point),
                                  -float(contact.dist))

@@ -13,8 +13,11 @@ completion that grew into a seen neighbour gives up the whole overlap, not half 
 of the neighbour's seen volume (held-out clutter: a toy block's hulls were cut from 139 to
 31 cm^3 by a neighbour's over-completion). Between an object and a static part (its observed
 surface thickened behind it) the cut stays midway: cutting a bin's wall back for the object
-that leaned on it let that object topple in held-out bin 78. Shallow overlaps are left to overlap resolution. Primitive colliders and the table
-are never cut (primitives fit the observed points; the table is exact).
+that leaned on it let that object topple in held-out bin 78. A hull overlapping another
+object's primitive collider gives up the whole overlap: the primitive fits its object's
+observed points (before, such pairs were pushed apart, 1.3 cm in held-out clutter scene 11).
+Primitive colliders and the table are never cut (the table is exact). Shallow overlaps are
+left to overlap resolution.
 
 Mass properties are recomputed from the cut hulls at the object's density, so mass and
 collision geometry still agree. Visual meshes are not cut (they may overlap a little; only
@@ -99,6 +102,22 @@ def seen_offset(seen_a: np.ndarray, seen_b: np.ndarray, depth: float) -> float:
     return float(np.clip(np.clip(0.0, low, high), -depth / 2, depth / 2))
 
 
+def _cut_against_primitive(names: list[str], owners: list, object_index: dict,
+                           normal: np.ndarray, point: np.ndarray, depth: float) -> Cut | None:
+    """The cut of an object's hull that overlaps another object's primitive collider: the
+    hull gives up the whole overlap (the primitive fits that object's observed points, so the
+    overlap is the hull's completed volume), cut where the primitive ends along the contact
+    normal. None for any other pair (the table, bases, pads, static parts)."""
+    for hull, other in ((0, 1), (1, 0)):
+        stem = names[other].removesuffix("_collision")
+        if (owners[hull] is not None and owners[hull][0][0] == "object"
+                and owners[other] is None and names[other].endswith("_collision")
+                and stem in object_index):
+            sign = 1.0 if hull == 0 else -1.0  # the hull keeps the side away from the primitive
+            return (*owners[hull], sign * normal, point - sign * depth / 2 * normal)
+    return None
+
+
 def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence,
               points_table: Sequence[np.ndarray | None] | None = None) -> list[Cut]:
     """The cuts of every pair of convex parts overlapping deeper than TRIM_MIN_DEPTH_M (the
@@ -120,11 +139,15 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
             deepest[key] = contact
     cuts = []
     for (g1, g2), contact in deepest.items():
-        owners = [_owner(model.geom(g).name, object_index, static_index) for g in (g1, g2)]
-        if None in owners:
-            continue
+        names = [model.geom(g).name for g in (g1, g2)]
+        owners = [_owner(name, object_index, static_index) for name in names]
         normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 towards geom2
         point = np.asarray(contact.pos, dtype=float)
+        if None in owners:
+            cut = _cut_against_primitive(names, owners, object_index, normal, point,
+                                         -float(contact.dist))
+            cuts += [cut] if cut is not None else []
+            continue
         if points_table is not None and all(o[0] == "object" for o, _ in owners):
             seen = [points_table[o[1]] for o, _ in owners]
             verts = [_part_vertices(objects[o[1]], k) for o, k in owners]

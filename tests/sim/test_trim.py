@@ -121,19 +121,26 @@ def test_the_cut_moves_only_for_enough_seen_points_and_never_past_the_overlap():
     assert seen_offset(many, -many, 0.01) == 0.0  # both ask for the same room: midway
 
 
-def test_primitive_colliders_are_not_cut():
+def test_a_hull_gives_up_the_whole_overlap_with_a_primitive_which_is_never_cut():
     from dataclasses import replace
 
     from real2sim.types import CollisionPrimitive
 
     table = example_scene()[0]
-    a = _box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03))
+    a = _box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03))  # x in [-3, 3] cm
     primitive = CollisionPrimitive(kind="box", size=np.full(3, 0.03), pos_body=np.zeros(3),
                                    rotation_body=np.eye(3), rms_m=0.0, observed_median_m=0.0,
                                    volume_error=0.0, accepted=True)
     a = replace(a, geometry=replace(a.geometry, primitive=primitive))
-    b = _box("object_01", (0.06, 0.06, 0.06), _pose(0.045, 0.0, 0.03))
-    trimmed, _ = trim_overlaps([a, b], table, CFG)
-    # A primitive fits the observed points: neither it nor the hull it overlaps is cut; the
-    # pair is pushed apart by overlap resolution instead.
-    assert [o.geometry for o in trimmed] == [a.geometry, b.geometry]
+    b = _box("object_01", (0.06, 0.06, 0.06), _pose(0.045, 0.0, 0.03))  # x in [1.5, 7.5] cm
+    for first, second in ((a, b), (b, a)):  # either geom order of MuJoCo's contact
+        trimmed = {o.name: o for o in trim_overlaps([first, second], table, CFG)[0]}
+        # A primitive fits its observed points: it is not cut, and the hull it overlaps is
+        # cut where the primitive ends, so nothing is left to push apart.
+        assert trimmed["object_00"].geometry == a.geometry
+        cut = trimmed["object_01"]
+        assert cut.collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=1e-3)
+        assert cut.geometry.mass.mass == pytest.approx(500.0 * 0.045 * 0.06 * 0.06, rel=2e-2)
+        assert np.array_equal(cut.table_from_body, b.table_from_body)
+        placed = resolve_overlaps(list(trimmed.values()), table, CFG)
+        assert max(np.linalg.norm(o.overlap_shift_table) for o in placed) <= 1.5e-3

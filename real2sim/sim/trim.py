@@ -107,7 +107,9 @@ def _cut_against_primitive(names: list[str], owners: list, object_index: dict,
     """The cut of an object's hull that overlaps another object's primitive collider: the
     hull gives up the whole overlap (the primitive fits that object's observed points, so the
     overlap is the hull's completed volume), cut where the primitive ends along the contact
-    normal. None for any other pair (the table, bases, pads, static parts)."""
+    normal. None for any other pair (the table, bases, pads, static parts: a plane cut runs
+    through a whole convex part, so a bin floor's slab cut under a primitive box came away
+    across the floor, and held-out bin 68 failed validation)."""
     for hull, other in ((0, 1), (1, 0)):
         stem = names[other].removesuffix("_collision")
         if (owners[hull] is not None and owners[hull][0][0] == "object"

@@ -153,7 +153,9 @@ def test_startup_benchmark_splits_one_build_at_its_first_stage(tmp_path):
     assert 0 < run["first_stage"] < run["wall"] and run["between_stages"] >= 0
     assert run["outside_stages"] == pytest.approx(
         run["first_stage"] + run["between_stages"] + run["after_last_stage"])
-    lines = startup.import_breakdown(run["stderr"], top=3)
+    # Every top-level module, not the top 3: on a loaded machine the CLI's own 0.1 s ranked
+    # below typer's and real2sim.io.frame's (a CI run failed on the rank, not the order).
+    lines = startup.import_breakdown(run["stderr"], top=1000)
     # The CLI loads before the first stage; the stage modules (perception, geometry) after it.
     before, after = lines[:lines.index(next(x for x in lines if "during the build" in x))], lines
     assert any("real2sim_cli.main" in x for x in before), lines

@@ -16,8 +16,12 @@ surface thickened behind it) the cut stays midway: cutting a bin's wall back for
 that leaned on it let that object topple in held-out bin 78. A hull overlapping another
 object's primitive collider gives up the whole overlap: the primitive fits its object's
 observed points (before, such pairs were pushed apart, 1.3 cm in held-out clutter scene 11).
-Primitive colliders and the table are never cut (the table is exact). Shallow overlaps are
-left to overlap resolution.
+Primitive colliders and the table are never cut (the table is exact). A primitive that
+overlaps another primitive or a static part deeply (nothing of either can be cut for it) is
+replaced by the convex hull of its mesh first, which is then cut like any hull (flag
+`primitive_overlap_hull`; of two primitives the worse-fitting one): before, such pairs were
+pushed 12-15 mm apart (held-out stack 47, bins 18 and 68). Shallow overlaps are left to
+overlap resolution.
 
 Mass properties are recomputed from the cut hulls at the object's density, so mass and
 collision geometry still agree. Visual meshes are not cut (they may overlap a little; only
@@ -52,6 +56,7 @@ MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
 MIN_SEEN_INSIDE = 10
 MAX_SEEN_POINTS = 4000  # observed points per object tested against the parts (a fixed stride)
 FLAG_TRIMMED = "trimmed_overlap"
+FLAG_PRIMITIVE_BLOCKED = "primitive_overlap_hull"
 
 # A cut: (owner, part index, plane normal n, plane point p), both in the table frame; the part
 # keeps {x : n . (x - p) <= 0}. owner: ("object", i) or ("static", i).
@@ -238,14 +243,59 @@ def _thinned(points: np.ndarray | None) -> np.ndarray | None:
     return points[::stride]
 
 
+def blocked_primitives(objects: list, table: TablePlane, cfg: SceneConfig,
+                       statics: Sequence) -> list[int]:
+    """Indices of the objects whose primitive collider overlaps, deeper than
+    TRIM_MIN_DEPTH_M, what no cut can make room in: another primitive (of the two, the one that
+    fits its points worse, geometry.primitives.fit_error) or a static part."""
+    from real2sim.geometry.primitives import fit_error
+
+    model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    object_index = {obj.name: i for i, obj in enumerate(objects)}
+    static_names = {part.name for part in statics}
+    blocked = set()
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        if contact.dist >= -TRIM_MIN_DEPTH_M:
+            continue
+        names = [model.geom(int(g)).name for g in (contact.geom1, contact.geom2)]
+        prims = [object_index.get(n.removesuffix("_collision")) if n.endswith("_collision")
+                 else None for n in names]
+        if None not in prims and prims[0] != prims[1]:
+            blocked.add(max(prims, key=lambda k: (fit_error(objects[k].geometry.primitive), k)))
+            continue
+        for prim, other in ((prims[0], names[1]), (prims[1], names[0])):
+            if prim is not None and other.rpartition("_collision_")[0] in static_names:
+                blocked.add(prim)
+    return sorted(blocked)
+
+
+def hull_instead_of_primitive(obj):
+    """obj with the convex hull of its visual mesh as its collider instead of its primitive
+    (flag FLAG_PRIMITIVE_BLOCKED), mass at the same density; the hull can then be cut."""
+    hull = trimesh.convex.convex_hull(np.asarray(obj.geometry.visual.vertices, dtype=float))
+    mass = obj.geometry.mass
+    new_mass = hulls_mass_properties([hull], mass.mass / mass.volume_m3, obj.name)
+    geometry = dataclasses.replace(obj.geometry, primitive=None, collision_parts=[hull],
+                                   mass=new_mass)
+    return dataclasses.replace(obj, geometry=geometry,
+                               flags=sorted(set(obj.flags) | {FLAG_PRIMITIVE_BLOCKED}))
+
+
 def trim_overlaps(objects: list, table: TablePlane, cfg: SceneConfig,
                   statics: Sequence[StaticPart] = (),
                   points_table: Sequence[np.ndarray | None] | None = None
                   ) -> tuple[list, list[StaticPart]]:
     """(objects, statics) with every deep overlap of convex parts cut away (module docstring);
-    poses unchanged, table frame. Objects whose collider is a primitive are not cut.
+    poses unchanged, table frame. Primitive colliders are not cut; one blocked by another
+    primitive or a static part becomes its mesh's convex hull first.
     points_table: one observed point array per object (table frame) or None."""
     objects, statics = list(objects), list(statics)
+    for i in blocked_primitives(objects, table, cfg, statics):
+        objects[i] = hull_instead_of_primitive(objects[i])
     seen = None if points_table is None else [_thinned(p) for p in points_table]
     for _ in range(TRIM_ROUNDS):
         cuts = deep_cuts(objects, table, cfg, statics, seen)

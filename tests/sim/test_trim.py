@@ -8,8 +8,8 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.overlap import resolve_overlaps
-from real2sim.sim.trim import (FLAG_TRIMMED, MIN_SEEN_INSIDE, TRIM_MIN_DEPTH_M, cut_hull,
-                              seen_offset, trim_overlaps)
+from real2sim.sim.trim import (FLAG_PRIMITIVE_BLOCKED, FLAG_TRIMMED, MIN_SEEN_INSIDE,
+                              TRIM_MIN_DEPTH_M, cut_hull, seen_offset, trim_overlaps)
 from real2sim.types import StaticPart
 
 from sim_scenes import example_scene, object_from_mesh
@@ -144,3 +144,42 @@ def test_a_hull_gives_up_the_whole_overlap_with_a_primitive_which_is_never_cut()
         assert np.array_equal(cut.table_from_body, b.table_from_body)
         placed = resolve_overlaps(list(trimmed.values()), table, CFG)
         assert max(np.linalg.norm(o.overlap_shift_table) for o in placed) <= 1.5e-3
+
+
+def _with_box_primitive(obj, rms_m: float):
+    from dataclasses import replace
+
+    from real2sim.types import CollisionPrimitive
+
+    primitive = CollisionPrimitive(kind="box", size=np.full(3, 0.03), pos_body=np.zeros(3),
+                                   rotation_body=np.eye(3), rms_m=rms_m, observed_median_m=0.0,
+                                   volume_error=0.0, accepted=True)
+    return replace(obj, geometry=replace(obj.geometry, primitive=primitive))
+
+
+def test_of_two_overlapping_primitives_the_worse_fit_becomes_a_hull_and_is_cut():
+    table = example_scene()[0]
+    good = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+                               0.001)
+    worse = _with_box_primitive(_box("object_01", (0.06, 0.06, 0.06), _pose(0.045, 0.0, 0.03)),
+                                0.003)
+    trimmed = {o.name: o for o in trim_overlaps([good, worse], table, CFG)[0]}
+    assert trimmed["object_00"].geometry == good.geometry
+    hull = trimmed["object_01"]
+    assert hull.geometry.primitive is None and FLAG_PRIMITIVE_BLOCKED in hull.flags
+    assert hull.collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=1e-3)
+    assert hull.geometry.mass.mass == pytest.approx(500.0 * 0.045 * 0.06 * 0.06, rel=2e-2)
+    placed = resolve_overlaps(list(trimmed.values()), table, CFG)
+    assert max(np.linalg.norm(o.overlap_shift_table) for o in placed) <= 1.5e-3
+
+
+def test_a_primitive_in_a_static_wall_becomes_a_hull_cut_midway():
+    table = example_scene()[0]
+    box = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+                              0.001)
+    trimmed, statics = trim_overlaps([box], table, CFG, [_wall(0.02)])  # 1 cm into the box
+    assert trimmed[0].geometry.primitive is None
+    assert FLAG_PRIMITIVE_BLOCKED in trimmed[0].flags
+    assert np.array_equal(trimmed[0].table_from_body, box.table_from_body)
+    assert trimmed[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.025, abs=1e-3)
+    assert np.asarray(statics[0].hulls_table[0])[:, 0].min() == pytest.approx(0.025, abs=1e-3)

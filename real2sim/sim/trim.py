@@ -107,6 +107,23 @@ def seen_offset(seen_a: np.ndarray, seen_b: np.ndarray, depth: float) -> float:
     return float(np.clip(np.clip(0.0, low, high), -depth / 2, depth / 2))
 
 
+def _deep_contacts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence
+                   ) -> tuple[mujoco.MjModel, list]:
+    """(collision model, its contacts deeper than TRIM_MIN_DEPTH_M) of the scene as placed."""
+    model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    return model, [data.contact[i] for i in range(data.ncon)
+                   if data.contact[i].dist < -TRIM_MIN_DEPTH_M]
+
+
+def _primitive_object(name: str, object_index: dict) -> int | None:
+    """Index of the object whose primitive collider geom is called name, or None."""
+    stem, sep, rest = name.rpartition("_collision")
+    return object_index.get(stem) if sep and not rest else None
+
+
 def _cut_against_primitive(names: list[str], owners: list, object_index: dict,
                            normal: np.ndarray, point: np.ndarray, depth: float) -> Cut | None:
     """The cut of an object's hull that overlaps another object's primitive collider: the
@@ -116,10 +133,9 @@ def _cut_against_primitive(names: list[str], owners: list, object_index: dict,
     through a whole convex part, so a bin floor's slab cut under a primitive box came away
     across the floor, and held-out bin 68 failed validation)."""
     for hull, other in ((0, 1), (1, 0)):
-        stem = names[other].removesuffix("_collision")
         if (owners[hull] is not None and owners[hull][0][0] == "object"
-                and owners[other] is None and names[other].endswith("_collision")
-                and stem in object_index):
+                and owners[other] is None
+                and _primitive_object(names[other], object_index) is not None):
             sign = 1.0 if hull == 0 else -1.0  # the hull keeps the side away from the primitive
             return (*owners[hull], sign * normal, point - sign * depth / 2 * normal)
     return None
@@ -131,18 +147,13 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
     deepest contact of each pair), in contact order. points_table: each object's observed
     points (table frame), which its cuts against another object leave it (module
     docstring); None: midway cuts."""
-    model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_collision(model, data)
+    model, contacts = _deep_contacts(objects, table, cfg, statics)
     object_index = {obj.name: i for i, obj in enumerate(objects)}
     static_index = {part.name: i for i, part in enumerate(statics)}
     deepest: dict[tuple[int, int], mujoco.MjContact] = {}
-    for i in range(data.ncon):
-        contact = data.contact[i]
+    for contact in contacts:
         key = (int(contact.geom1), int(contact.geom2))
-        if contact.dist < -TRIM_MIN_DEPTH_M and (
-                key not in deepest or contact.dist < deepest[key].dist):
+        if key not in deepest or contact.dist < deepest[key].dist:
             deepest[key] = contact
     cuts = []
     for (g1, g2), contact in deepest.items():
@@ -250,25 +261,21 @@ def blocked_primitives(objects: list, table: TablePlane, cfg: SceneConfig,
     fits its points worse, geometry.primitives.fit_error) or a static part."""
     from real2sim.geometry.primitives import fit_error
 
-    model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_collision(model, data)
+    if all(obj.geometry.primitive is None for obj in objects):
+        return []  # nothing to block: no collision model to compile
+    model, contacts = _deep_contacts(objects, table, cfg, statics)
     object_index = {obj.name: i for i, obj in enumerate(objects)}
-    static_names = {part.name for part in statics}
+    static_index = {part.name: i for i, part in enumerate(statics)}
     blocked = set()
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        if contact.dist >= -TRIM_MIN_DEPTH_M:
-            continue
+    for contact in contacts:
         names = [model.geom(int(g)).name for g in (contact.geom1, contact.geom2)]
-        prims = [object_index.get(n.removesuffix("_collision")) if n.endswith("_collision")
-                 else None for n in names]
+        prims = [_primitive_object(name, object_index) for name in names]
         if None not in prims and prims[0] != prims[1]:
             blocked.add(max(prims, key=lambda k: (fit_error(objects[k].geometry.primitive), k)))
             continue
         for prim, other in ((prims[0], names[1]), (prims[1], names[0])):
-            if prim is not None and other.rpartition("_collision_")[0] in static_names:
+            owner = _owner(other, object_index, static_index)
+            if prim is not None and owner is not None and owner[0][0] == "static":
                 blocked.add(prim)
     return sorted(blocked)
 

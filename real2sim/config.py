@@ -179,8 +179,8 @@ class ModelConfig:
     # the per-object completion net of the dreamup3d_completion backend (model/completion.py)
     # (.npz from `real2sim export-completion`, or a training checkpoint .pt, read via torch)
     completion_checkpoint: str = "assets/models/dreamup3d_completion.npz"
-    # "auto" (NumPy, no torch import; torch for model.device = "cuda" or a net with the 3D
-    # carving branch) | "numpy" | "torch" (model/completion_backend.py)
+    # "auto" (NumPy, no torch import; torch for model.device = "cuda") | "numpy" | "torch"
+    # (model/completion_backend.py)
     completion_runtime: str = "auto"
     # empty the learned grid where the camera saw through (model/completion_backend.py)
     empty_seen_free: bool = True

@@ -87,7 +87,7 @@ def completion_runner(cfg: ModelConfig) -> CompletionRunner:
         net_cfg, state, _ = read_completion_weights(path)
         runtime = cfg.completion_runtime
         if runtime == "auto":
-            runtime = "torch" if net_cfg.volume_channels > 0 or cfg.device == "cuda" else "numpy"
+            runtime = "torch" if cfg.device == "cuda" else "numpy"
         if runtime == "numpy":
             from real2sim.model.completion_numpy import NumpyRunner
             _RUNNERS[key] = NumpyRunner(net_cfg, state)

@@ -9,7 +9,9 @@ The object grid (48-64^3 queries, most of the time) is sampled separably: on a r
 each tri-plane is read at G^2 points and the decoder's first linear layer distributes over
 the three planes' features, so no (G^3, C) gather is made.
 
-Nets with the 3D carving branch (volume_channels > 0) run on torch (completion_torch.py).
+Nets with the 3D carving branch (volume_channels > 0) run here too: its four 3D convolutions
+over the 32^3 carving are small (16^3 output cells), and their features are read on the grid
+separably like the planes.
 Letters (STYLE.md): B objects, N points, G grid cells per edge, G_c carved cells per edge,
 C channels, R tri-plane resolution, L latent size, Q queries.
 """
@@ -19,12 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from real2sim.errors import ModelError
 from real2sim.model.completion_config import SIGMA_HALF, CompletionConfig
 from real2sim.model.completion_io import LearnedShape, cube_grid, grid_cells, object_arrays
-from real2sim.model.numpy_ops import (F32, conv2d_3x3, gather_points, group_norm, leaky_relu,
-                                      mlp, nearest_neighbours, occupancy_from_sigma,
-                                      resize_bilinear, sample_matrix, sample_plane, trilinear)
+from real2sim.model.numpy_ops import (F32, border_matrix, conv2d_3x3, conv3d_3x3x3,
+                                      gather_points, group_norm, leaky_relu, mlp,
+                                      nearest_neighbours, occupancy_from_sigma, resize_bilinear,
+                                      sample_matrix, sample_plane, trilinear, trilinear_border)
 from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.types import ObjectEstimate, OrientedBox
 
@@ -93,10 +95,6 @@ class NumpyCompletionNet:
     """CompletionNet in eval mode from its state dict (name -> array)."""
 
     def __init__(self, cfg: CompletionConfig, state: dict[str, np.ndarray]):
-        if cfg.volume_channels > 0:
-            raise ModelError("this completion net has the 3D carving branch "
-                             f"(volume_channels = {cfg.volume_channels}), which the NumPy "
-                             "runtime does not run; set model.completion_runtime = \"torch\"")
         self.cfg = cfg
         self.state = {k: np.asarray(v, F32) for k, v in state.items()}
         self.iso_level = float(self.state["iso_level"])
@@ -175,6 +173,20 @@ class NumpyCompletionNet:
             carve_planes.append(conv2d_3x3(h, s[f"{conv}.2.weight"], s[f"{conv}.2.bias"]))
         return np.concatenate([latent_planes, np.stack(carve_planes, 1)], 2).astype(F32)
 
+    def _carve_volume(self, prefix: str, carved: np.ndarray) -> np.ndarray | None:
+        """completion.CarveVolume's convolutions: carved (G_c^3,) -> (C_v, G_c/2, ...), or
+        None for a net without the 3D branch."""
+        if self.cfg.volume_channels <= 0:
+            return None
+        g, s = self.cfg.carve_res, self.state
+        x = carved.reshape(1, g, g, g)
+        for index, stride, dilation in ((0, 1, 1), (2, 2, 1), (4, 1, 1), (6, 1, 2)):
+            if index:
+                x = leaky_relu(x)
+            x = conv3d_3x3x3(x, s[f"{prefix}.carve_volume.net.{index}.weight"],
+                             s[f"{prefix}.carve_volume.net.{index}.bias"], stride, dilation)
+        return x
+
     def _query(self, prefix: str, planes: np.ndarray, carved: np.ndarray,
                points: np.ndarray) -> np.ndarray:
         """ResidualGRAF.query at any points: planes (3, C', R, R), carved (G_c^3,), points
@@ -184,6 +196,11 @@ class NumpyCompletionNet:
         c = trilinear(carved, points)
         local = np.concatenate([feat, c[:, None], points], -1)
         residual = mlp(local, self._layers(f"{prefix}.mlp", 3))[:, 0]
+        volume = self._carve_volume(prefix, carved)
+        if volume is not None:
+            vol = trilinear_border(volume, points)
+            residual = residual + mlp(np.concatenate([vol, local], -1),
+                                      self._layers(f"{prefix}.volume_mlp", 3))[:, 0]
         sigma = F32(SIGMA_HALF) + F32(self.cfg.prior_logit) * (F32(2.0) * c - F32(1.0)) + residual
         inside = (np.abs(points) <= 1.0).all(-1)
         return np.where(inside, sigma, F32(OUTSIDE_SIGMA)).astype(F32)
@@ -191,32 +208,55 @@ class NumpyCompletionNet:
     def query_grid(self, out: NumpyCompletion, i: int, cells: int) -> np.ndarray:
         """Object-GRAF sigma of object i at the centres of a cells^3 grid over its cube
         (x slowest) -> (G, G, G), separably (module docstring)."""
-        s, width = self.state, self.cfg.triplane_channels + self.cfg.carve_channels
         coords = voxel_coords(cells)
         along = sample_matrix(coords, self.cfg.triplane_res)  # (G, R)
         planes = out.object_planes[i]
-        p_xy = np.einsum("is,jr,crs->ijc", along, along, planes[0], optimize=True)
-        p_xz = np.einsum("is,kr,crs->ikc", along, along, planes[1], optimize=True)
-        p_yz = np.einsum("js,kr,crs->jkc", along, along, planes[2], optimize=True)
-        (w1, b1), (w2, b2), (w3, b3) = self._layers("object_graf.mlp", 3)
-        w_feat, w_carved, w_point = w1[:, :width], w1[:, width], w1[:, width + 1:]
-        a_xy = (p_xy @ w_feat.T + coords[:, None, None] * w_point[:, 0]
-                + coords[None, :, None] * w_point[:, 1] + b1)  # (G_x, G_y, H)
-        a_xz = p_xz @ w_feat.T + coords[None, :, None] * w_point[:, 2]  # (G_x, G_z, H)
-        a_yz = p_yz @ w_feat.T  # (G_y, G_z, H)
+        sampled = (np.einsum("is,jr,crs->ijc", along, along, planes[0], optimize=True),
+                   np.einsum("is,kr,crs->ikc", along, along, planes[1], optimize=True),
+                   np.einsum("js,kr,crs->jkc", along, along, planes[2], optimize=True))
+        decoders = [(self._layers("object_graf.mlp", 3), None)]
+        volume = self._carve_volume("object_graf", out.carved_object[i])
+        if volume is not None:
+            to_volume = border_matrix(coords, volume.shape[1])  # (G, G_c / 2)
+            vol = np.einsum("ai,bj,ck,vijk->abcv", to_volume, to_volume, to_volume, volume,
+                            optimize=True)  # (G, G, G, C_v)
+            decoders.append((self._layers("object_graf.volume_mlp", 3), vol))
         g_c = self.cfg.carve_res
         to_cells = sample_matrix(coords, g_c)  # (G, G_c)
         carved = np.einsum("ai,bj,ck,ijk->abc", to_cells, to_cells, to_cells,
                            out.carved_object[i].reshape(g_c, g_c, g_c), optimize=True)
+        tables = [self._first_layer_tables(layers[0], vol, sampled, coords)
+                  for layers, vol in decoders]
         sigma = np.empty((cells, cells, cells), F32)
         for x in range(cells):  # one x slice at a time keeps the (G, G, H) block in cache
-            h = (a_xy[x][:, None] + a_xz[x][None] + a_yz
-                 + carved[x][..., None] * w_carved).astype(F32)  # (G_y, G_z, H)
-            h = leaky_relu(leaky_relu(h) @ w2.T + b2)
-            residual = (h @ w3.T + b3)[..., 0]
+            residual = np.zeros((cells, cells), F32)
+            for ((_, (w2, b2), (w3, b3)), vol), (a_xy, a_xz, a_yz, w_carved, w_vol) in zip(
+                    decoders, tables):
+                h = a_xy[x][:, None] + a_xz[x][None] + a_yz + carved[x][..., None] * w_carved
+                if vol is not None:
+                    h = h + vol[x] @ w_vol.T
+                h = leaky_relu(leaky_relu(h.astype(F32)) @ w2.T + b2)
+                residual += (h @ w3.T + b3)[..., 0]
             sigma[x] = (F32(SIGMA_HALF) + F32(self.cfg.prior_logit)
                         * (F32(2.0) * carved[x] - F32(1.0)) + residual)
         return sigma
+
+    def _first_layer_tables(self, first: tuple, vol, sampled: tuple, coords: np.ndarray):
+        """A decoder's first linear layer split over its inputs on the grid: the (x, y),
+        (x, z), (y, z) tables of the planes' and the point's terms (bias in the first), the
+        carving's weight column and the 3D features' weights (None without them)."""
+        w1, b1 = first
+        width = self.cfg.triplane_channels + self.cfg.carve_channels
+        w_vol = None
+        if vol is not None:
+            w_vol, w1 = w1[:, :vol.shape[-1]], w1[:, vol.shape[-1]:]
+        w_feat, w_carved, w_point = w1[:, :width], w1[:, width], w1[:, width + 1:]
+        p_xy, p_xz, p_yz = sampled
+        a_xy = (p_xy @ w_feat.T + coords[:, None, None] * w_point[:, 0]
+                + coords[None, :, None] * w_point[:, 1] + b1)  # (G_x, G_y, H)
+        a_xz = p_xz @ w_feat.T + coords[None, :, None] * w_point[:, 2]  # (G_x, G_z, H)
+        a_yz = p_yz @ w_feat.T  # (G_y, G_z, H)
+        return a_xy, a_xz, a_yz, w_carved, w_vol
 
     def forward(self, points_table, colors, boxes: CubeBoxes, carved) -> NumpyCompletion:
         """CompletionNet.forward in eval mode: points_table (B, N, 3) metres, colors (B, N, 3)

@@ -161,3 +161,58 @@ def sample_matrix(coords: np.ndarray, size: int) -> np.ndarray:
     np.add.at(out, (rows, np.clip(i0, -1, size) + 1), w0)
     np.add.at(out, (rows, np.clip(i0 + 1, -1, size) + 1), w1)
     return out[:, 1:-1]
+
+
+def conv3d_3x3x3(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, stride: int = 1,
+                 dilation: int = 1) -> np.ndarray:
+    """nn.Conv3d(kernel 3, padding = dilation) of x (C_in, D, H, W); weight (C_out, C_in, 3, 3,
+    3) -> (C_out, D', H', W'), D' = ceil(D / stride)."""
+    c, d, h, w = x.shape
+    pad = dilation
+    padded = np.pad(x, ((0, 0), (pad, pad), (pad, pad), (pad, pad)))
+    od, oh, ow = (-(-n // stride) for n in (d, h, w))
+    taps = [padded[:, kz * dilation:kz * dilation + stride * od:stride,
+                   ky * dilation:ky * dilation + stride * oh:stride,
+                   kx * dilation:kx * dilation + stride * ow:stride]
+            for kz in range(3) for ky in range(3) for kx in range(3)]
+    cols = np.stack(taps, axis=1)  # (C_in, 27, D', H', W'), the weight's (C_in, kz, ky, kx)
+    out = weight.reshape(weight.shape[0], -1) @ cols.reshape(c * 27, -1)
+    return (out + bias[:, None]).reshape(-1, od, oh, ow).astype(F32)
+
+
+def border_weights(coords: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """grid_sample(align_corners=False, padding "border") along one axis: the lower cell
+    index, its weight and the upper cell's weight; coordinates beyond the outer cell centres
+    read the outer cell."""
+    pos = np.clip(((coords + F32(1.0)) * F32(size) - F32(1.0)) / F32(2.0), 0, size - 1)
+    i0 = np.minimum(np.floor(pos).astype(np.int64), size - 1)
+    w1 = (pos - i0).astype(F32)
+    return i0, F32(1.0) - w1, w1
+
+
+def border_matrix(coords: np.ndarray, size: int) -> np.ndarray:
+    """(len(coords), size) weights of border_weights (sample_matrix with border padding)."""
+    i0, w0, w1 = border_weights(coords, size)
+    out = np.zeros((len(coords), size), F32)
+    rows = np.arange(len(coords))
+    np.add.at(out, (rows, i0), w0)
+    np.add.at(out, (rows, np.minimum(i0 + 1, size - 1)), w1)
+    return out
+
+
+def trilinear_border(volume: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """grid_sample(bilinear, padding "border", align_corners=False) of a feature volume
+    (C, G_x, G_y, G_z) at (N, 3) canonical points (x, y, z) -> (N, C)."""
+    c = volume.shape[0]
+    flat = volume.reshape(c, -1).T  # (G^3, C), x slowest
+    gx, gy, gz = volume.shape[1:]
+    (ix, x0, x1), (iy, y0, y1), (iz, z0, z1) = (border_weights(points[:, a], g)
+                                                 for a, g in enumerate((gx, gy, gz)))
+    out = np.zeros((len(points), c), F32)
+    for dx, wx in ((0, x0), (1, x1)):
+        for dy, wy in ((0, y0), (1, y1)):
+            for dz, wz in ((0, z0), (1, z1)):
+                cell = ((np.minimum(ix + dx, gx - 1) * gy + np.minimum(iy + dy, gy - 1)) * gz
+                        + np.minimum(iz + dz, gz - 1))
+                out += (wx * wy * wz)[:, None] * flat[cell]
+    return out

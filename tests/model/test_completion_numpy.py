@@ -72,6 +72,33 @@ def test_conv_and_group_norm_match_torch():
     assert np.abs(got - want_norm).max() < 1e-4
 
 
+@pytest.mark.parametrize("stride, dilation", [(1, 1), (2, 1), (1, 2)])
+def test_conv3d_matches_torch(stride, dilation):
+    torch.manual_seed(7)
+    conv = nn.Conv3d(3, 5, 3, stride=stride, padding=dilation, dilation=dilation)
+    x = torch.randn(1, 3, 8, 6, 7)
+    with torch.no_grad():
+        want = conv(x)[0].numpy()
+    got = numpy_ops.conv3d_3x3x3(x[0].numpy(), conv.weight.detach().numpy(),
+                                 conv.bias.detach().numpy(), stride, dilation)
+    assert got.shape == want.shape and np.abs(got - want).max() < 1e-5
+
+
+def test_border_sampling_matches_grid_sample_inside_and_outside():
+    gen = torch.Generator().manual_seed(8)
+    volume = torch.randn(1, 4, 5, 6, 7, generator=gen)  # (1, C, x, y, z)
+    points = torch.rand(1, 500, 3, generator=gen) * 2.6 - 1.3  # some outside [-1, 1]
+    want = F.grid_sample(volume, points.flip(-1).view(1, 1, 1, -1, 3), mode="bilinear",
+                         padding_mode="border", align_corners=False).flatten(2)[0].T
+    got = numpy_ops.trilinear_border(volume[0].numpy(), points[0].numpy())
+    assert np.abs(got - want.numpy()).max() < 1e-5
+    coords = np.linspace(-1.2, 1.2, 9).astype(np.float32)
+    grid = np.stack(np.meshgrid(coords, coords, coords, indexing="ij"), -1).reshape(-1, 3)
+    mats = [numpy_ops.border_matrix(coords, g) for g in (5, 6, 7)]
+    separable = np.einsum("ai,bj,ck,vijk->abcv", *mats, volume[0].numpy()).reshape(-1, 4)
+    assert np.abs(separable - numpy_ops.trilinear_border(volume[0].numpy(), grid)).max() < 1e-5
+
+
 def test_neighbours_match_kpconv():
     gen = torch.Generator().manual_seed(4)
     support = torch.rand(2, 200, 3, generator=gen)
@@ -107,6 +134,8 @@ def random_net(**overrides) -> CompletionNet:
     net = CompletionNet(tiny_completion_config(**overrides))
     for graf in (net.shape_graf, net.object_graf):
         nn.init.normal_(graf.mlp[-1].weight, std=0.5)
+        if graf.carve_volume is not None:
+            nn.init.normal_(graf.volume_mlp[-1].weight, std=0.5)
     return net.eval()
 
 
@@ -114,8 +143,9 @@ def numpy_twin(net: CompletionNet) -> NumpyCompletionNet:
     return NumpyCompletionNet(net.cfg, {k: v.numpy() for k, v in net.state_dict().items()})
 
 
-def test_forward_and_object_grid_match_the_torch_net():
-    net = random_net()
+@pytest.mark.parametrize("volume_channels", [0, 4])
+def test_forward_and_object_grid_match_the_torch_net(volume_channels):
+    net = random_net(volume_channels=volume_channels)
     inputs = make_inputs(net.cfg, b=3, seed=6)
     with torch.no_grad():
         want = net(inputs)
@@ -139,12 +169,12 @@ def test_forward_and_object_grid_match_the_torch_net():
         mine = numpy_twin(net).query_grid(got, i, cells)
         assert np.abs(mine.reshape(-1) - sigma.numpy()).max() < 1e-4
         assert sigma.std() > 0.1  # the decoder is not a constant: the check has teeth
-
-
-def test_a_net_with_the_3d_carving_branch_is_left_to_torch():
-    net = random_net(volume_channels=4)
-    with pytest.raises(ModelError, match="completion_runtime"):
-        numpy_twin(net)
+    if volume_channels:  # the 3D branch changes the answer, so dropping it would be caught
+        state = {k: v.numpy() for k, v in net.state_dict().items()}
+        state["object_graf.volume_mlp.4.weight"] = np.zeros_like(
+            state["object_graf.volume_mlp.4.weight"])
+        without = NumpyCompletionNet(net.cfg, state).query_grid(got, 0, cells)
+        assert np.abs(without - numpy_twin(net).query_grid(got, 0, cells)).max() > 0.05
 
 
 @pytest.mark.skipif(not SHIPPED_PT.is_file(), reason="shipped completion weights absent")

@@ -61,6 +61,11 @@ class PerceptionConfig:
     # stable (docs/results.md, "Session 11")
     crease_join: str = "learned"
     crease_join_weights: str = "assets/models/crease_judge.npz"  # repo-relative or absolute
+    # "off" | "learned": join two components that border along colour-only cuts when the
+    # crease judge's MLP, trained on such pairs, finds them one object
+    # (perception/colour_joins.py, docs/model.md)
+    colour_join: str = "off"
+    colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
 
 
 @dataclass(frozen=True)

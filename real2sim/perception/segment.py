@@ -53,6 +53,7 @@ from scipy.spatial import ConvexHull, QhullError
 from real2sim.config import PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
+from real2sim.perception.colour_joins import join_colour_splits, learned_colour_judge
 from real2sim.perception.container_floor import clear_around, is_wide_floor, objects_on_floor
 from real2sim.perception.crease_judge import load_crease_judge
 from real2sim.perception.denoise import count_voxels
@@ -318,7 +319,7 @@ class Segmentation:
 
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
-                     edge_keep=None, crease_judge=None
+                     edge_keep=None, crease_judge=None, colour_judge=None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
     points above the table.
@@ -327,7 +328,9 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     cluster_distance_m) -> (keep (E,) bool, use_creases); it replaces or amends the
     geometric edge test.
     crease_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the crease joins allowed
-    (perception/crease_judge.py); None: the one cfg.crease_join names."""
+    (perception/crease_judge.py); None: the one cfg.crease_join names.
+    colour_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the colour-split joins
+    allowed (perception/colour_joins.py); None: the one cfg.colour_join names."""
     edges = build_grid_edges(pixels, shape)
     normals = estimate_normals(pts, camera_table)
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
@@ -356,8 +359,15 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
         PartView(labelled, pts, cols, normals, kept, pixels), pairs))
     labels = merge_grounded_parts(parts, pts, kept, judge)
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
-    return merge_tiny_components(labels, pts, cols, edges, colour_only, cfg), normals, edges, \
-        keep
+    labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
+    if cfg.colour_join not in ("off", "learned"):
+        raise ConfigError(f"perception.colour_join = {cfg.colour_join!r}; valid: off, learned")
+    if colour_judge is None and cfg.colour_join == "learned":
+        colour_judge = learned_colour_judge(load_crease_judge(cfg.colour_join_weights))
+    if colour_judge is not None:
+        view = PartView(labels, pts, cols, normals, edges[keep | colour_only], pixels)
+        labels = join_colour_splits(labels, view, edges[colour_only], colour_judge)
+    return labels, normals, edges, keep
 
 
 def _labels_of(comps: list[np.ndarray], n: int) -> np.ndarray:
@@ -411,12 +421,12 @@ def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarra
 
 def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                   table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
-                  edge_keep=None, crease_judge=None) -> Segmentation:
+                  edge_keep=None, crease_judge=None, colour_judge=None) -> Segmentation:
     """Instance segmentation of the points above the support and their classification.
 
     points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
-    pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge: see
-    component_labels.
+    pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge,
+    colour_judge: see component_labels.
     """
     shape = frame.depth_m.shape
     selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
@@ -425,7 +435,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
     labels, normals, edges, keep = component_labels(pts, cols, pixels,
                                                     table.table_from_cam[:3, 3], shape, cfg,
-                                                    edge_keep, crease_judge)
+                                                    edge_keep, crease_judge, colour_judge)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -24,19 +24,22 @@ from typing import Callable
 import numpy as np
 
 from real2sim.config import PerceptionConfig, load_config
-from real2sim.errors import DataError, PerceptionError
+from real2sim.errors import ConfigError, DataError, PerceptionError
 from real2sim.perception.crease_judge import CreaseJudge
 from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
 
 MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
 PAIRS_NAME = "pairs.npz"
-JUDGE_NAME = "crease_judge.npz"
+JUDGE_NAMES = {"crease": "crease_judge.npz", "colour": "colour_judge.npz"}
 THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
 
 
 @dataclass(frozen=True)
 class CreaseJoinTrainConfig:
     task: str = "crease_join"  # marks the TOML for `real2sim train`
+    # "crease": the crease judge (pairs the crease rule joins); "colour": the colour judge
+    # (pairs of components that border along colour-only cuts, perception/colour_joins.py)
+    joins: str = "crease"
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     seed: int = 0
     scenes: int = 0  # the first this many scenes of each data set; 0 = all
@@ -57,10 +60,13 @@ class CreaseJoinTrainConfig:
 
 
 class PairRecorder:
-    """A crease judge that allows every join and records the pairs with their labels."""
+    """A judge that records the pairs with their labels and answers `allow` for every one
+    (a crease judge allows every join: the rule alone; a colour judge none: today's
+    segmentation)."""
 
-    def __init__(self, masks: np.ndarray):
+    def __init__(self, masks: np.ndarray, allow: bool = True):
         self.masks = masks.reshape(-1)
+        self.allow = allow
         self.features: list[np.ndarray] = []
         self.labels: list[np.ndarray] = []
 
@@ -75,7 +81,7 @@ class PairRecorder:
             self.features.append(pair_features(view, pairs[clear]))
             self.labels.append(np.array([owner[p] == owner[q] for p, q in pairs[clear]],
                                         np.float32))
-        return np.ones(len(pairs), bool)
+        return np.full(len(pairs), self.allow, bool)
 
 
 def _read_pairs(path: Path) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
@@ -122,10 +128,11 @@ def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Pat
         dataset, index = scenes[number]
         synth = dataset.load_scene(index)
         for view in synth.views[:cfg.views]:
-            recorder = PairRecorder(view.masks)
+            recorder = PairRecorder(view.masks, allow=cfg.joins == "crease")
+            judges = {f"{cfg.joins}_judge": recorder}
             frame = RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics)
             try:
-                perceive_geometric(frame, cfg.perception, complete=False, crease_judge=recorder)
+                perceive_geometric(frame, cfg.perception, complete=False, **judges)
             except PerceptionError as exc:  # a view with no table gives no pairs, no stop
                 if progress:
                     progress({"cache_scene": number, "of": len(scenes), "skipped": str(exc)})
@@ -219,8 +226,11 @@ def train_crease_join(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir:
 
     judge, figures = fit_judge(features, labels, scene, cfg, log)
     log({**figures, "step": cfg.steps, "elapsed_s": round(time.perf_counter() - start, 1)})
-    return judge.save(out_dir / JUDGE_NAME)
+    return judge.save(out_dir / JUDGE_NAMES[cfg.joins])
 
 
 def load_crease_join_config(path: str | Path) -> CreaseJoinTrainConfig:
-    return load_config(path, base=CreaseJoinTrainConfig())
+    cfg = load_config(path, base=CreaseJoinTrainConfig())
+    if cfg.joins not in JUDGE_NAMES:
+        raise ConfigError(f"{path}: joins = {cfg.joins!r}; valid: {', '.join(JUDGE_NAMES)}")
+    return cfg

@@ -41,8 +41,9 @@ def test_one_class_of_pairs_is_a_clear_error():
         fit_judge(x, np.ones_like(y), scene, CreaseJoinTrainConfig(steps=5))
 
 
-def test_collection_resumes_from_its_saved_pairs(tmp_path, tiny_data, monkeypatch):
-    cfg = CreaseJoinTrainConfig(steps=50, views=1)
+@pytest.mark.parametrize("joins", ["crease", "colour"])
+def test_collection_resumes_from_its_saved_pairs(tmp_path, tiny_data, monkeypatch, joins):
+    cfg = CreaseJoinTrainConfig(steps=50, views=1, joins=joins)
     x, y, scene = colour_pairs(n=60)
     crease_join._write_pairs(tmp_path / crease_join.PAIRS_NAME, 2, x, y, scene)
 
@@ -51,7 +52,7 @@ def test_collection_resumes_from_its_saved_pairs(tmp_path, tiny_data, monkeypatc
 
     monkeypatch.setattr("real2sim.perception.geometric.perceive_geometric", no_perception)
     path = train_crease_join(tiny_data, cfg, tmp_path)
-    assert path.name == crease_join.JUDGE_NAME and path.is_file()
+    assert path.name == f"{joins}_judge.npz" and path.is_file()
     assert (tmp_path / "log.jsonl").read_text().count("val_accuracy_rule") == 1
 
 
@@ -69,3 +70,24 @@ def test_more_data_sets_are_numbered_on(tmp_path, tiny_data):
     assert [k for _, k in crease_join._scene_list(tiny_data, cfg)] == [0, 1, 0, 1]
     crease_join.collect_pairs(tiny_data, cfg, tmp_path)
     assert crease_join._read_pairs(tmp_path / crease_join.PAIRS_NAME)[0] == 4
+
+
+def test_a_colour_recorder_labels_the_pairs_and_joins_none():
+    from real2sim.perception.part_pairs import PartView
+    parts = np.repeat([0, 1, 2], 40)  # parts 0 and 1 lie on true object 5, part 2 on 6
+    masks = np.repeat([5, 5, 6], 40)
+    rng = np.random.default_rng(0)
+    view = PartView(parts, rng.normal(0, 0.02, (120, 3)), rng.uniform(size=(120, 3)),
+                    np.tile([0.0, 0.0, 1.0], (120, 1)), np.zeros((0, 2), np.int64),
+                    np.arange(120))
+    recorder = crease_join.PairRecorder(masks, allow=False)
+    assert not recorder(view, np.array([[0, 1], [1, 2]])).any()
+    assert recorder.labels[0].tolist() == [1.0, 0.0] and recorder.features[0].shape[0] == 2
+
+
+def test_an_unknown_kind_of_join_is_refused(tmp_path):
+    from real2sim.errors import ConfigError
+    path = tmp_path / "judge.toml"
+    path.write_text('task = "crease_join"\njoins = "texture"\n')
+    with pytest.raises(ConfigError, match="joins = 'texture'"):
+        crease_join.load_crease_join_config(path)

@@ -1,0 +1,62 @@
+"""Joining colour splits: two object-sized components of the segmentation graph that border
+each other along colour-only cuts (no depth step, no crease between them) are one printed
+or shaded object, or two objects of different colours that touch flush.
+
+The edge test cannot tell (a pure colour step cuts at RGB distance 0.83 whatever lies
+behind it: docs/results.md, session 8); the crease judge's pair features
+(perception/part_pairs.py) and its small MLP (perception/crease_judge.py), trained on these
+pairs of synthetic scenes with their masks (`real2sim train` with `task = "crease_join"` and
+`joins = "colour"`), decide. A pair joins when the judge finds it one object; joins are
+transitive (union-find).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from real2sim.perception.part_pairs import PartView, pair_features
+
+COLOUR_LINKS = 5  # colour-only grid edges that make two components border each other
+MIN_PART_POINTS = 30  # smaller pieces are joined by size (segment.merge_tiny_components)
+
+
+def colour_split_pairs(labels: np.ndarray, colour_edges: np.ndarray) -> np.ndarray:
+    """(P, 2) label pairs, smaller label first, of the components that border each other
+    along COLOUR_LINKS or more of colour_edges (E, 2), each of MIN_PART_POINTS or more."""
+    a, b = labels[colour_edges[:, 0]], labels[colour_edges[:, 1]]
+    cross = a != b
+    if not cross.any():
+        return np.zeros((0, 2), np.int64)
+    pairs, counts = np.unique(np.sort(np.stack([a[cross], b[cross]], 1), axis=1), axis=0,
+                              return_counts=True)
+    sizes = np.bincount(labels, minlength=int(labels.max()) + 1)
+    return pairs[(counts >= COLOUR_LINKS) & (sizes[pairs] >= MIN_PART_POINTS).all(axis=1)]
+
+
+def learned_colour_judge(judge):
+    """The joins a CreaseJudge (weights trained on colour-split pairs) allows:
+    callable(PartView, pairs (P, 2)) -> (P,) bool."""
+    def allowed(view: PartView, pairs: np.ndarray) -> np.ndarray:
+        return judge.probabilities(pair_features(view, pairs)) >= judge.threshold
+    return allowed
+
+
+def join_colour_splits(labels: np.ndarray, view: PartView, colour_edges: np.ndarray,
+                       judge) -> np.ndarray:
+    """(N,) labels with the colour-split pairs that judge(view, pairs) allows joined.
+    view.parts must be labels; its edges should hold the colour-only ones, so that the
+    pair features see the shared boundary."""
+    pairs = colour_split_pairs(labels, colour_edges)
+    if len(pairs) == 0:
+        return labels
+    join = np.asarray(judge(view, pairs), bool)
+    parent = np.arange(int(labels.max()) + 1)
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for p, q in pairs[join]:
+        parent[root(int(p))] = root(int(q))
+    return np.array([root(k) for k in range(len(parent))])[labels]

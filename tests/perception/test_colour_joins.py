@@ -1,0 +1,64 @@
+"""Colour-split joins (perception/colour_joins.py): which components are candidates, how the
+judge's answers are applied, and that the segmentation asks the judge."""
+from __future__ import annotations
+
+import numpy as np
+from perception_scenes import Box, Scene, render_scene
+
+from real2sim.config import PerceptionConfig
+from real2sim.perception.colour_joins import colour_split_pairs, join_colour_splits
+from real2sim.perception.geometric import perceive_geometric
+from real2sim.perception.part_pairs import PartView
+
+
+def _strip_grid(widths):
+    """A 20-row grid cut into vertical strips of the given widths (columns): (labels, grid
+    edges, colour-only flags: the edges that cross a strip boundary)."""
+    labels_row = np.repeat(np.arange(len(widths)), widths)
+    rows, cols = np.mgrid[0:20, 0:len(labels_row)]
+    labels = labels_row[cols].reshape(-1)
+    index = rows * cols.shape[1] + cols
+    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
+                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
+    return labels, edges, labels[edges[:, 0]] != labels[edges[:, 1]]
+
+
+def test_candidates_border_along_colour_cuts_and_are_not_specks():
+    labels, edges, colour_only = _strip_grid([10, 10, 1, 10])  # strip 2: 20 points, a speck
+    pairs = colour_split_pairs(labels, edges[colour_only])
+    assert pairs.tolist() == [[0, 1]]
+    short = colour_only & (np.arange(len(edges)) % 7 == 0)  # a few scattered cut edges
+    assert len(colour_split_pairs(labels, edges[short])) == 0
+
+
+def test_the_judge_decides_and_joins_are_transitive():
+    labels, edges, colour_only = _strip_grid([10, 10, 10])
+    view = PartView(labels, np.zeros((len(labels), 3)), np.zeros((len(labels), 3)),
+                    np.zeros((len(labels), 3)), edges, np.arange(len(labels)))
+    asked = []
+
+    def yes(v, pairs):
+        asked.append(pairs.tolist())
+        return np.ones(len(pairs), bool)
+
+    joined = join_colour_splits(labels, view, edges[colour_only], yes)
+    assert asked == [[[0, 1], [1, 2]]] and len(np.unique(joined)) == 1
+    kept = join_colour_splits(labels, view, edges[colour_only],
+                              lambda v, pairs: np.zeros(len(pairs), bool))
+    assert np.array_equal(kept, labels)
+    first = join_colour_splits(labels, view, edges[colour_only],
+                               lambda v, pairs: (pairs == [0, 1]).all(axis=1))
+    assert len(np.unique(first)) == 2 and first[labels == 0][0] == first[labels == 1][0]
+
+
+def test_segmentation_asks_the_colour_judge_about_flush_boxes_of_two_colours():
+    # two boxes of one height side by side, faces flush: the seam is a colour step alone
+    scene = Scene(shapes=[Box((-0.03, 0.0), (0.06, 0.08, 0.06), 0.0, (0.85, 0.15, 0.1)),
+                          Box((0.03, 0.0), (0.06, 0.08, 0.06), 0.0, (0.1, 0.2, 0.85))])
+    frame, _, _ = render_scene(scene)
+    cfg = PerceptionConfig()
+    apart = perceive_geometric(frame, cfg, complete=False,
+                               colour_judge=lambda v, pairs: np.zeros(len(pairs), bool))
+    joined = perceive_geometric(frame, cfg, complete=False,
+                                colour_judge=lambda v, pairs: np.ones(len(pairs), bool))
+    assert len(apart.objects) == 2 and len(joined.objects) == 1

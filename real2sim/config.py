@@ -63,8 +63,9 @@ class PerceptionConfig:
     crease_join_weights: str = "assets/models/crease_judge.npz"  # repo-relative or absolute
     # "off" | "learned": join two components that border along colour-only cuts when the
     # crease judge's MLP, trained on such pairs, finds them one object
-    # (perception/colour_joins.py, docs/model.md)
-    colour_join: str = "off"
+    # (perception/colour_joins.py, docs/model.md). Learned: on the 100 held-out scenes
+    # precision 0.853 -> 0.869, recall 0.809 -> 0.806 (docs/results.md, "Session 15")
+    colour_join: str = "learned"
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
 
 

@@ -7,13 +7,18 @@ behind it: docs/results.md, session 8); the crease judge's pair features
 (perception/part_pairs.py) and its small MLP (perception/crease_judge.py), trained on these
 pairs of synthetic scenes with their masks (`real2sim train` with `task = "crease_join"` and
 `joins = "colour"`), decide. A pair joins when the judge finds it one object; joins are
-transitive (union-find).
+transitive (union-find). A part that is a container's wall or wide floor
+(support.container_kind, container_floor.is_wide_floor) joins nothing: the container's own
+steps take what lies in it (with the join, the objects in a held-out bin became part of its
+excluded cluster).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from real2sim.perception.container_floor import is_wide_floor
 from real2sim.perception.part_pairs import PartView, pair_features
+from real2sim.perception.support import LOW_PERCENTILE, container_kind
 
 COLOUR_LINKS = 5  # colour-only grid edges that make two components border each other
 MIN_PART_POINTS = 30  # smaller pieces are joined by size (segment.merge_tiny_components)
@@ -36,8 +41,24 @@ def learned_colour_judge(judge):
     """The joins a CreaseJudge (weights trained on colour-split pairs) allows:
     callable(PartView, pairs (P, 2)) -> (P,) bool."""
     def allowed(view: PartView, pairs: np.ndarray) -> np.ndarray:
-        return judge.probabilities(pair_features(view, pairs)) >= judge.threshold
+        container = {int(k): is_container_part(view, int(k)) for k in np.unique(pairs)}
+        free = np.array([not (container[int(p)] or container[int(q)]) for p, q in pairs],
+                        bool)
+        join = np.zeros(len(pairs), bool)
+        if free.any():
+            join[free] = judge.probabilities(pair_features(view, pairs[free])) >= \
+                judge.threshold
+        return join
     return allowed
+
+
+def is_container_part(view: PartView, part: int) -> bool:
+    """The part is a container's wall or ring, or holds a bin-wide floor level."""
+    members = view.parts == part
+    points = view.points[members]
+    low = float(np.percentile(points[:, 2], LOW_PERCENTILE))
+    return container_kind(points, low) is not None or is_wide_floor(points,
+                                                                     view.normals[members])
 
 
 def join_colour_splits(labels: np.ndarray, view: PartView, colour_edges: np.ndarray,

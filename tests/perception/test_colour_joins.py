@@ -62,3 +62,30 @@ def test_segmentation_asks_the_colour_judge_about_flush_boxes_of_two_colours():
     joined = perceive_geometric(frame, cfg, complete=False,
                                 colour_judge=lambda v, pairs: np.ones(len(pairs), bool))
     assert len(apart.objects) == 2 and len(joined.objects) == 1
+
+
+class _AlwaysOne:
+    threshold = 0.5
+
+    def probabilities(self, features):
+        return np.ones(len(features))
+
+
+def test_a_container_wall_joins_nothing_whatever_the_judge_says():
+    from real2sim.perception.colour_joins import learned_colour_judge
+    rng = np.random.default_rng(0)
+    # part 0: the four walls of a 30 cm bin, 8 cm tall; parts 1 and 2: two 5 cm blocks in it
+    side = rng.uniform(-0.15, 0.15, 2000)
+    height = rng.uniform(0.0, 0.08, 2000)
+    which = rng.integers(0, 4, 2000)
+    wall = np.stack([np.where(which < 2, side, np.where(which == 2, -0.15, 0.15)),
+                     np.where(which < 2, np.where(which == 0, -0.15, 0.15), side), height], 1)
+    blocks = [rng.uniform([x, -0.025, 0.0], [x + 0.05, 0.025, 0.05], (300, 3)) for x in
+              (-0.06, 0.0)]
+    points = np.concatenate([wall, *blocks])
+    parts = np.repeat([0, 1, 2], [2000, 300, 300])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    view = PartView(parts, points, rng.uniform(size=(len(points), 3)), normals,
+                    np.zeros((0, 2), np.int64), np.arange(len(points)))
+    allowed = learned_colour_judge(_AlwaysOne())(view, np.array([[0, 1], [1, 2]]))
+    assert allowed.tolist() == [False, True]

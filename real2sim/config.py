@@ -64,8 +64,9 @@ class PerceptionConfig:
     # "off" | "learned": join two components that border along colour-only cuts when the
     # crease judge's MLP, trained on such pairs, finds them one object
     # (perception/colour_joins.py, docs/model.md). Learned: on the 100 held-out scenes
-    # precision 0.853 -> 0.869, recall 0.809 -> 0.806 (docs/results.md, "Session 15")
-    colour_join: str = "learned"
+    # segmentation precision 0.853 -> 0.869, recall 0.809 -> 0.806, but whole builds 98 -> 97
+    # stable and DHD 10.52 -> 10.57 mm, so off by default (docs/results.md, "Session 15")
+    colour_join: str = "off"
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
 
 

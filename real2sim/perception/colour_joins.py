@@ -7,7 +7,7 @@ behind it: docs/results.md, session 8); the crease judge's pair features
 (perception/part_pairs.py) and its small MLP (perception/crease_judge.py), trained on these
 pairs of synthetic scenes with their masks (`real2sim train` with `task = "crease_join"` and
 `joins = "colour"`), decide. A pair joins when the judge finds it one object; joins are
-transitive (union-find). A part that is a container's wall or wide floor
+transitive (the connected components of the allowed pairs). A part that is a container's wall or wide floor
 (support.container_kind, container_floor.is_wide_floor) joins nothing: the container's own
 steps take what lies in it (with the join, the objects in a held-out bin became part of its
 excluded cluster).
@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from real2sim.perception.container_floor import is_wide_floor
+from real2sim.perception.creases import graph_components
 from real2sim.perception.part_pairs import PartView, pair_features
 from real2sim.perception.support import LOW_PERCENTILE, container_kind
 
@@ -70,14 +71,4 @@ def join_colour_splits(labels: np.ndarray, view: PartView, colour_edges: np.ndar
     if len(pairs) == 0:
         return labels
     join = np.asarray(judge(view, pairs), bool)
-    parent = np.arange(int(labels.max()) + 1)
-
-    def root(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    for p, q in pairs[join]:
-        parent[root(int(p))] = root(int(q))
-    return np.array([root(k) for k in range(len(parent))])[labels]
+    return graph_components(pairs[join], int(labels.max()) + 1)[labels]

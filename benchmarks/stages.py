@@ -25,6 +25,7 @@ from PIL import Image  # noqa: E402
 import naive  # noqa: E402
 from real2sim.config import BuildConfig, fast_config  # noqa: E402
 from real2sim.eval.metrics import volumetric_iou  # noqa: E402
+from real2sim.geometry import decompose  # noqa: E402
 from real2sim.geometry import object as geometry_object  # noqa: E402
 from real2sim.geometry.quality import measure_decomposition  # noqa: E402
 from real2sim.pipeline import build_scene  # noqa: E402
@@ -93,24 +94,28 @@ def make_synth_scenes(root: Path, counts: list[int], seed: int, tag: str,
 
 def cpu_seconds() -> float:
     """User + system CPU seconds of this process and its reaped children (the decomposition
-    pool's workers are joined when decompose_many returns, so they count)."""
+    pool's workers live on between builds, so their CoACD CPU is not in it)."""
     import resource
     return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
                                                  resource.getrusage(resource.RUSAGE_CHILDREN)))
 
 
 class GeometrySplit:
-    """Times meshing and decomposition inside the pipeline's `geometry` stage by wrapping the
-    two functions build_objects_geometry calls (real2sim.geometry.object's globals)."""
+    """Times meshing and decomposition inside the pipeline's `geometry` stage by wrapping
+    real2sim.geometry.object's build_visual_mesh and DecompositionBatch.results. CoACD starts
+    on an object while the next is meshed, so "decomposition" is the wait for the jobs still
+    running after the last object is meshed, and decomposition_cpu this process's CPU in it
+    (cpu_seconds: the pool's workers are not counted)."""
 
-    NAMES = {"build_visual_mesh": "meshing", "decompose_many": "decomposition"}
+    TIMED = ((geometry_object, "build_visual_mesh", "meshing"),
+             (decompose.DecompositionBatch, "results", "decomposition"))
 
     def __enter__(self):
-        self.seconds = {stage: 0.0 for stage in self.NAMES.values()}
+        self.seconds = {stage: 0.0 for _, _, stage in self.TIMED}
         self.seconds["decomposition_cpu"] = 0.0
-        self._saved = {name: getattr(geometry_object, name) for name in self.NAMES}
-        for name, stage in self.NAMES.items():
-            setattr(geometry_object, name, self._timed(self._saved[name], stage))
+        self._saved = [(owner, name, getattr(owner, name)) for owner, name, _ in self.TIMED]
+        for (owner, name, stage), (_, _, func) in zip(self.TIMED, self._saved):
+            setattr(owner, name, self._timed(func, stage))
         return self
 
     def _timed(self, func, stage):
@@ -125,8 +130,8 @@ class GeometrySplit:
         return wrapper
 
     def __exit__(self, *exc):
-        for name, func in self._saved.items():
-            setattr(geometry_object, name, func)
+        for owner, name, func in self._saved:
+            setattr(owner, name, func)
 
 
 def time_build(scene: BenchScene, cfg: BuildConfig, work_dir: Path, cache_dir: Path):

@@ -285,13 +285,6 @@ def _coacd_in_worker(vertices: np.ndarray, faces: np.ndarray, args: dict) -> lis
         return None
 
 
-def _submit_all(pool: ProcessPoolExecutor, meshes: list[trimesh.Trimesh], indices: list[int],
-                cfg: DecompositionConfig) -> dict:
-    args = coacd_arguments(cfg)
-    return {i: pool.submit(_coacd_in_worker, np.asarray(meshes[i].vertices),
-                           np.asarray(meshes[i].faces), args) for i in indices}
-
-
 def single_hull(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> list | None:
     """[the mesh's convex hull] when the mesh fills at least cfg.single_hull_fill of it (a
     box, a can, a completed convex shape), else None: CoACD is not needed."""
@@ -303,52 +296,80 @@ def single_hull(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> list | None:
     return None if hull is None else [hull]
 
 
+class DecompositionBatch:
+    """decompose_convex of meshes added one at a time, results in the order added.
+
+    A nearly convex mesh is its own hull (single_hull) and a cache hit is served at once; any
+    other mesh goes to the pool as soon as it is added (cfg.workers > 1), so CoACD runs while
+    the caller meshes and fits the next object, or runs in this process (workers = 1). A
+    crashed worker gives that object the hull fallback instead of failing the scene; a pool
+    found broken when a mesh is added (a worker killed since the last build) is started anew.
+    """
+
+    def __init__(self, cfg: DecompositionConfig):
+        check_decomposition_config(cfg)
+        self.cfg = cfg
+        self._args = coacd_arguments(cfg)
+        self._items: list[tuple] = []  # (mesh, name, result or None, future or None)
+
+    def add(self, mesh: trimesh.Trimesh, name: str = "object") -> None:
+        single = single_hull(mesh, self.cfg)
+        if single is not None:
+            self._items.append((mesh, name, (single, []), None))
+            return
+        cached = load_cached(self._cache_path(mesh))
+        if cached:
+            self._items.append((mesh, name, (cached, []), None))
+        elif self.cfg.workers <= 1:
+            self._items.append((mesh, name, decompose_convex(mesh, self.cfg, name), None))
+        else:
+            self._items.append((mesh, name, None, self._submit(mesh)))
+
+    def _cache_path(self, mesh: trimesh.Trimesh) -> Path:
+        return resolve_cache_dir(self.cfg) / f"{cache_key(mesh, self.cfg)}.npz"
+
+    def _submit(self, mesh: trimesh.Trimesh):
+        job = (_coacd_in_worker, np.asarray(mesh.vertices), np.asarray(mesh.faces), self._args)
+        try:
+            return start_decomposition_pool(self.cfg).submit(*job)
+        except BrokenProcessPool:  # a worker died after the last build (e.g. killed)
+            _discard_pool(self.cfg)
+            return start_decomposition_pool(self.cfg).submit(*job)
+
+    def cancel(self) -> None:
+        """Drop the jobs not started yet (the caller failed: the pool serves later builds)."""
+        for _, _, _, future in self._items:
+            if future is not None:
+                future.cancel()
+
+    def results(self) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
+        """(parts, flags) per mesh in the order added; waits for the pool's jobs."""
+        out, broken = [], False
+        for mesh, name, result, future in self._items:
+            if future is not None:
+                try:
+                    raw = future.result()
+                except (BrokenProcessPool, OSError, RuntimeError):
+                    broken = True
+                    out.append((hull_fallback(mesh, self.cfg.max_ch_vertex, name),
+                                [HULL_FALLBACK]))
+                    continue
+                result = finish_decomposition(raw, mesh, self.cfg, name)
+                if not result[1]:
+                    store_cached(self._cache_path(mesh), result[0])
+            out.append(result)
+        if broken:
+            _discard_pool(self.cfg)  # the next build starts a fresh one
+        return out
+
+
 def decompose_many(meshes: list[trimesh.Trimesh], cfg: DecompositionConfig,
                    names: list[str] | None = None
                    ) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
-    """decompose_convex for each mesh, cfg.workers spawned processes at a time.
-
-    Returns (parts, flags) per mesh in input order. A nearly convex mesh is its own hull
-    (single_hull); cache hits are served in this process next; workers = 1 (or a single miss) runs in-process. A crashed worker gives that
-    object the hull fallback instead of failing the scene.
-    """
-    check_decomposition_config(cfg)
+    """decompose_convex for each mesh, cfg.workers spawned processes at a time
+    (DecompositionBatch); (parts, flags) per mesh in input order."""
+    batch = DecompositionBatch(cfg)
     names = names or [f"object_{i:02d}" for i in range(len(meshes))]
-    results: list = [None] * len(meshes)
-    misses = []
-    for i, mesh in enumerate(meshes):
-        single = single_hull(mesh, cfg)
-        if single is not None:
-            results[i] = (single, [])
-            continue
-        cached = load_cached(resolve_cache_dir(cfg) / f"{cache_key(mesh, cfg)}.npz")
-        if cached:
-            results[i] = (cached, [])
-        else:
-            misses.append(i)
-    workers = min(cfg.workers, len(misses))
-    if workers <= 1:
-        for i in misses:
-            results[i] = decompose_convex(meshes[i], cfg, names[i])
-        return results
-    try:
-        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg)
-    except BrokenProcessPool:  # a worker died after the last build (e.g. killed): start over
-        _discard_pool(cfg)
-        futures = _submit_all(start_decomposition_pool(cfg), meshes, misses, cfg)
-    broken = False
-    for i, future in futures.items():
-        try:
-            raw = future.result()
-        except (BrokenProcessPool, OSError, RuntimeError):
-            broken = True
-            results[i] = (hull_fallback(meshes[i], cfg.max_ch_vertex, names[i]),
-                          [HULL_FALLBACK])
-            continue
-        results[i] = finish_decomposition(raw, meshes[i], cfg, names[i])
-        if not results[i][1]:
-            store_cached(resolve_cache_dir(cfg) / f"{cache_key(meshes[i], cfg)}.npz",
-                         results[i][0])
-    if broken:
-        _discard_pool(cfg)  # the next build starts a fresh one
-    return results
+    for mesh, name in zip(meshes, names):
+        batch.add(mesh, name)
+    return batch.results()

@@ -11,7 +11,7 @@ import numpy as np
 import trimesh
 
 from real2sim.config import CollisionConfig, DecompositionConfig, MeshConfig
-from real2sim.geometry.decompose import decompose_many
+from real2sim.geometry.decompose import DecompositionBatch
 from real2sim.geometry.marching import extract_mesh
 from real2sim.geometry.mass import compute_mass_properties, hulls_mass_properties
 from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
@@ -36,8 +36,8 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     density (kg/m^3; one value for all, or one per grid); results in input order.
 
     Collision geometry (collision_cfg.mode): a fitted MuJoCo primitive when it fits ("auto") or
-    always ("primitive"), else CoACD convex parts (decomposed in parallel, dec_cfg.workers
-    processes). Mass and inertia come from what is written: the primitive, or the hulls.
+    always ("primitive"), else CoACD convex parts (dec_cfg.workers processes; an object's
+    CoACD starts as soon as its primitive is refused, while the next object is meshed). Mass and inertia come from what is written: the primitive, or the hulls.
     grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
     errors; observed_body: one (N, 3) array of observed points per grid, box frame, metres
     (a primitive must fit them too); primitive_allowed: per grid, False writes hulls even
@@ -50,19 +50,25 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
                             "pass one name per grid")
     if not isinstance(densities, (list, tuple)):
         densities = [densities] * len(grids)
-    visuals, flags = [], []
-    for grid, name in zip(grids, names):
-        visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
-        visuals.append(visual)
-        flags.append(repair_flags)
-    observed_body = observed_body or [None] * len(visuals)
-    fits = [fit_primitive(v, collision_cfg, points) for v, points in zip(visuals, observed_body)]
-    allowed = primitive_allowed or [True] * len(visuals)
-    chosen = [fit if fit is not None and ok and (fit.accepted or collision_cfg.mode == "primitive")
-              else None for fit, ok in zip(fits, allowed)]
-    to_decompose = [i for i, c in enumerate(chosen) if c is None]
-    decomposed = dict(zip(to_decompose, decompose_many(
-        [visuals[i] for i in to_decompose], dec_cfg, [names[i] for i in to_decompose])))
+    observed_body = observed_body or [None] * len(grids)
+    allowed = primitive_allowed or [True] * len(grids)
+    visuals, flags, fits, chosen = [], [], [], []
+    batch = DecompositionBatch(dec_cfg)  # CoACD runs on one object while the next is meshed
+    try:
+        for grid, name, points, ok in zip(grids, names, observed_body, allowed):
+            visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
+            fit = fit_primitive(visual, collision_cfg, points)
+            use = fit is not None and ok and (fit.accepted or collision_cfg.mode == "primitive")
+            visuals.append(visual)
+            flags.append(repair_flags)
+            fits.append(fit)
+            chosen.append(fit if use else None)
+            if not use:
+                batch.add(visual, name)
+    except BaseException:
+        batch.cancel()
+        raise
+    decomposed = iter(batch.results())
     geometries = []
     for i, (visual, name, density) in enumerate(zip(visuals, names, densities)):
         if chosen[i] is not None:
@@ -70,7 +76,7 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
             mass = primitive_mass_properties(chosen[i], density)
         else:
             compute_mass_properties(visual, density, name)  # the visual must be a solid
-            parts, part_flags = decomposed[i]
+            parts, part_flags = next(decomposed)
             mass = hulls_mass_properties(parts, density, name)
         geometries.append(ObjectGeometry(visual=visual, collision_parts=parts, mass=mass,
                                          flags=sorted(set(flags[i] + part_flags)),

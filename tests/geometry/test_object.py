@@ -24,21 +24,21 @@ def test_many_objects_keep_order_and_names(grids, dec_cfg, monkeypatch):
     # Record the name each per-object step receives with each mesh, so a shuffled or
     # default-named ("object") call is caught, not only a shuffled result.
     import real2sim.geometry.object as geometry_object
+    from real2sim.geometry.decompose import DecompositionBatch
     mass_calls, decompose_calls = [], []
-    real_mass, real_decompose = (geometry_object.compute_mass_properties,
-                                 geometry_object.decompose_many)
+    real_mass, real_add = geometry_object.compute_mass_properties, DecompositionBatch.add
 
     def mass_spy(mesh, density, name="object"):
         props = real_mass(mesh, density, name)
         mass_calls.append((name, props.volume_m3))
         return props
 
-    def decompose_spy(meshes, cfg, names=None):
-        decompose_calls.append((list(names or []), [m.volume for m in meshes]))
-        return real_decompose(meshes, cfg, names)
+    def add_spy(batch, mesh, name="object"):
+        decompose_calls.append((name, mesh.volume))
+        return real_add(batch, mesh, name)
 
     monkeypatch.setattr(geometry_object, "compute_mass_properties", mass_spy)
-    monkeypatch.setattr(geometry_object, "decompose_many", decompose_spy)
+    monkeypatch.setattr(DecompositionBatch, "add", add_spy)
     names = ["object_02", "object_00", "object_01"]  # not sorted: order must come from input
     shapes = [grids.box((4, 4, 4)), grids.l_shape(), grids.box((8, 4, 3))]
     geoms = build_objects_geometry(shapes, names, MeshConfig(),
@@ -51,8 +51,8 @@ def test_many_objects_keep_order_and_names(grids, dec_cfg, monkeypatch):
     assert len(geoms[1].collision_parts) >= 2
     assert [n for n, _ in mass_calls] == names
     np.testing.assert_allclose([v for _, v in mass_calls], volumes, rtol=1e-9)
-    assert len(decompose_calls) == 1 and decompose_calls[0][0] == names
-    np.testing.assert_allclose(decompose_calls[0][1], volumes, rtol=1e-9)
+    assert [n for n, _ in decompose_calls] == names
+    np.testing.assert_allclose([v for _, v in decompose_calls], volumes, rtol=1e-9)
 
 
 def test_auto_collision_writes_a_primitive_only_where_it_fits(grids, dec_cfg):

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 VARIANTS = {  # relative to the defaults of session 8 (resolution 500, 60 MCTS iterations)
+    "default": {},  # this checkout's defaults
     "base": {"resolution": 500, "mcts_iterations": 60},
     "mcts30": {"resolution": 500, "mcts_iterations": 30},
     "res300": {"resolution": 300, "mcts_iterations": 60},
@@ -31,6 +32,13 @@ VARIANTS = {  # relative to the defaults of session 8 (resolution 500, 60 MCTS i
     "m30r300": {"resolution": 300, "mcts_iterations": 30},
     "m40r300": {"resolution": 300, "mcts_iterations": 40},
     "m30r200": {"resolution": 200, "mcts_iterations": 30},
+    # session 16, relative to the defaults since session 9 (resolution 300, 40 iterations)
+    "nodes10": {"mcts_nodes": 10},
+    "depth1": {"mcts_max_depth": 1},
+    "thr0.1": {"threshold": 0.1},
+    "hull8": {"max_convex_hull": 8},
+    "faces1000": {"_faces": 1000},  # the mesh quadric-decimated to 1000 faces for CoACD only
+    "faces1000_nodes10": {"_faces": 1000, "mcts_nodes": 10},
 }
 
 
@@ -57,20 +65,24 @@ def collect_meshes(data: Path, scenes: list[int], out: Path) -> None:
 
 
 def measure(meshes: Path, variant: str) -> dict:
+    from real2sim.geometry.repair import simplify_mesh  # open3d first: it breaks after coacd
     import coacd
     import trimesh
     from real2sim.config import DecompositionConfig
     from real2sim.geometry.decompose import coacd_arguments, parts_from_coacd
     from real2sim.geometry.quality import measure_decomposition
     coacd.set_log_level("error")
-    cfg = dataclasses.replace(DecompositionConfig(), **VARIANTS[variant])
+    changes = dict(VARIANTS[variant])
+    faces = changes.pop("_faces", 0)
+    cfg = dataclasses.replace(DecompositionConfig(), **changes)
     data = np.load(meshes)
     names = sorted({k[:-2] for k in data.files})
     cpu, ious, ratios, parts_total = 0.0, [], [], 0
     for name in names:
         mesh = trimesh.Trimesh(data[name + "_v"], data[name + "_f"], process=False)
         start = time.process_time()
-        raw = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **coacd_arguments(cfg))
+        given = simplify_mesh(mesh, faces) if faces else mesh  # timed: the build would pay it
+        raw = coacd.run_coacd(coacd.Mesh(given.vertices, given.faces), **coacd_arguments(cfg))
         cpu += time.process_time() - start
         parts = parts_from_coacd([(np.asarray(v), np.asarray(f)) for v, f in raw],
                                  cfg.max_ch_vertex)

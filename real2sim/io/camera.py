@@ -17,7 +17,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from real2sim.errors import CameraError
 from real2sim.types import CameraIntrinsics
@@ -88,9 +87,14 @@ def _read_structured(path: Path, what: str) -> object:
         raise CameraError(f"{path}: cannot read {what} file ({exc}); it must be UTF-8 "
                           "JSON or YAML") from None
     is_json = path.suffix.lower() == ".json"
+    if is_json:
+        parse, errors = json.loads, (ValueError, RecursionError)
+    else:
+        import yaml  # here: 25 ms of start-up that a JSON camera file does not need
+        parse, errors = yaml.safe_load, (ValueError, yaml.YAMLError, RecursionError)
     try:
-        return json.loads(text) if is_json else yaml.safe_load(text)
-    except (ValueError, yaml.YAMLError, RecursionError) as exc:
+        return parse(text)
+    except errors as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CameraError(f"{path}: {what} file is not valid {'JSON' if is_json else 'YAML'} "
                           f"({first})") from None

@@ -204,8 +204,15 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
         means /= np.maximum(sizes, 1)[:, None]
         a, b = labels[links[:, 0]], labels[links[:, 1]]
         pairs = np.unique(np.sort(np.stack([a, b], 1)[a != b], axis=1), axis=0)
+        # Each component's point indices, kept up to date through the merges: a mask over
+        # all points per component cost O(points x components) (0.4 s on a clutter scene).
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(n_labels + 1))
+        members = [order[bounds[k]:bounds[k + 1]] for k in range(n_labels)]
         for comp in np.argsort(sizes, kind="stable"):
-            if sizes[comp] == 0 or is_object_sized(points[labels == comp], cfg):
+            # fewer points than the voxel bar: not object-sized, no need to count voxels
+            if sizes[comp] == 0 or (sizes[comp] >= cfg.min_object_points
+                                    and is_object_sized(points[members[comp]], cfg)):
                 continue
             touching = pairs[(pairs == comp).any(axis=1)]
             if len(touching) == 0:
@@ -215,7 +222,9 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
             if len(others) == 0:
                 continue
             target = others[np.argmin(np.linalg.norm(means[others] - means[comp], axis=1))]
-            labels[labels == comp] = target
+            labels[members[comp]] = target
+            members[target] = np.concatenate([members[target], members[comp]])
+            members[comp] = members[comp][:0]
             sizes[target] += sizes[comp]
             sizes[comp] = 0
             pairs = np.where(pairs == comp, target, pairs)

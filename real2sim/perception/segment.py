@@ -454,8 +454,13 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     label_image = np.full(shape[0] * shape[1], -1, np.int64)
     label_image[pixels] = labels
     sizes = np.bincount(labels)
+    order = np.argsort(labels, kind="stable")  # each component's points, ascending
+    bounds = np.searchsorted(labels[order], np.arange(len(sizes) + 1))
+    smallest = min(cfg.min_object_points, cfg.min_isolated_object_points)
     for comp in np.unique(labels):
-        members = np.flatnonzero(labels == comp)
+        if sizes[comp] < smallest:  # under either voxel bar even before its skirt is trimmed
+            continue
+        members = order[bounds[comp]:bounds[comp + 1]]
         members = members[trim_skirt(pts[members])]
         if not (is_object_sized(pts[members], cfg)
                 or (is_object_sized(pts[members], cfg, cfg.min_isolated_object_points)

@@ -190,3 +190,34 @@ def test_single_hull_fill_must_be_positive(dec_cfg):
     with pytest.raises(ConfigError, match="single_hull_fill"):
         decompose_many([trimesh.creation.box((0.1, 0.1, 0.1))],
                        dataclasses.replace(dec_cfg, single_hull_fill=0.0))
+
+
+def test_a_batch_starts_each_job_when_it_is_added(l_mesh, dec_cfg, tmp_path):
+    # The geometry stage meshes the next object while CoACD runs on this one: the job must
+    # be in the pool from add(), not only once results() is asked for.
+    import time
+    cfg = dataclasses.replace(dec_cfg, workers=2, cache_dir=str(tmp_path / "cache"))
+    batch = decompose.DecompositionBatch(cfg)
+    batch.add(l_mesh, "object_00")
+    future = batch._items[0][3]
+    assert future is not None
+    deadline = time.monotonic() + 60
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert future.done()  # finished without results() being called
+    (parts, flags), = batch.results()
+    assert flags == [] and len(parts) >= 2
+    assert list((tmp_path / "cache").glob("*.npz"))  # the caller stored it
+
+
+def test_a_cancelled_batch_leaves_the_pool_free_for_the_next_build(l_mesh, dec_cfg, tmp_path):
+    cfg = dataclasses.replace(dec_cfg, workers=2, cache_dir=str(tmp_path / "cache"),
+                              single_hull_fill=1.0)
+    batch = decompose.DecompositionBatch(cfg)
+    for i in range(6):
+        batch.add(l_mesh.copy().apply_scale(1.0 + 0.1 * i), f"object_{i:02d}")
+    batch.cancel()
+    cancelled = sum(future.cancelled() for *_, future in batch._items)
+    assert cancelled >= 1  # the queued jobs are dropped (two may have started)
+    boxes = [trimesh.creation.box((0.05, 0.04, 0.03))]
+    assert [flags for _, flags in decompose_many(boxes, cfg)] == [[]]

@@ -123,8 +123,6 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
                 allow_empty: bool, robot=None) -> BuildResult:
     # The heavy stage modules (trimesh, open3d, MuJoCo) are imported in the stage that first
     # uses them: timings.json charges each stage its imports and the first stage starts early.
-    from real2sim.scene_report import scene_summary
-
     from real2sim.geometry.decompose import start_decomposition_pool
 
     timer = _Timer(progress)
@@ -140,26 +138,38 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     # None: the scene frame is the table frame; with --extrinsics it is the user's frame.
     scene_from_table = (None if frame.scene_from_cam is None
                         else scene_from_table_frame(frame, perception.table))
+    from real2sim.sim.checks_ahead import ChecksAhead
+    ahead = ChecksAhead(cfg.validation)  # default options and push test beside the settle
+    try:
+        return _build_checked(frame, cfg, out_dir, perception, scene_from_table, timer, ahead,
+                              robot)
+    finally:
+        ahead.close()
+
+
+def _build_checked(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, perception,
+                   scene_from_table, timer: _Timer, ahead, robot) -> BuildResult:
+    """_build_into after perception: assemble, carving fallback, the checks of the scene
+    kept, renders and the report files. ahead: sim/checks_ahead.ChecksAhead."""
+    from real2sim.scene_report import scene_summary
     assemble = functools.partial(_assemble, frame=frame, cfg=cfg, out_dir=out_dir,
-                                 scene_from_table=scene_from_table, timer=timer, memo={})
+                                 scene_from_table=scene_from_table, timer=timer, memo={},
+                                 ahead=ahead)
     perceived = perception
     perception, xml_path, objects, stability, checks = assemble(perceived)
     default_check = None
     if cfg.validation.default_options and cfg.validation.revert_on_default_options:
-        from real2sim.sim.stability import check_stability
-
         def default_check(xml_path):  # timed: the fallback runs it for every attempt
             with timer.stage("default_options"):
-                return check_stability(xml_path, cfg=cfg.validation, options="default")
+                return ahead.default_options(xml_path)
     from real2sim.sim.write import read_scene_files, restore_scene_files
     (perception, xml_path, objects, stability, checks), under_defaults = _carving_fallback(
         perceived, (xml_path, objects, stability, checks), assemble, cfg, default_check,
         keep=functools.partial(read_scene_files, out_dir),
         put_back=functools.partial(restore_scene_files, out_dir))
     if cfg.validation.push_test:  # once, on the scene kept: the fallback does not read it
-        from real2sim.sim.repair import push_test
         with timer.stage("push_test"):
-            checks["push"] = push_test(xml_path, cfg.validation)
+            checks["push"] = ahead.push(xml_path)
     fidelity: dict = {}
     if cfg.render.fidelity or cfg.render.preview:
         fidelity = _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer)
@@ -173,8 +183,10 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
     if cfg.validation.default_options:
         from real2sim.sim.stability import default_options_check, default_options_record
         with timer.stage("default_options"):
-            if robot is None and under_defaults is not None:  # the fallback stepped this scene
-                checks["default_options"] = default_options_record(under_defaults)
+            if robot is None:  # the fallback stepped this scene, or it was started beside it
+                checks["default_options"] = default_options_record(
+                    under_defaults if under_defaults is not None
+                    else ahead.default_options(xml_path))
             else:
                 checks["default_options"] = default_options_check(xml_path, cfg.validation,
                                                                   hold)
@@ -190,10 +202,10 @@ def _build_into(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, progress: Pro
 
 
 def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scene_from_table,
-              timer: _Timer, memo: dict | None = None):
+              timer: _Timer, memo: dict | None = None, ahead=None):
     """Geometry, contacts, MJCF and validation of perceived objects: (perception with its
     static parts as written, scene.xml, the objects as written, stability, checks).
-    memo: see _scene_objects."""
+    memo: see _scene_objects; ahead: a ChecksAhead told of the scene before its settle check."""
     objects, perception = _scene_objects(perceived, cfg, timer, memo)
     points_table = [o.points_table for o in perception.objects]
 
@@ -210,7 +222,7 @@ def _assemble(perceived, frame: RGBDFrame, cfg: BuildConfig, out_dir: Path, scen
     with timer.stage("mjcf"):
         xml_path, objects = write(objects=objects)
     xml_path, objects, stability, checks = _validate(xml_path, objects, write, cfg,
-                                                     scene_from_table, timer)
+                                                     scene_from_table, timer, ahead)
     return perception, xml_path, objects, stability, checks
 
 
@@ -361,12 +373,15 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
 
 
 def _validate(xml_path: Path, objects: list, write: Callable, cfg: BuildConfig,
-              scene_from_table, timer: _Timer) -> tuple[Path, list, StabilityReport, dict]:
+              scene_from_table, timer: _Timer, ahead=None
+              ) -> tuple[Path, list, StabilityReport, dict]:
     """Settle check, then --settle or the bounded repair; returns the scene as written and
     the checks merged into scene.json's "validation" (the push test runs once, on the scene
-    the carving fallback keeps)."""
+    the carving fallback keeps). ahead: a ChecksAhead, started on the scene first."""
     with timer.stage("validation"):
         from real2sim.sim.stability import check_stability
+        if ahead is not None and not cfg.validation.settle:  # --settle rewrites it at once
+            ahead.start(xml_path)
         stability = check_stability(xml_path, cfg.validation)
     checks: dict = {"repaired": False}
     if cfg.validation.settle:

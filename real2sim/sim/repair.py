@@ -75,9 +75,11 @@ def settle_bounded(xml_path: str | Path, cfg: ValidationConfig) -> RepairResult:
     return RepairResult(not moved, translation, rotation, settled, moved)
 
 
-def push_test(xml_path: str | Path, cfg: ValidationConfig) -> dict:
-    """{"passed", "max_speed_m_s", "fell": [names], "warnings", "has_nan"} of the push test."""
-    model = load_model(xml_path)
+def push_test(xml_path: str | Path, cfg: ValidationConfig,
+              model: mujoco.MjModel | None = None) -> dict:
+    """{"passed", "max_speed_m_s", "fell": [names], "warnings", "has_nan"} of the push test;
+    model: the file's MjModel loaded already (load_model), e.g. on another thread."""
+    model = load_model(xml_path) if model is None else model
     data = mujoco.MjData(model)
     bodies = _free_dofs(model)
     for _, _, dof in bodies:

@@ -64,7 +64,8 @@ def use_default_options(model: mujoco.MjModel) -> None:
 
 
 def check_stability(xml_path: str | Path, cfg: ValidationConfig, options: str = "scene",
-                    hold: RobotHold | None = None) -> StabilityReport:
+                    hold: RobotHold | None = None,
+                    model: mujoco.MjModel | None = None) -> StabilityReport:
     """Step the scene in `xml_path` for cfg.seconds at the file's own timestep.
 
     options: "scene" (the file's physics options) or "default" (MuJoCo's defaults, see
@@ -76,13 +77,14 @@ def check_stability(xml_path: str | Path, cfg: ValidationConfig, options: str = 
     NaN (seconds then says how far it got). max_penetration_m: deepest contact seen at any
     step, as a positive depth (0 when nothing penetrates). Passes when every free body moves
     less than cfg.max_translation_m and turns less than cfg.max_rotation_deg, with no MuJoCo
-    warning and no NaN. Raises SimulationError when MuJoCo cannot load the file.
+    warning and no NaN. Raises SimulationError when MuJoCo cannot load the file. model: the
+    file's MjModel loaded already (load_model; this check changes it), e.g. on another thread.
     """
     if cfg.seconds <= 0:
         raise ConfigError(f"validation.seconds = {cfg.seconds}: must be > 0")
     if options not in OPTION_SETS:
         raise ConfigError(f"options '{options}': choose one of {', '.join(OPTION_SETS)}")
-    model = load_model(xml_path)
+    model = load_model(xml_path) if model is None else model
     if options == "default":
         use_default_options(model)
     data = mujoco.MjData(model)

@@ -43,7 +43,7 @@ def load_model(xml_path: str | Path) -> mujoco.MjModel:
     xml_path = Path(xml_path)
     if not xml_path.is_file():
         raise SimulationError(f"{xml_path}: scene file does not exist; build the scene first")
-    key = _model_key(xml_path)
+    key = model_key(xml_path)
     if key is not None and key in _MODELS:
         _MODELS.move_to_end(key)
         return copy.copy(_MODELS[key])
@@ -58,7 +58,7 @@ def load_model(xml_path: str | Path) -> mujoco.MjModel:
     return model
 
 
-def _model_key(xml_path: Path) -> str | None:
+def model_key(xml_path: str | Path) -> str | None:
     """Digest of scene.xml and the bytes of every asset file it names, found in its
     meshdir, texturedir, assetdir or beside it; None (no memo) when a named file is not
     found there or the scene includes other MJCF files (their assets resolve elsewhere)."""

@@ -122,6 +122,11 @@ class CollisionConfig:
     max_observed_median_m: float = 0.0015
     max_observed_p90_m: float = 0.004
     max_volume_rtol: float = 0.15  # ... and its volume is within this fraction of the mesh's
+    # The two observed-point bars rise to this many times the support plane's own residual
+    # (median, 90th percentile; TablePlane.noise_m) where the camera is noisier than they
+    # assume: a stereo camera's noise grows with depth squared (about 1.7 mm median at 1 m),
+    # and a true box is no closer to its points than the table to its plane. 0: fixed bars.
+    noise_scale: float = 1.3
 
 
 @dataclass(frozen=True)

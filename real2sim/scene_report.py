@@ -149,6 +149,9 @@ def scene_summary(frame: RGBDFrame, perception: PerceptionResult, objects: list,
             "plane_cam": np.asarray(table.plane_cam).tolist(),
             "extent_table_frame": list(table.extent_table),
             "inlier_count": int(table.inlier_count),
+            # median and 90th percentile of the inliers' distance to the plane: the depth noise
+            # the primitive fits are allowed (collision.noise_scale)
+            "depth_noise_m": [round(float(v), 6) for v in table.noise_m],
             "scene_from_table": scene_from_table.tolist(),
         },
         "objects": entries,

@@ -71,6 +71,9 @@ class TablePlane:
     plane_cam: np.ndarray
     inlier_count: int
     support_mask: np.ndarray | None = None  # (H, W) bool: the connected support region
+    # (median, 90th percentile) distance of the support's inlier points to the plane, metres:
+    # the depth noise of this camera at the table's range (0, 0 when unknown)
+    noise_m: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass

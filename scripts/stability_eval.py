@@ -37,7 +37,8 @@ def _scene_stats(scene: dict) -> dict:
                                  for o in scene["objects"]), default=0.0),
             "collision": {o["name"]: o.get("collision", {}).get("type", "mesh")
                           for o in scene["objects"]},
-            "fit": {o["name"]: o.get("collision", {}).get("fit") for o in scene["objects"]}}
+            "fit": {o["name"]: o.get("collision", {}).get("fit") for o in scene["objects"]},
+            "depth_noise_m": scene["table"].get("depth_noise_m")}
 
 
 def _gt_kinds(data: Path) -> dict[str, dict[str, str]]:
@@ -84,7 +85,11 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
                      primitive_gt=[(kinds[record["scene"]][o["gt"]],
                                     stats["collision"].get(o["pred"], "missed"),
                                     o["volumetric_iou"], stats.get("fit", {}).get(o["pred"]))
-                                   for o in record["objects"] if kinds[record["scene"]][o["gt"]]])
+                                   for o in record["objects"] if kinds[record["scene"]][o["gt"]]],
+                     # matched objects that are neither box nor cylinder, with what was written
+                     other_gt=[(stats["collision"].get(o["pred"], "missed"), o["volumetric_iou"])
+                               for o in record["objects"]
+                               if not kinds[record["scene"]][o["gt"]] and o["pred"] is not None])
         rows.append(stats)
     return rows
 
@@ -99,7 +104,7 @@ def run_real(real: Path, cfg) -> list[dict]:
                              camera=str(capture / "intrinsics.json"), overwrite=True)
         stats = _scene_stats(result.scene)
         stats.update(layout=f"real: {capture.name}", split="real", center_errors=[],
-                     primitive_gt=[])
+                     primitive_gt=[], other_gt=[])
         rows.append(stats)
     return rows
 
@@ -111,8 +116,9 @@ def _fmt(values: list[float], scale: float, fmt: str = "{:.1f}") -> str:
 
 def table(rows: list[dict]) -> str:
     lines = ["| group | scenes | pass | worst drift mm / deg | worst repair mm / deg | repaired "
-             "| centre err median mm | primitive (box+cyl) | vol IoU of those |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| centre err median mm | primitive (box+cyl) | vol IoU of those "
+             "| primitive on other shapes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     groups = sorted({r["layout"] for r in rows}, key=lambda g: (g.startswith("real"), g))
     for group in groups + ["all synthetic"]:
         sel = [r for r in rows if r["layout"] == group or
@@ -123,11 +129,14 @@ def table(rows: list[dict]) -> str:
         ious = [p[2] for p in chosen if p[2] is not None]
         centre = f"{1000 * statistics.median(errors):.1f}" if errors else "-"
         iou = f"{statistics.mean(ious):.2f}" if ious else "-"
+        others = [p for r in sel for p in r.get("other_gt", [])]
+        wrong = sum(p[0] not in ("mesh", "missed") for p in others)
         lines.append(
             f"| {group} | {len(sel)} | {sum(r['passed'] for r in sel)}/{len(sel)} | "
             f"{_fmt([r['drift_m'] for r in sel], 1000)} / {_fmt([r['drift_deg'] for r in sel], 1)} | "
             f"{_fmt([r['repair_m'] for r in sel], 1000)} / {_fmt([r['repair_deg'] for r in sel], 1)} | "
-            f"{sum(r['repaired'] for r in sel)} | {centre} | {len(chosen)}/{len(prim)} | {iou} |")
+            f"{sum(r['repaired'] for r in sel)} | {centre} | {len(chosen)}/{len(prim)} | {iou} "
+            f"| {wrong}/{len(others)} |")
     return "\n".join(lines)
 
 

@@ -18,6 +18,7 @@ Mass properties of a primitive are MuJoCo's formulas for the same geom and densi
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -245,6 +246,14 @@ def meets_tolerances(fit: CollisionPrimitive, cfg: CollisionConfig) -> bool:
                 and fit.volume_error <= cfg.max_volume_rtol)
 
 
+def tolerances_for_noise(cfg: CollisionConfig, noise_m: tuple[float, float]) -> CollisionConfig:
+    """cfg with its observed-point bars (median, 90th percentile) raised to cfg.noise_scale x
+    the depth noise measured on the support plane (TablePlane.noise_m), never lowered."""
+    median, p90 = (cfg.noise_scale * float(v) for v in noise_m)
+    return dataclasses.replace(cfg, max_observed_median_m=max(cfg.max_observed_median_m, median),
+                               max_observed_p90_m=max(cfg.max_observed_p90_m, p90))
+
+
 def _best_start_per_kind(starts: list[tuple]) -> list[tuple]:
     """The lowest-RMS start of each kind (a can's cylinder start can rank below three box
     and capsule starts by mesh RMS, yet fit its observed side far better once refined)."""
@@ -272,6 +281,9 @@ def check_collision_config(cfg: CollisionConfig) -> None:
     tolerances = {name: getattr(cfg, name) for name in (
         "max_rms_m", "max_observed_median_m", "max_observed_p90_m", "max_volume_rtol")}
     bad = [f"collision.{name} = {value}" for name, value in tolerances.items() if not value > 0]
+    if not cfg.noise_scale >= 0:
+        raise ConfigError(f"collision.noise_scale = {cfg.noise_scale} must be >= 0 (default "
+                          f"{CollisionConfig().noise_scale}; 0 keeps the observed bars fixed)")
     if bad:
         defaults = CollisionConfig()
         raise ConfigError(f"{', '.join(bad)}: every primitive tolerance must be > 0 (defaults "

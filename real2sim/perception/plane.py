@@ -192,6 +192,7 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     on_plane = np.abs(points_cam @ plane_cam[:3] + plane_cam[3]) < cfg.plane_distance_m
     on_plane = keep_largest_region(on_plane, points_cam, frame)
     inliers_cam = points_cam[on_plane]
+    residual = np.abs(inliers_cam @ plane_cam[:3] + plane_cam[3])
     table_from_cam = build_table_from_cam(plane_cam, inliers_cam.mean(axis=0))
     inliers_table = transform_points(table_from_cam, inliers_cam)
     lo = np.percentile(inliers_table[:, :2], 1, axis=0)
@@ -199,5 +200,6 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
     return TablePlane(table_from_cam=table_from_cam,
                       extent_table=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
                       plane_cam=plane_cam, inlier_count=int(on_plane.sum()),
-                      support_mask=plane_pixels(on_plane, points_cam, frame)[0])
+                      support_mask=plane_pixels(on_plane, points_cam, frame)[0],
+                      noise_m=(float(np.median(residual)), float(np.percentile(residual, 90))))
 

@@ -126,7 +126,10 @@ class CollisionConfig:
     # (median, 90th percentile; TablePlane.noise_m) where the camera is noisier than they
     # assume: a stereo camera's noise grows with depth squared (about 1.7 mm median at 1 m),
     # and a true box is no closer to its points than the table to its plane. 0: fixed bars.
-    noise_scale: float = 1.3
+    # 1.5 on the held-out scenes: 28 -> 37 of 107 boxes and cylinders get their primitive,
+    # the 24 objects it changes gain 0.02-0.06 volume IoU on average; 2.0 adds 8 more that
+    # lose 0.05-0.13 (docs/results.md, "Session 16").
+    noise_scale: float = 1.5
 
 
 @dataclass(frozen=True)

@@ -349,14 +349,13 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
     todo = [i for i, key in enumerate(keys) if key not in memo]
     with timer.stage("geometry"):
         from real2sim.geometry.object import build_objects_geometry
-        from real2sim.geometry.primitives import tolerances_for_noise
         built = build_objects_geometry(
             [perception.objects[i].grid for i in todo], [names[i] for i in todo], cfg.mesh,
-            cfg.decomposition, [params[i][0] for i in todo],
-            tolerances_for_noise(cfg.collision, perception.table.noise_m),
+            cfg.decomposition, [params[i][0] for i in todo], cfg.collision,
             [transform_points(np.linalg.inv(perception.objects[i].box.table_from_box()),
                               perception.objects[i].points_table) for i in todo],
-            [PRIMITIVE_FALLBACK not in perception.objects[i].flags for i in todo])
+            [PRIMITIVE_FALLBACK not in perception.objects[i].flags for i in todo],
+            perception.table.noise_m)
     for i, geometry in zip(todo, built):  # the estimate is kept so its id is not reused
         memo[keys[i]] = (perception.objects[i], geometry)
     geometries = [memo[key][1] for key in keys]

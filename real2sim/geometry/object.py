@@ -31,7 +31,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
                            dec_cfg: DecompositionConfig, densities: float | list[float],
                            collision_cfg: CollisionConfig | None = None,
                            observed_body: list[np.ndarray] | None = None,
-                           primitive_allowed: list[bool] | None = None) -> list[ObjectGeometry]:
+                           primitive_allowed: list[bool] | None = None,
+                           depth_noise_m: tuple[float, float] = (0.0, 0.0)
+                           ) -> list[ObjectGeometry]:
     """Geometry of each object: watertight visual mesh, collision geometry and mass at its
     density (kg/m^3; one value for all, or one per grid); results in input order.
 
@@ -41,7 +43,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     grids: one OccupancyGrid per object, box frame; names: one MJCF name per grid, used in
     errors; observed_body: one (N, 3) array of observed points per grid, box frame, metres
     (a primitive must fit them too); primitive_allowed: per grid, False writes hulls even
-    where a primitive fits (the pipeline's fallback for a primitive that did not stand).
+    where a primitive fits (the pipeline's fallback for a primitive that did not stand);
+    depth_noise_m: the support plane's residual, which raises the observed-point bars
+    (primitives.fit_primitive).
     Raises GeometryError naming the object when its grid holds no solid.
     """
     collision_cfg = CollisionConfig() if collision_cfg is None else collision_cfg
@@ -57,7 +61,7 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     try:
         for grid, name, points, ok in zip(grids, names, observed_body, allowed):
             visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
-            fit = fit_primitive(visual, collision_cfg, points)
+            fit = fit_primitive(visual, collision_cfg, points, depth_noise_m)
             use = fit is not None and ok and (fit.accepted or collision_cfg.mode == "primitive")
             visuals.append(visual)
             flags.append(repair_flags)

@@ -170,19 +170,25 @@ def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | Non
 
 
 def fit_primitive(mesh: trimesh.Trimesh, cfg: CollisionConfig,
-                  observed_body: np.ndarray | None = None) -> CollisionPrimitive | None:
+                  observed_body: np.ndarray | None = None,
+                  depth_noise_m: tuple[float, float] = (0.0, 0.0)) -> CollisionPrimitive | None:
     """The best-fitting primitive of a watertight mesh (box frame, metres), or None when
     cfg.mode is "mesh". With mode "auto" the caller keeps it only when `accepted`; with
     "primitive" it is used whatever its error. Deterministic (no random sampling).
 
     observed_body: (N, 3) the object's observed points in the box frame, metres, or None.
     The completion guesses the unseen side (often flat, so a ball can complete boxy); the
-    observed surface is real. Of primitive_candidates, an accepted one beats one that is not,
-    then the lowest mesh RMS + 2 x observed median wins."""
+    observed surface is real. depth_noise_m: the support plane's (median, 90th percentile)
+    residual (TablePlane.noise_m); the observed-point bars rise with it (tolerances_for_noise).
+    Of primitive_candidates, an accepted one beats one that is not, one within cfg's own bars
+    beats one accepted only for the noise (a real can's box fit passed the raised bars with a
+    lower error than its cylinder, which passed the fixed ones), then the lowest mesh RMS +
+    2 x observed median wins."""
     check_collision_config(cfg)
     if cfg.mode == "mesh" or len(mesh.faces) == 0:
         return None
-    return max(primitive_candidates(mesh, cfg, observed_body), key=_score)
+    found = primitive_candidates(mesh, tolerances_for_noise(cfg, depth_noise_m), observed_body)
+    return max(found, key=lambda fit: (fit.accepted, meets_tolerances(fit, cfg), -fit_error(fit)))
 
 
 def primitive_candidates(mesh: trimesh.Trimesh, cfg: CollisionConfig,
@@ -267,10 +273,6 @@ def fit_error(fit: CollisionPrimitive) -> float:
     """The error that ranks candidates (m): the observed points are real and the completed
     mesh a guess, so the observed median counts twice."""
     return fit.rms_m + 2.0 * fit.observed_median_m
-
-
-def _score(fit: CollisionPrimitive) -> tuple:
-    return (fit.accepted, -fit_error(fit))
 
 
 def check_collision_config(cfg: CollisionConfig) -> None:

@@ -1,3 +1,4 @@
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -7,7 +8,8 @@ import trimesh
 
 from real2sim.config import CollisionConfig
 from real2sim.errors import ConfigError
-from real2sim.geometry.primitives import (_lowest_z, fit_primitive, primitive_mass_properties,
+from real2sim.geometry.primitives import (_lowest_z, check_collision_config, fit_primitive,
+                                          primitive_mass_properties,
                                           primitive_mesh, primitive_volume)
 from real2sim.sim.quaternions import quat_from_matrix
 
@@ -198,3 +200,51 @@ def test_a_lidar_whose_side_bulges_from_its_box_gets_hulls():
     mesh, seen = _learned("lidar")
     fit = fit_primitive(mesh, AUTO, observed_body=seen)
     assert not fit.accepted and fit.observed_p90_m > AUTO.max_observed_p90_m
+
+
+def test_observed_bars_rise_with_the_measured_depth_noise_never_fall():
+    from real2sim.geometry.primitives import tolerances_for_noise
+    cfg = CollisionConfig()
+    quiet = tolerances_for_noise(cfg, (0.0005, 0.0015))
+    assert (quiet.max_observed_median_m, quiet.max_observed_p90_m) == (
+        cfg.max_observed_median_m, cfg.max_observed_p90_m)
+    noisy = tolerances_for_noise(cfg, (0.002, 0.005))
+    assert noisy.max_observed_median_m == pytest.approx(cfg.noise_scale * 0.002)
+    assert noisy.max_observed_p90_m == pytest.approx(cfg.noise_scale * 0.005)
+    assert noisy.max_rms_m == cfg.max_rms_m and noisy.max_volume_rtol == cfg.max_volume_rtol
+    fixed = tolerances_for_noise(dataclasses.replace(cfg, noise_scale=0.0), (0.002, 0.005))
+    assert fixed.max_observed_median_m == cfg.max_observed_median_m
+
+
+def test_negative_noise_scale_is_refused():
+    with pytest.raises(ConfigError, match="noise_scale"):
+        check_collision_config(CollisionConfig(noise_scale=-1.0))
+
+
+def test_a_fit_within_the_fixed_bars_beats_one_accepted_only_for_the_noise(monkeypatch):
+    # A real can (deepim_demo_000001): its box fit passed the noise-raised bars with a lower
+    # error than its cylinder, which passed the fixed ones; the cylinder must stay.
+    import real2sim.geometry.primitives as primitives
+    from real2sim.types import CollisionPrimitive
+
+    def fake(kind, rms, median, p90):
+        return CollisionPrimitive(kind=kind, size=np.array([0.03, 0.05, 0.0]),
+                                  pos_body=np.zeros(3), rotation_body=np.eye(3), rms_m=rms,
+                                  volume_error=0.02, accepted=False, observed_median_m=median,
+                                  observed_p90_m=p90)
+
+    def candidates(mesh, cfg, observed):
+        found = [fake("box", 0.0028, 0.0018, 0.0055), fake("cylinder", 0.0045, 0.0014, 0.0038)]
+        for fit in found:
+            fit.accepted = primitives.meets_tolerances(fit, cfg)
+        return found
+
+    monkeypatch.setattr(primitives, "primitive_candidates", candidates)
+    mesh = trimesh.creation.cylinder(0.03, 0.1)
+    assert fit_primitive(mesh, CollisionConfig(), None, (0.0015, 0.0039)).kind == "cylinder"
+    # with no cylinder within the fixed bars, the box accepted for the noise is written
+    monkeypatch.setattr(primitives, "primitive_candidates", lambda m, c, o: candidates(
+        m, c, o)[:1])
+    chosen = fit_primitive(mesh, CollisionConfig(), None, (0.0015, 0.0039))
+    assert chosen.kind == "box" and chosen.accepted
+    assert not fit_primitive(mesh, CollisionConfig(), None).accepted  # quiet camera: refused

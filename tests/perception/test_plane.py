@@ -108,3 +108,16 @@ def test_ransac_plane_is_the_same_on_every_run_and_finds_the_plane():
     plane, inliers = runs[0]
     assert abs(abs(plane[:3] @ np.array([0.0, -0.6, 0.8])) - 1.0) < 1e-3
     assert 14000 < len(inliers) < 15500
+
+
+def test_the_support_plane_measures_the_depth_noise():
+    # TablePlane.noise_m (median, p90 of the inliers' distance to the plane) is what the
+    # primitive fits are allowed of their own points (collision.noise_scale).
+    scene = Scene(shapes=[Box((0.0, 0.05), (0.1, 0.1, 0.1), 10.0, (0.9, 0.1, 0.1))])
+    exact, _, _ = fit(scene)
+    low, _, _ = fit(scene, 0.002)
+    high, _, _ = fit(scene, 0.004)
+    assert exact.noise_m[1] < 2e-4
+    # Gaussian depth noise: median |e| = 0.67 sigma along the ray, less along the normal
+    assert 0.0005 < low.noise_m[0] < 0.0014 and low.noise_m[1] > 1.5 * low.noise_m[0]
+    assert high.noise_m[0] == pytest.approx(2 * low.noise_m[0], rel=0.25)

@@ -15,13 +15,16 @@ from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from real2sim.config import ValidationConfig
 from real2sim.errors import SimulationError
-from real2sim.sim.repair import push_test
-from real2sim.sim.stability import check_stability
-from real2sim.sim.write import load_model, model_key
-from real2sim.types import StabilityReport
+
+if TYPE_CHECKING:
+    from real2sim.types import StabilityReport
+
+# MuJoCo and the sim modules are imported by the methods: the pipeline makes a ChecksAhead
+# before its first MuJoCo stage, which should be charged that import (timings.json).
 
 
 class ChecksAhead:
@@ -32,9 +35,12 @@ class ChecksAhead:
     def __init__(self, cfg: ValidationConfig):
         self.cfg = cfg
         self._runs: dict[str, tuple[Future | None, Future | None]] = {}
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="real2sim-checks")
+        self._pool: ThreadPoolExecutor | None = None  # started with the first check
 
     def start(self, xml_path: str | Path) -> None:
+        from real2sim.sim.repair import push_test
+        from real2sim.sim.stability import check_stability
+        from real2sim.sim.write import load_model, model_key
         key = model_key(xml_path)
         if key is None or key in self._runs:
             return
@@ -43,6 +49,8 @@ class ChecksAhead:
                       load_model(xml_path) if self.cfg.push_test else None)
         except SimulationError:
             return  # the settle check raises the same error in order
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="real2sim-checks")
         default = None if models[0] is None else self._pool.submit(
             check_stability, xml_path, self.cfg, "default", None, models[0])
         push = None if models[1] is None else self._pool.submit(
@@ -50,6 +58,7 @@ class ChecksAhead:
         self._runs[key] = (default, push)
 
     def _started(self, xml_path: str | Path, which: int) -> Future | None:
+        from real2sim.sim.write import model_key
         key = model_key(xml_path)
         return None if key is None else self._runs.get(key, (None, None))[which]
 
@@ -57,14 +66,19 @@ class ChecksAhead:
         """check_stability(xml_path, cfg, options="default")."""
         future = self._started(xml_path, 0)
         if future is None:
+            from real2sim.sim.stability import check_stability
             return check_stability(xml_path, self.cfg, options="default")
         return future.result()
 
     def push(self, xml_path: str | Path) -> dict:
         """push_test(xml_path, cfg)."""
         future = self._started(xml_path, 1)
-        return push_test(xml_path, self.cfg) if future is None else future.result()
+        if future is None:
+            from real2sim.sim.repair import push_test
+            return push_test(xml_path, self.cfg)
+        return future.result()
 
     def close(self) -> None:
         """Drop the checks not started; wait for the one running (at most one settle)."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)

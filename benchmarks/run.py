@@ -10,7 +10,7 @@ a fresh empty decomposition cache (DecompositionConfig.cache_dir) so the cache n
 CoACD; after the repeats one rebuild reuses the last cache ("warm"). Stages: load,
 perception (and its sub-stages), model (dreamup3d forward, when the checkpoint exists),
 meshing and decomposition (the pipeline's `geometry` stage split by timing
-real2sim.geometry.object's build_visual_mesh and decompose_many as the build calls them),
+real2sim.geometry.object's build_visual_mesh and the wait in DecompositionBatch.results),
 mjcf, validation, fidelity, preview. Medians over --repeats.
 
 The naive pipeline (benchmarks/naive.py) runs on the same perception result; both are scored

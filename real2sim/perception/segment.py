@@ -190,6 +190,14 @@ def is_object_sized(points: np.ndarray, cfg: PerceptionConfig, min_voxels: int |
     return float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m
 
 
+def label_members(labels: np.ndarray, n_labels: int) -> list[np.ndarray]:
+    """The point indices (ascending) of each label 0..n_labels-1 of (N,) labels, from one
+    stable sort instead of a mask over all points per label."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_labels + 1))
+    return [order[bounds[k]:bounds[k + 1]] for k in range(n_labels)]
+
+
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
                           edges: np.ndarray, colour_only: np.ndarray, cfg: PerceptionConfig
                           ) -> np.ndarray:
@@ -204,11 +212,9 @@ def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.nda
         means /= np.maximum(sizes, 1)[:, None]
         a, b = labels[links[:, 0]], labels[links[:, 1]]
         pairs = np.unique(np.sort(np.stack([a, b], 1)[a != b], axis=1), axis=0)
-        # Each component's point indices, kept up to date through the merges: a mask over
-        # all points per component cost O(points x components) (0.4 s on a clutter scene).
-        order = np.argsort(labels, kind="stable")
-        bounds = np.searchsorted(labels[order], np.arange(n_labels + 1))
-        members = [order[bounds[k]:bounds[k + 1]] for k in range(n_labels)]
+        # kept up to date through the merges: a mask over all points per component cost
+        # O(points x components) (0.4 s on a clutter scene)
+        members = label_members(labels, n_labels)
         for comp in np.argsort(sizes, kind="stable"):
             # fewer points than the voxel bar: not object-sized, no need to count voxels
             if sizes[comp] == 0 or (sizes[comp] >= cfg.min_object_points
@@ -454,13 +460,12 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     label_image = np.full(shape[0] * shape[1], -1, np.int64)
     label_image[pixels] = labels
     sizes = np.bincount(labels)
-    order = np.argsort(labels, kind="stable")  # each component's points, ascending
-    bounds = np.searchsorted(labels[order], np.arange(len(sizes) + 1))
+    members_of = label_members(labels, len(sizes))
     smallest = min(cfg.min_object_points, cfg.min_isolated_object_points)
     for comp in np.unique(labels):
         if sizes[comp] < smallest:  # under either voxel bar even before its skirt is trimmed
             continue
-        members = order[bounds[comp]:bounds[comp + 1]]
+        members = members_of[comp]
         members = members[trim_skirt(pts[members])]
         if not (is_object_sized(pts[members], cfg)
                 or (is_object_sized(pts[members], cfg, cfg.min_isolated_object_points)

@@ -310,23 +310,22 @@ class DecompositionBatch:
         check_decomposition_config(cfg)
         self.cfg = cfg
         self._args = coacd_arguments(cfg)
-        self._items: list[tuple] = []  # (mesh, name, result or None, future or None)
+        # (mesh, name, result or None, future or None, its cache file or None)
+        self._items: list[tuple] = []
 
     def add(self, mesh: trimesh.Trimesh, name: str = "object") -> None:
         single = single_hull(mesh, self.cfg)
         if single is not None:
-            self._items.append((mesh, name, (single, []), None))
+            self._items.append((mesh, name, (single, []), None, None))
             return
-        cached = load_cached(self._cache_path(mesh))
+        path = resolve_cache_dir(self.cfg) / f"{cache_key(mesh, self.cfg)}.npz"
+        cached = load_cached(path)
         if cached:
-            self._items.append((mesh, name, (cached, []), None))
+            self._items.append((mesh, name, (cached, []), None, None))
         elif self.cfg.workers <= 1:
-            self._items.append((mesh, name, decompose_convex(mesh, self.cfg, name), None))
+            self._items.append((mesh, name, decompose_convex(mesh, self.cfg, name), None, None))
         else:
-            self._items.append((mesh, name, None, self._submit(mesh)))
-
-    def _cache_path(self, mesh: trimesh.Trimesh) -> Path:
-        return resolve_cache_dir(self.cfg) / f"{cache_key(mesh, self.cfg)}.npz"
+            self._items.append((mesh, name, None, self._submit(mesh), path))
 
     def _submit(self, mesh: trimesh.Trimesh):
         job = (_coacd_in_worker, np.asarray(mesh.vertices), np.asarray(mesh.faces), self._args)
@@ -338,14 +337,14 @@ class DecompositionBatch:
 
     def cancel(self) -> None:
         """Drop the jobs not started yet (the caller failed: the pool serves later builds)."""
-        for _, _, _, future in self._items:
+        for _, _, _, future, _ in self._items:
             if future is not None:
                 future.cancel()
 
     def results(self) -> list[tuple[list[trimesh.Trimesh], list[str]]]:
         """(parts, flags) per mesh in the order added; waits for the pool's jobs."""
         out, broken = [], False
-        for mesh, name, result, future in self._items:
+        for mesh, name, result, future, path in self._items:
             if future is not None:
                 try:
                     raw = future.result()
@@ -356,7 +355,7 @@ class DecompositionBatch:
                     continue
                 result = finish_decomposition(raw, mesh, self.cfg, name)
                 if not result[1]:
-                    store_cached(self._cache_path(mesh), result[0])
+                    store_cached(path, result[0])
             out.append(result)
         if broken:
             _discard_pool(self.cfg)  # the next build starts a fresh one

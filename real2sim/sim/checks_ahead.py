@@ -13,6 +13,7 @@ deterministic and its model is loaded on this thread).
 """
 from __future__ import annotations
 
+import copy
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -45,10 +46,12 @@ class ChecksAhead:
         if key is None or key in self._runs:
             return
         try:  # loaded here: the model memo of sim/write.py is not for two threads
-            models = (load_model(xml_path) if self.cfg.default_options else None,
-                      load_model(xml_path) if self.cfg.push_test else None)
+            model = load_model(xml_path)
         except SimulationError:
             return  # the settle check raises the same error in order
+        # each check changes its own copy (the defaults check its options); one load, one digest
+        models = (copy.copy(model) if self.cfg.default_options else None,
+                  copy.copy(model) if self.cfg.push_test else None)
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="real2sim-checks")
         default = None if models[0] is None else self._pool.submit(

@@ -217,7 +217,7 @@ def test_a_cancelled_batch_leaves_the_pool_free_for_the_next_build(l_mesh, dec_c
     for i in range(6):
         batch.add(l_mesh.copy().apply_scale(1.0 + 0.1 * i), f"object_{i:02d}")
     batch.cancel()
-    cancelled = sum(future.cancelled() for *_, future in batch._items)
+    cancelled = sum(item[3].cancelled() for item in batch._items)
     assert cancelled >= 1  # the queued jobs are dropped (two may have started)
     boxes = [trimesh.creation.box((0.05, 0.04, 0.03))]
     assert [flags for _, flags in decompose_many(boxes, cfg)] == [[]]

@@ -369,7 +369,8 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
         from real2sim.sim.trim import trim_overlaps
         objects, statics = trim_overlaps(lift_out_of_table(objects, cfg.scene), perception.table,
                                          cfg.scene, perception.statics,
-                                         [obj.points_table for obj in perception.objects])
+                                         [obj.points_table for obj in perception.objects],
+                                         cfg.collision)
     return objects, dataclasses.replace(perception, statics=statics)
 
 

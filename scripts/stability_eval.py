@@ -38,6 +38,7 @@ def _scene_stats(scene: dict) -> dict:
             "collision": {o["name"]: o.get("collision", {}).get("type", "mesh")
                           for o in scene["objects"]},
             "fit": {o["name"]: o.get("collision", {}).get("fit") for o in scene["objects"]},
+            "flags": {o["name"]: o.get("flags", []) for o in scene["objects"] if o.get("flags")},
             "depth_noise_m": scene["table"].get("depth_noise_m")}
 
 
@@ -52,6 +53,40 @@ def _gt_kinds(data: Path) -> dict[str, dict[str, str]]:
     return kinds
 
 
+def _capture_candidates() -> list:
+    """Every primitive candidate list fitted from now on (geometry.primitives), appended in
+    fitting order: what each object's other kinds scored, for tuning acceptance rules."""
+    from real2sim.geometry import primitives
+
+    captured: list = []
+    fit_all = primitives.primitive_candidates
+
+    def capturing(*args, **kwargs):
+        found = fit_all(*args, **kwargs)
+        captured.append(found)
+        return found
+
+    primitives.primitive_candidates = capturing
+    return captured
+
+
+def _candidates_of(scene: dict, captured: list) -> dict:
+    """object name -> [{kind, rms_m, observed_median_m, observed_p90_m, volume_error}] of the
+    candidate list whose best fit is the one scene.json records for it."""
+    found = {}
+    for obj in scene["objects"]:
+        fit = obj.get("collision", {}).get("fit")
+        for candidates in captured if fit else []:
+            if any(c.kind == fit["kind"] and abs(c.rms_m - fit["rms_m"]) < 2e-6
+                   and abs(c.volume_error - fit["volume_error"]) < 2e-6 for c in candidates):
+                found[obj["name"]] = [
+                    {"kind": c.kind, "rms_m": round(c.rms_m, 6), "volume_error": round(c.volume_error, 6),
+                     "observed_median_m": round(c.observed_median_m, 6),
+                     "observed_p90_m": round(c.observed_p90_m, 6)} for c in candidates]
+                break
+    return found
+
+
 def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
                   layouts: list[str] | None = None, eval_out: Path | None = None) -> list[dict]:
     from real2sim.eval.runner import evaluate_dataset
@@ -60,9 +95,13 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
     builds: list[dict] = []
     stream = open(Path(out).with_suffix(".jsonl"), "w") if out else None
 
+    captured = _capture_candidates()
+
     def build_fn(frame, build_cfg):
+        captured.clear()
         result = build_scene_from_frame(frame, build_cfg, out_dir=None)
         builds.append(_scene_stats(result.scene))
+        builds[-1]["candidates"] = _candidates_of(result.scene, captured)
         if stream:  # one line per build, so a long run can be read before it ends
             stream.write(json.dumps(builds[-1]) + "\n")
             stream.flush()
@@ -84,10 +123,12 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
                                     if o["center_error_m"] is not None],
                      primitive_gt=[(kinds[record["scene"]][o["gt"]],
                                     stats["collision"].get(o["pred"], "missed"),
-                                    o["volumetric_iou"], stats.get("fit", {}).get(o["pred"]))
+                                    o["volumetric_iou"], stats.get("fit", {}).get(o["pred"]),
+                                    o["pred"])
                                    for o in record["objects"] if kinds[record["scene"]][o["gt"]]],
                      # matched objects that are neither box nor cylinder, with what was written
-                     other_gt=[(stats["collision"].get(o["pred"], "missed"), o["volumetric_iou"])
+                     other_gt=[(stats["collision"].get(o["pred"], "missed"), o["volumetric_iou"],
+                                o["pred"])
                                for o in record["objects"]
                                if not kinds[record["scene"]][o["gt"]] and o["pred"] is not None])
         rows.append(stats)

@@ -72,6 +72,10 @@ PIECE_CELL_M = 0.02  # static parts are split into pieces connected at this voxe
 # two walls of a bin (through noisy normals at a corner) would otherwise hull the bin's
 # whole inside and take the objects' room.
 FLAT_MAX_M = 0.012
+# A static piece's points are moved onto their plane when its spread across the plane is at
+# most this share of the spread along its narrower in-plane axis (held-out bin 3: floor and
+# wall pieces 0.03-0.12, strips of a few points 0.3-0.8).
+PLANE_MAX_RATIO = 0.2
 FLAT_MAX_DEPTH = 6  # at most 2**6 flat pieces per normal group piece
 
 
@@ -297,7 +301,7 @@ def static_hulls(points_table: np.ndarray, normals_table: np.ndarray) -> list[np
                 continue
             normal = normals_table[piece].mean(axis=0)
             normal /= max(np.linalg.norm(normal), 1e-9)
-            pts = _thin_out(pts)
+            pts = _onto_plane(_thin_out(pts), pts, normal)
             cloud = [pts, pts - STATIC_THICKNESS_M * normal]
             if g < 8:
                 cloud += [np.c_[p[:, :2], np.zeros(len(p))] for p in cloud]
@@ -345,6 +349,23 @@ def _flat_pieces(idx: np.ndarray, points_table: np.ndarray, depth: int = 0
     cut = along <= np.median(along)
     return (_flat_pieces(idx[cut], points_table, depth + 1)
             + _flat_pieces(idx[~cut], points_table, depth + 1))
+
+
+def _onto_plane(points: np.ndarray, fitted: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """points moved onto the least-squares plane of `fitted` (a piece's points before
+    thinning; the thinned ones over-sample a voxel layer's edge), at their median offset
+    along its normal (on the side of `normal`). The hull of the raw points is the envelope of
+    the depth noise: a bin floor's top stood 3-8 mm above the floor an object's base was
+    placed on, so every primitive standing there overlapped it (held-out bin 3)."""
+    if len(fitted) < 3:
+        return points
+    mean = fitted.mean(axis=0)
+    _, spread, axes = np.linalg.svd(fitted - mean, full_matrices=False)
+    if spread[2] > PLANE_MAX_RATIO * spread[1]:
+        return points  # no plane to trust (a narrow strip, a handful of points)
+    plane = axes[2] if axes[2] @ normal >= 0 else -axes[2]
+    level = np.median((fitted - mean) @ plane)
+    return points - np.outer((points - mean) @ plane - level, plane)
 
 
 def _thin_out(points: np.ndarray, cell_m: float = 0.01) -> np.ndarray:

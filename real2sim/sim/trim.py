@@ -17,10 +17,12 @@ that leaned on it let that object topple in held-out bin 78. A hull overlapping 
 object's primitive collider gives up the whole overlap: the primitive fits its object's
 observed points (before, such pairs were pushed apart, 1.3 cm in held-out clutter scene 11).
 Primitive colliders and the table are never cut (the table is exact). A primitive that
-overlaps another primitive or a static part deeply (nothing of either can be cut for it) is
-replaced by the convex hull of its mesh first, which is then cut like any hull (flag
-`primitive_overlap_hull`; of two primitives the worse-fitting one): before, such pairs were
-pushed 12-15 mm apart (held-out stack 47, bins 18 and 68). Shallow overlaps are left to
+overlaps another primitive or a static part deeply (nothing of either can be cut for it;
+of two primitives the worse-fitting one) gives up the overlap by moving its nearest face back
+(sim/shrink.py, flag `primitive_shrunk`) where that keeps it within bounds and its observed
+points within its fit's bars; otherwise it is replaced by the convex hull of its mesh, which
+is then cut like any hull (flag `primitive_overlap_hull`): before, such pairs were pushed
+12-15 mm apart (held-out stack 47, bins 18 and 68). Shallow overlaps are left to
 overlap resolution.
 
 Mass properties are recomputed from the cut hulls at the object's density, so mass and
@@ -37,9 +39,11 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError
 
-from real2sim.config import SceneConfig
+from real2sim.config import CollisionConfig, SceneConfig
 from real2sim.errors import GeometryError
 from real2sim.geometry.mass import hulls_mass_properties
+from real2sim.geometry.primitives import tolerances_for_noise
+from real2sim.sim.shrink import shrink_primitive
 from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
 from real2sim.types import StaticPart, TablePlane
@@ -255,29 +259,41 @@ def _thinned(points: np.ndarray | None) -> np.ndarray | None:
 
 
 def blocked_primitives(objects: list, table: TablePlane, cfg: SceneConfig,
-                       statics: Sequence) -> list[int]:
-    """Indices of the objects whose primitive collider overlaps, deeper than
+                       statics: Sequence) -> dict[int, tuple[np.ndarray, float]]:
+    """{index: (normal, depth)} of the objects whose primitive collider overlaps, deeper than
     TRIM_MIN_DEPTH_M, what no cut can make room in: another primitive (of the two, the one that
-    fits its points worse, geometry.primitives.fit_error) or a static part."""
+    fits its points worse, geometry.primitives.fit_error) or a static part. normal: unit,
+    table frame, out of the object into what it overlaps, at its deepest such contact; depth
+    in metres."""
     from real2sim.geometry.primitives import fit_error
 
     if all(obj.geometry.primitive is None for obj in objects):
-        return []  # nothing to block: no collision model to compile
+        return {}  # nothing to block: no collision model to compile
     model, contacts = _deep_contacts(objects, table, cfg, statics)
     object_index = {obj.name: i for i, obj in enumerate(objects)}
     static_index = {part.name: i for i, part in enumerate(statics)}
-    blocked = set()
+    blocked: dict[int, tuple[np.ndarray, float]] = {}
+
+    def block(k: int, side: int, contact) -> None:
+        depth = -float(contact.dist)
+        if k not in blocked or depth > blocked[k][1]:
+            # the contact normal points from geom1 towards geom2
+            normal = np.asarray(contact.frame[:3], dtype=float) * (1.0 if side == 0 else -1.0)
+            blocked[k] = (normal, depth)
+
     for contact in contacts:
         names = [model.geom(int(g)).name for g in (contact.geom1, contact.geom2)]
         prims = [_primitive_object(name, object_index) for name in names]
         if None not in prims and prims[0] != prims[1]:
-            blocked.add(max(prims, key=lambda k: (fit_error(objects[k].geometry.primitive), k)))
+            worse = max((0, 1), key=lambda s: (fit_error(objects[prims[s]].geometry.primitive),
+                                              prims[s]))
+            block(prims[worse], worse, contact)
             continue
-        for prim, other in ((prims[0], names[1]), (prims[1], names[0])):
-            owner = _owner(other, object_index, static_index)
-            if prim is not None and owner is not None and owner[0][0] == "static":
-                blocked.add(prim)
-    return sorted(blocked)
+        for side in (0, 1):
+            owner = _owner(names[1 - side], object_index, static_index)
+            if prims[side] is not None and owner is not None and owner[0][0] == "static":
+                block(prims[side], side, contact)
+    return dict(sorted(blocked.items()))
 
 
 def hull_instead_of_primitive(obj):
@@ -294,16 +310,25 @@ def hull_instead_of_primitive(obj):
 
 def trim_overlaps(objects: list, table: TablePlane, cfg: SceneConfig,
                   statics: Sequence[StaticPart] = (),
-                  points_table: Sequence[np.ndarray | None] | None = None
-                  ) -> tuple[list, list[StaticPart]]:
+                  points_table: Sequence[np.ndarray | None] | None = None,
+                  collision: CollisionConfig | None = None) -> tuple[list, list[StaticPart]]:
     """(objects, statics) with every deep overlap of convex parts cut away (module docstring);
     poses unchanged, table frame. Primitive colliders are not cut; one blocked by another
-    primitive or a static part becomes its mesh's convex hull first.
+    primitive or a static part is shrunk out of the overlap (sim/shrink.py; its observed
+    points within collision's bars, raised for table.noise_m) or, where it cannot be, becomes
+    its mesh's convex hull first.
     points_table: one observed point array per object (table frame) or None."""
     objects, statics = list(objects), list(statics)
-    for i in blocked_primitives(objects, table, cfg, statics):
-        objects[i] = hull_instead_of_primitive(objects[i])
     seen = None if points_table is None else [_thinned(p) for p in points_table]
+    bars = tolerances_for_noise(collision or CollisionConfig(), table.noise_m)
+    for last in [False] * (TRIM_ROUNDS - 1) + [True]:
+        blocked = blocked_primitives(objects, table, cfg, statics)
+        for i, (normal, depth) in blocked.items():
+            shrunk = None if last else shrink_primitive(objects[i], normal, depth,
+                                                        None if seen is None else seen[i], bars)
+            objects[i] = hull_instead_of_primitive(objects[i]) if shrunk is None else shrunk
+        if not blocked:
+            break
     for _ in range(TRIM_ROUNDS):
         cuts = deep_cuts(objects, table, cfg, statics, seen)
         if not cuts:

@@ -2,6 +2,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
@@ -83,6 +84,22 @@ def test_ring_footprint_and_static_hulls():
     hulls = static_hulls(wall, np.tile([-1.0, 0.0, 0.0], (60, 1)))
     assert len(hulls) == 1
     assert hulls[0][:, 2].min() == 0.0 and np.ptp(hulls[0][:, 0]) >= 0.0099  # thickened
+
+
+def test_a_noisy_floor_makes_a_slab_whose_top_is_its_median_not_its_noise():
+    # The hull of raw points is the envelope of their noise: a bin floor's slab stood 3-8 mm
+    # above the floor an object's base was placed on (held-out bin 3).
+    rng = np.random.default_rng(2)
+    floor = np.c_[rng.uniform(0.0, 0.2, (3000, 2)), 0.008 + rng.normal(0.0, 0.002, 3000)]
+    hulls = static_hulls(floor, np.tile([0.0, 0.0, 1.0], (len(floor), 1)))
+    assert len(hulls) == 1
+    assert hulls[0][:, 2].max() == pytest.approx(0.008, abs=5e-4)
+    assert hulls[0][:, 2].min() == pytest.approx(0.008 - 0.01, abs=5e-4)  # thickened below
+    # a wall's narrow strip (a rim's edge) has no plane to trust: its points stay as they are
+    strip = np.c_[rng.normal(0.0, 0.002, 60), np.linspace(0.0, 0.2, 60),
+                  rng.uniform(0.05, 0.053, 60)]
+    kept = static_hulls(strip, np.tile([-1.0, 0.0, 0.0], (60, 1)))
+    assert kept and kept[0][:, 0].min() == pytest.approx(strip[:, 0].min(), abs=1e-5)
 
 
 def _square_band(side: float, band: float, step: float = 0.004) -> np.ndarray:

@@ -8,6 +8,7 @@ import trimesh
 
 from real2sim.config import SceneConfig
 from real2sim.sim.overlap import resolve_overlaps
+from real2sim.sim.shrink import FLAG_PRIMITIVE_SHRUNK
 from real2sim.sim.trim import (FLAG_PRIMITIVE_BLOCKED, FLAG_TRIMMED, MIN_SEEN_INSIDE,
                               TRIM_MIN_DEPTH_M, cut_hull, seen_offset, trim_overlaps)
 from real2sim.types import StaticPart
@@ -157,7 +158,7 @@ def _with_box_primitive(obj, rms_m: float):
     return replace(obj, geometry=replace(obj.geometry, primitive=primitive))
 
 
-def test_of_two_overlapping_primitives_the_worse_fit_becomes_a_hull_and_is_cut():
+def test_of_two_overlapping_primitives_the_worse_fit_gives_up_the_overlap():
     table = example_scene()[0]
     good = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
                                0.001)
@@ -165,21 +166,52 @@ def test_of_two_overlapping_primitives_the_worse_fit_becomes_a_hull_and_is_cut()
                                 0.003)
     trimmed = {o.name: o for o in trim_overlaps([good, worse], table, CFG)[0]}
     assert trimmed["object_00"].geometry == good.geometry
-    hull = trimmed["object_01"]
-    assert hull.geometry.primitive is None and FLAG_PRIMITIVE_BLOCKED in hull.flags
-    assert hull.collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=1e-3)
-    assert hull.geometry.mass.mass == pytest.approx(500.0 * 0.045 * 0.06 * 0.06, rel=2e-2)
+    shrunk = trimmed["object_01"]  # 1.5 cm of its 6 cm: within the bound, still a box
+    assert shrunk.geometry.primitive.kind == "box" and FLAG_PRIMITIVE_SHRUNK in shrunk.flags
+    assert shrunk.collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=5e-4)
+    assert shrunk.collision_vertices_table()[:, 0].max() == pytest.approx(0.075, abs=1e-6)
+    assert shrunk.geometry.mass.mass == pytest.approx(500.0 * 0.045 * 0.06 * 0.06, rel=2e-2)
+    assert np.array_equal(shrunk.table_from_body, worse.table_from_body)
     placed = resolve_overlaps(list(trimmed.values()), table, CFG)
     assert max(np.linalg.norm(o.overlap_shift_table) for o in placed) <= 1.5e-3
 
 
-def test_a_primitive_in_a_static_wall_becomes_a_hull_cut_midway():
+def test_a_primitive_too_deep_in_another_becomes_a_hull_and_is_cut():
+    table = example_scene()[0]
+    good = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+                               0.001)
+    worse = _with_box_primitive(_box("object_01", (0.06, 0.06, 0.06), _pose(0.035, 0.0, 0.03)),
+                                0.003)  # 2.5 cm of its 6 cm: more than the shrink may take
+    trimmed = {o.name: o for o in trim_overlaps([good, worse], table, CFG)[0]}
+    assert trimmed["object_00"].geometry == good.geometry
+    hull = trimmed["object_01"]
+    assert hull.geometry.primitive is None and FLAG_PRIMITIVE_BLOCKED in hull.flags
+    assert hull.collision_vertices_table()[:, 0].min() == pytest.approx(0.03, abs=1e-3)
+    assert hull.geometry.mass.mass == pytest.approx(500.0 * 0.035 * 0.06 * 0.06, rel=2e-2)
+
+
+def test_a_primitive_in_a_static_wall_gives_up_the_overlap_and_the_wall_stays():
     table = example_scene()[0]
     box = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
                               0.001)
-    trimmed, statics = trim_overlaps([box], table, CFG, [_wall(0.02)])  # 1 cm into the box
+    wall = _wall(0.02)  # 1 cm into the box
+    trimmed, statics = trim_overlaps([box], table, CFG, [wall])
+    assert trimmed[0].geometry.primitive.kind == "box"
+    assert FLAG_PRIMITIVE_SHRUNK in trimmed[0].flags
+    assert np.array_equal(trimmed[0].table_from_body, box.table_from_body)
+    assert trimmed[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.02, abs=5e-4)
+    assert np.array_equal(statics[0].hulls_table[0], wall.hulls_table[0])
+
+
+def test_a_primitive_whose_seen_side_is_in_the_wall_becomes_a_hull_cut_midway():
+    table = example_scene()[0]
+    box = _with_box_primitive(_box("object_00", (0.06, 0.06, 0.06), _pose(0.0, 0.0, 0.03)),
+                              0.001)
+    # the camera saw the box's +x face: shrinking it back would leave those points outside
+    seen = np.c_[np.full(200, 0.03), np.random.default_rng(0).uniform(-0.03, 0.03, (200, 2))
+                 + [0.0, 0.03]]
+    trimmed, statics = trim_overlaps([box], table, CFG, [_wall(0.02)], points_table=[seen])
     assert trimmed[0].geometry.primitive is None
     assert FLAG_PRIMITIVE_BLOCKED in trimmed[0].flags
-    assert np.array_equal(trimmed[0].table_from_body, box.table_from_body)
     assert trimmed[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.025, abs=1e-3)
     assert np.asarray(statics[0].hulls_table[0])[:, 0].min() == pytest.approx(0.025, abs=1e-3)

@@ -12,12 +12,24 @@ Two facts hold for every process that uses real2sim:
 - `import open3d` also imports open3d.visualization, whose plotly/dash/werkzeug stack is about
   0.2 s of every process's start-up; nothing here draws. Modules get open3d from `load_open3d`,
   which loads core, geometry, t, io and pipelines only.
+- OpenBLAS sums a float32 matrix product in a different order with 2 threads than with 1
+  (a (10240, 32) x (32, 64) product differs by 8e-6), so the completion net's grids, and with
+  them the scene files, depended on OMP_NUM_THREADS: with it at 1 (as Ray sets it for a task
+  of one CPU) the bundled example's scene failed its golden test (a capsule turned 14 degrees,
+  a base prism 65 degrees).
+  `fixed_blas_threads` runs the net with numpy's bundled OpenBLAS on 2 threads whatever the
+  environment says (1 thread made the net 0.15 s slower on the 2-core machine). Machines
+  whose CPUs pick other OpenBLAS kernels can still differ in the last bits.
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
 import sys
+from pathlib import Path
 from types import ModuleType
+from typing import Iterator
 
 
 def select_headless_gl() -> None:
@@ -60,3 +72,37 @@ def load_coacd(with_open3d: bool = True) -> ModuleType:
 
 
 select_headless_gl()
+
+
+def _numpy_openblas():
+    """(set, get) thread-count functions of the OpenBLAS bundled with numpy's wheel, or None
+    (another BLAS: nothing to pin)."""
+    import numpy
+
+    for path in sorted((Path(numpy.__file__).parent.parent / "numpy.libs").glob(
+            "libscipy_openblas*.so*")):
+        lib = ctypes.CDLL(str(path))
+        for suffix in ("64_", ""):
+            setter = getattr(lib, f"scipy_openblas_set_num_threads{suffix}", None)
+            getter = getattr(lib, f"scipy_openblas_get_num_threads{suffix}", None)
+            if setter is not None and getter is not None:
+                return setter, getter
+    return None
+
+
+@contextlib.contextmanager
+def fixed_blas_threads(count: int = 2) -> Iterator[None]:
+    """Run the block with numpy's OpenBLAS on `count` threads (module docstring), restored
+    after."""
+    found = _numpy_openblas()
+    if found is None:
+        yield
+        return
+    setter, getter = found
+    before = int(getter())
+    setter(count)
+    try:
+        yield
+    finally:
+        setter(before)
+

@@ -40,3 +40,46 @@ def test_open3d_and_coacd_are_imported_only_by_native():
             direct += [f"{path.relative_to(REPO)}:{node.lineno} imports {n}" for n in names
                        if n.split(".")[0] in ("open3d", "coacd")]
     assert not direct, "use real2sim.native.load_open3d / load_coacd:\n" + "\n".join(direct)
+
+
+def _product_digest(omp_threads: str, pinned: bool) -> str:
+    """sha256 of a float32 product whose summation order OpenBLAS picks by thread count,
+    computed in a fresh process with OMP_NUM_THREADS set, inside fixed_blas_threads or not."""
+    import os
+
+    probe = (
+        "import hashlib, numpy as np\n"
+        "from real2sim.native import fixed_blas_threads\n"
+        "rng = np.random.default_rng(0)\n"
+        "a = rng.normal(size=(10240, 32)).astype(np.float32)\n"
+        "b = rng.normal(size=(32, 64)).astype(np.float32)\n"
+        f"if {pinned}:\n"
+        "    with fixed_blas_threads():\n"
+        "        c = a @ b\n"
+        "else:\n"
+        "    c = a @ b\n"
+        "print(hashlib.sha256(c.tobytes()).hexdigest())\n")
+    env = {**os.environ, "OMP_NUM_THREADS": omp_threads, "OPENBLAS_NUM_THREADS": omp_threads}
+    out = subprocess.run([sys.executable, "-c", probe], cwd=REPO, env=env, check=True,
+                         capture_output=True, text=True)
+    return out.stdout.strip()
+
+
+def test_fixed_blas_threads_gives_one_product_whatever_the_thread_count():
+    # real2sim batch runs each build with OMP_NUM_THREADS=1, build with a thread per core: the
+    # completion net's products (and so the scene files) must not depend on it
+    assert _product_digest("1", True) == _product_digest("3", True)
+
+
+def test_fixed_blas_threads_restores_the_thread_count():
+    from real2sim.native import _numpy_openblas, fixed_blas_threads
+
+    found = _numpy_openblas()
+    if found is None:
+        import pytest
+        pytest.skip("numpy does not use its bundled OpenBLAS here")
+    setter, getter = found
+    before = int(getter())
+    with fixed_blas_threads(3):
+        assert int(getter()) == 3
+    assert int(getter()) == before

@@ -303,13 +303,18 @@ class NumpyRunner:
 
     def learned_shapes(self, objects: list[ObjectEstimate], seed: int, voxel_m: float
                        ) -> list[LearnedShape]:
+        from real2sim.native import fixed_blas_threads
+
         pts, cols, centers, rotations, extents, carved = object_arrays(objects, self.cfg, seed)
-        out = self.net.forward(pts, cols, cube_boxes(centers, rotations, extents, self.cfg),
-                               carved)
+        with fixed_blas_threads():  # the same grids whatever OMP_NUM_THREADS is (real2sim.native)
+            out = self.net.forward(pts, cols, cube_boxes(centers, rotations, extents, self.cfg),
+                                   carved)
+            phis = [occupancy_from_sigma(self.net.query_grid(
+                out, i, grid_cells(float(out.object_boxes.size[i]), voxel_m)))
+                for i in range(len(objects))]
         boxes, shapes = out.object_boxes, []
-        for i in range(len(objects)):
+        for i, phi in enumerate(phis):
             size = float(boxes.size[i])
-            phi = occupancy_from_sigma(self.net.query_grid(out, i, grid_cells(size, voxel_m)))
             box = OrientedBox(center=boxes.center[i].astype(float),
                               rotation=boxes.rotation[i].astype(float),
                               extents=boxes.extents[i].astype(float))

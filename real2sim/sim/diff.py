@@ -10,7 +10,10 @@ Unnamed bodies use their parent body the same way ("world/body[0]"); unnamed mes
 have no body, are "mesh[k]" (MuJoCo names file meshes after the file, so this is rare).
 
 Positions are in metres (pos_tol), angles in degrees (rot_tol_deg: angle of the relative
-rotation for orientations, angle between vectors for axes and light directions), masses and
+rotation for orientations, up to the shape's own symmetry for primitive geoms: a sphere's
+orientation is not compared, a cylinder's or capsule's is its axis either way round, a box
+or ellipsoid may turn half about an axis; angle between vectors for axes and light
+directions), masses and
 inertias are compared relatively (mass_rtol), geom sizes and mesh volume / extents / bounds
 relatively (geom_rtol), and set-by-hand physics parameters (friction, solref, solimp, option
 values, joint damping ...) relatively with param_rtol, loose enough for the 6 significant
@@ -29,7 +32,7 @@ import numpy as np
 from real2sim.errors import ConfigError, InputFileError, SimulationError
 from real2sim.io.json_format import DIFF_SIGNIFICANT, json_ready, round_float
 from real2sim.sim.diff_records import ELEMENTS, extract_records
-from real2sim.sim.quaternions import quat_angle_deg
+from real2sim.sim.quaternions import quat_angle_deg, shape_angle_deg
 
 RGBA_TOL = 1.0 / 255.0  # one 8-bit colour step
 _REL_FLOOR = 1e-9  # denominators below this count as zero (sizes in metres, masses in kg)
@@ -59,8 +62,8 @@ FIELDS: dict[str, list[tuple[str, str, str | None]]] = {
     "geom": [
         ("body", "exact", None), ("type", "exact", None), ("mesh", "exact", None),
         ("size", "rel", "geom_rtol"), ("pos", "abs", "pos_tol"),
-        ("quat", "rot", "rot_tol_deg"), ("world_pos", "abs", "pos_tol"),
-        ("world_quat", "rot", "rot_tol_deg"), ("friction", "rel", "param_rtol"),
+        ("quat", "shape_rot", "rot_tol_deg"), ("world_pos", "abs", "pos_tol"),
+        ("world_quat", "shape_rot", "rot_tol_deg"), ("friction", "rel", "param_rtol"),
         ("solref", "rel", "param_rtol"), ("solimp", "rel", "param_rtol"),
         ("contype", "exact", None), ("conaffinity", "exact", None),
         ("condim", "exact", None), ("rgba", "abs", "rgba_tol")],
@@ -202,7 +205,8 @@ def diff_scenes(a: str | Path | mujoco.MjModel, b: str | Path | mujoco.MjModel,
                 tol = None if tol_key is None else float(tolerances[tol_key])
                 change = _compare_field(element, name, fname, how, tol,
                                         rec_a[name].get(fname), rec_b[name].get(fname),
-                                        _UNITS.get(tol_key, "rel"))
+                                        _UNITS.get(tol_key, "rel"),
+                                        rec_a[name].get("type"), rec_b[name].get("type"))
                 if change is not None:
                     result.changes.append(change)
     order = {e: i for i, e in enumerate(ELEMENTS)}
@@ -217,11 +221,14 @@ def _as_model(scene: str | Path | mujoco.MjModel) -> tuple[mujoco.MjModel, str]:
 
 
 def _compare_field(element: str, name: str, fname: str, how: str, tol: float | None,
-                   a: Any, b: Any, unit: str = "") -> Change | None:
+                   a: Any, b: Any, unit: str = "", kind_a: str | None = None,
+                   kind_b: str | None = None) -> Change | None:
     """None when equal within tol. Comparisons: exact (==), abs (max |a - b|), rel (max over
     components of |a - b| / max(|a|, |b|)), rel_max (max |a - b| / max |a|, |b| over all
     components: for tensors and bounds), rot (angle of the relative rotation of two wxyz
-    quaternions, deg), dir (angle between two vectors, deg)."""
+    quaternions, deg), shape_rot (rot up to the symmetry of a geom of type kind_a ==
+    kind_b: a cylinder turned about its own axis is the same cylinder; quaternions.
+    shape_angle_deg), dir (angle between two vectors, deg)."""
     if how == "exact" or a is None or b is None:
         if _jsonable(a) == _jsonable(b):
             return None
@@ -240,6 +247,9 @@ def _compare_field(element: str, name: str, fname: str, how: str, tol: float | N
         delta = float(np.max(np.abs(va - vb), initial=0.0)) / scale
     elif how == "rot":
         delta = quat_angle_deg(va, vb)
+    elif how == "shape_rot":
+        delta = (shape_angle_deg(kind_a, va, vb) if kind_a == kind_b
+                 else quat_angle_deg(va, vb))
     elif how == "dir":
         na, nb = np.linalg.norm(va), np.linalg.norm(vb)
         if na < _REL_FLOOR or nb < _REL_FLOOR:

@@ -229,3 +229,39 @@ def test_colour_change_is_unitless(scene: Path, tmp_path: Path) -> None:
     change = changed(diff_scenes(scene, other), "geom", "table", "rgba")
     assert change.unit == "" and change.delta == pytest.approx(0.5)
     assert "mm" not in format_diff_text(diff_scenes(scene, other))
+
+
+def _primitive_scene(folder: Path, kind: str, size: str, quat: str) -> Path:
+    """One free body with one collision geom of `kind` at orientation `quat` (wxyz)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scene.xml").write_text(f"""<mujoco model="primitive">
+  <worldbody>
+    <body name="object_00" pos="0 0 0.1">
+      <freejoint/>
+      <inertial pos="0 0 0" mass="0.1" diaginertia="1e-5 1e-5 1e-5"/>
+      <geom name="object_00_collision" type="{kind}" size="{size}" quat="{quat}"/>
+    </body>
+  </worldbody>
+</mujoco>
+""")
+    return folder
+
+
+@pytest.mark.parametrize("kind, size, same, turned", [
+    # a turn about a cylinder's or capsule's own axis, or end over end, is the same shape
+    ("cylinder", "0.03 0.05", "0.9063 0 0 0.4226", "0.9962 0.0872 0 0"),
+    ("capsule", "0.02 0.04", "0 1 0 0", "0.9962 0 0.0872 0"),
+    ("sphere", "0.03", "0.7071 0.7071 0 0", None),  # any turn: the same sphere
+    ("box", "0.03 0.02 0.01", "0 0 0 1", "0.9962 0 0 0.0872"),  # a half turn about z
+])
+def test_turns_within_a_primitives_symmetry_are_equal_and_others_found(
+        tmp_path: Path, kind: str, size: str, same: str, turned: str | None) -> None:
+    a = _primitive_scene(tmp_path / "a", kind, size, "1 0 0 0")
+    equal = diff_scenes(a, _primitive_scene(tmp_path / "same", kind, size, same),
+                        rot_tol_deg=1.0)
+    assert equal.equal, format_diff_text(equal)
+    if turned is not None:  # a 10 degree tilt of the shape itself is still found
+        diff = diff_scenes(a, _primitive_scene(tmp_path / "turned", kind, size, turned),
+                           rot_tol_deg=1.0)
+        assert changed(diff, "geom", "object_00_collision", "quat").delta == pytest.approx(
+            10.0, abs=0.05)

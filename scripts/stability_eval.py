@@ -80,7 +80,8 @@ def _candidates_of(scene: dict, captured: list) -> dict:
             if any(c.kind == fit["kind"] and abs(c.rms_m - fit["rms_m"]) < 2e-6
                    and abs(c.volume_error - fit["volume_error"]) < 2e-6 for c in candidates):
                 found[obj["name"]] = [
-                    {"kind": c.kind, "rms_m": round(c.rms_m, 6), "volume_error": round(c.volume_error, 6),
+                    {"kind": c.kind, "rms_m": round(c.rms_m, 6),
+                     "volume_error": round(c.volume_error, 6),
                      "observed_median_m": round(c.observed_median_m, 6),
                      "observed_p90_m": round(c.observed_p90_m, 6)} for c in candidates]
                 break

@@ -25,7 +25,9 @@ from real2sim.geometry.primitives import (primitive_mass_properties, primitive_m
                                           signed_distance)
 from real2sim.transforms import transform_points
 
-MAX_TILT_DEG = 30.0  # contact normal to the face's axis; beyond, a shrink cuts a slanted overlap badly
+# contact normal to the face's axis at most; beyond, moving that face back leaves a slanted
+# overlap or takes far more than it
+MAX_TILT_DEG = 30.0
 MAX_SHRINK_SHARE = 0.3  # at most this share of the primitive's extent along the axis is given up
 SHRINK_MARGIN_M = 0.0002  # past the depth, so the faces end touching, not overlapping
 FLAG_PRIMITIVE_SHRUNK = "primitive_shrunk"
@@ -50,7 +52,8 @@ def _shrunk_size(kind: str, size: np.ndarray, normal_local: np.ndarray, depth: f
         axial = abs(float(normal_local[2]))
         radial = math.sqrt(max(0.0, 1.0 - axial ** 2))
         if axial >= cos_max:
-            along, direction, index = axial, np.array([0.0, 0.0, math.copysign(1.0, normal_local[2])]), 1
+            direction = np.array([0.0, 0.0, math.copysign(1.0, normal_local[2])])
+            along, index = axial, 1
         elif radial >= cos_max:
             flat = np.array([normal_local[0], normal_local[1], 0.0])
             along, direction, index = radial, flat / np.linalg.norm(flat), 0
@@ -60,8 +63,9 @@ def _shrunk_size(kind: str, size: np.ndarray, normal_local: np.ndarray, depth: f
         return None
     amount = depth / along + SHRINK_MARGIN_M
     extent = 2.0 * fitted[index] + (2.0 * fitted[0] if kind == "capsule" and index == 1 else 0.0)
-    if fitted[index] - (size[index] - amount / 2.0) > MAX_SHRINK_SHARE * extent / 2.0:
-        return None
+    left = size[index] - amount / 2.0
+    if left <= 0.0 or fitted[index] - left > MAX_SHRINK_SHARE * extent / 2.0:
+        return None  # (a capsule's caps count in its extent, not in its half length)
     size[index] -= amount / 2.0
     return size, -direction * amount / 2.0
 
@@ -86,7 +90,8 @@ def shrink_primitive(obj, normal_table: np.ndarray, depth: float,
     size, shift = found
     pos = np.asarray(primitive.pos_body, dtype=float) + rotation @ shift
     if observed_table is not None and len(observed_table):
-        local = (transform_points(body_from_table, np.asarray(observed_table, float)) - pos) @ rotation
+        seen_body = transform_points(body_from_table, np.asarray(observed_table, float))
+        local = (seen_body - pos) @ rotation
         distance = np.abs(signed_distance(primitive.kind, size, local))
         # a fit written whatever its error (--collision primitive) keeps at least its own
         if (np.median(distance) > max(bars.max_observed_median_m, primitive.observed_median_m)

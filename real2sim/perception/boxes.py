@@ -79,14 +79,17 @@ def fit_min_volume_box(points_table: np.ndarray, upright: bool = True) -> Orient
     """Minimum-volume oriented box around (N, 3) table-frame points (metres, table z = 0).
 
     upright: one axis along table z, yaw from the minimum-area rectangle of the xy projection,
-    bottom extended down to the table (objects rest on it). Else the general 3D search.
+    bottom on the table (objects rest on it; points below it are depth noise). Else the
+    general 3D search.
     """
     points = check_points(points_table)
     if not upright:
         return fit_min_volume_box_3d(points)
     angle, centre_xy, sizes = fit_min_area_rectangle(points[:, :2])
     z_top = float(points[:, 2].max())
-    z_bottom = min(0.0, float(points[:, 2].min()))
+    # The bottom is the table, not the lowest point: depth noise puts a base's points a few
+    # mm below z = 0, and a box reaching down to them was lifted out of the table by as much.
+    z_bottom = 0.0 if z_top > 0.0 else float(points[:, 2].min())
     c, s = np.cos(angle), np.sin(angle)
     axes = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     extents = np.array([sizes[0], sizes[1], max(z_top - z_bottom, MIN_EXTENT_M)])

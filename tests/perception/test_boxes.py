@@ -71,9 +71,12 @@ def test_box_3d_recovers_tilted_box():
 def test_boxes_contain_points_and_beat_the_axis_aligned_box(seed, yaw):
     rng = np.random.default_rng(seed)
     points = rng.normal(size=(40, 3)) * [0.05, 0.02, 0.03] @ yaw_matrix(yaw).T + [0, 0, 0.1]
-    for box in (fit_min_volume_box(points), fit_min_volume_box_3d(points)):
-        local = (points - box.center) @ box.rotation
+    upright = fit_min_volume_box(points)  # stands on the table: what lies below is noise
+    for box, inside in ((upright, points[points[:, 2] >= 0.0]),
+                        (fit_min_volume_box_3d(points), points)):
+        local = (inside - box.center) @ box.rotation
         assert np.all(np.abs(local) <= box.extents / 2 + 1e-9)
+    assert upright.center[2] - upright.extents[2] / 2 == pytest.approx(0.0, abs=1e-12)
     aabb_xy = np.prod(np.ptp(points[:, :2], axis=0))
     box = fit_min_volume_box(points)
     assert box.extents[0] * box.extents[1] <= aabb_xy + 1e-12
@@ -94,3 +97,16 @@ def test_degenerate_inputs():
     assert np.all(box.extents > 0)
     flat = np.c_[np.random.default_rng(0).random((30, 2)), np.full(30, 0.02)]
     assert np.all(fit_min_volume_box_3d(flat).extents > 0)
+
+
+def test_an_upright_box_stands_on_the_table_below_its_noisy_base():
+    # a 6 cm cube on the table whose base points scatter +-3 mm around z = 0 (depth noise):
+    # the box is the cube's height, not 3 mm deeper (it was then lifted out of the table)
+    rng = np.random.default_rng(4)
+    points = box_points(np.array([0.06, 0.06, 0.06]), np.eye(3), np.array([0.0, 0.0, 0.03]))
+    base = np.abs(points[:, 2]) < 1e-3
+    points[base, 2] += rng.uniform(-0.003, 0.003, base.sum())
+    box = fit_min_volume_box(points)
+    assert box.center[2] - box.extents[2] / 2 == pytest.approx(0.0, abs=1e-12)
+    assert box.extents[2] == pytest.approx(0.06, abs=1e-6)
+

@@ -16,6 +16,7 @@ from real2sim.errors import PerceptionError
 from real2sim.types import OrientedBox
 
 MIN_EXTENT_M = 1e-4  # degenerate (flat or collinear) point sets get this thickness
+NOISE_BELOW_M = 0.01  # points this far under the table are depth noise of a base on it
 MAX_HULL_DIRECTIONS = 256  # hull face normals tried by the 3D search (largest faces first)
 
 
@@ -79,17 +80,19 @@ def fit_min_volume_box(points_table: np.ndarray, upright: bool = True) -> Orient
     """Minimum-volume oriented box around (N, 3) table-frame points (metres, table z = 0).
 
     upright: one axis along table z, yaw from the minimum-area rectangle of the xy projection,
-    bottom on the table (objects rest on it; points below it are depth noise). Else the
-    general 3D search.
+    bottom on the table (objects rest on it; points up to NOISE_BELOW_M below it are depth
+    noise, deeper ones are kept in the box). Else the general 3D search.
     """
     points = check_points(points_table)
     if not upright:
         return fit_min_volume_box_3d(points)
     angle, centre_xy, sizes = fit_min_area_rectangle(points[:, :2])
     z_top = float(points[:, 2].max())
-    # The bottom is the table, not the lowest point: depth noise puts a base's points a few
-    # mm below z = 0, and a box reaching down to them was lifted out of the table by as much.
-    z_bottom = 0.0 if z_top > 0.0 else float(points[:, 2].min())
+    # The bottom is the table, not the lowest point, when that lies at most NOISE_BELOW_M
+    # under it: depth noise puts a base's points a few mm below z = 0, and a box reaching
+    # down to them was lifted out of the table by as much. Points further below are kept.
+    z_low = float(points[:, 2].min())
+    z_bottom = 0.0 if z_low >= -NOISE_BELOW_M and z_top > 0.0 else min(0.0, z_low)
     c, s = np.cos(angle), np.sin(angle)
     axes = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     extents = np.array([sizes[0], sizes[1], max(z_top - z_bottom, MIN_EXTENT_M)])

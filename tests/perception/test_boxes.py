@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from real2sim.errors import PerceptionError
-from real2sim.perception.boxes import (fit_min_area_rectangle, fit_min_volume_box,
-                                       fit_min_volume_box_3d)
+from real2sim.perception.boxes import (NOISE_BELOW_M, fit_min_area_rectangle,
+                                       fit_min_volume_box, fit_min_volume_box_3d)
 
 
 def box_points(extents, rotation, center, n=600, seed=0):
@@ -71,12 +71,14 @@ def test_box_3d_recovers_tilted_box():
 def test_boxes_contain_points_and_beat_the_axis_aligned_box(seed, yaw):
     rng = np.random.default_rng(seed)
     points = rng.normal(size=(40, 3)) * [0.05, 0.02, 0.03] @ yaw_matrix(yaw).T + [0, 0, 0.1]
-    upright = fit_min_volume_box(points)  # stands on the table: what lies below is noise
-    for box, inside in ((upright, points[points[:, 2] >= 0.0]),
+    upright = fit_min_volume_box(points)  # stands on the table: a few mm below is noise
+    noise = points[:, 2].min() >= -NOISE_BELOW_M
+    for box, inside in ((upright, points[points[:, 2] >= 0.0] if noise else points),
                         (fit_min_volume_box_3d(points), points)):
         local = (inside - box.center) @ box.rotation
         assert np.all(np.abs(local) <= box.extents / 2 + 1e-9)
-    assert upright.center[2] - upright.extents[2] / 2 == pytest.approx(0.0, abs=1e-12)
+    bottom = upright.center[2] - upright.extents[2] / 2
+    assert bottom == pytest.approx(0.0 if noise else points[:, 2].min(), abs=1e-12)
     aabb_xy = np.prod(np.ptp(points[:, :2], axis=0))
     box = fit_min_volume_box(points)
     assert box.extents[0] * box.extents[1] <= aabb_xy + 1e-12
@@ -109,4 +111,9 @@ def test_an_upright_box_stands_on_the_table_below_its_noisy_base():
     box = fit_min_volume_box(points)
     assert box.center[2] - box.extents[2] / 2 == pytest.approx(0.0, abs=1e-12)
     assert box.extents[2] == pytest.approx(0.06, abs=1e-6)
+    # a point set reaching far below the table (a mesh centred on its own origin) keeps it
+    low = points - [0.0, 0.0, 0.03]
+    centred = fit_min_volume_box(low)
+    assert centred.center[2] - centred.extents[2] / 2 == pytest.approx(low[:, 2].min())
+    assert centred.center[2] + centred.extents[2] / 2 == pytest.approx(low[:, 2].max())
 

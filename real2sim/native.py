@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
 import sys
 from pathlib import Path
@@ -74,9 +75,10 @@ def load_coacd(with_open3d: bool = True) -> ModuleType:
 select_headless_gl()
 
 
+@functools.cache
 def _numpy_openblas():
     """(set, get) thread-count functions of the OpenBLAS bundled with numpy's wheel, or None
-    (another BLAS: nothing to pin)."""
+    (another BLAS: nothing to pin); looked up once per process."""
     import numpy
 
     for path in sorted((Path(numpy.__file__).parent.parent / "numpy.libs").glob(

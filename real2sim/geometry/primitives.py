@@ -159,7 +159,7 @@ def _not_below(kind: str, size: np.ndarray, pos: np.ndarray, rotation: np.ndarra
     return pos + np.array([0.0, 0.0, sunk]) if sunk > 0 or lower else pos
 
 
-def _observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | None
+def observed_errors(kind: str, size: np.ndarray, points_local: np.ndarray | None
                      ) -> tuple[float, float]:
     """(median, 90th percentile) distance (m) of observed points (N, 3), primitive frame, to
     the surface; (0, 0) without points."""
@@ -221,7 +221,7 @@ def primitive_candidates(mesh: trimesh.Trimesh, cfg: CollisionConfig,
     found = []
     for start_rms, kind, size, rotation in _best_start_per_kind(starts):
         pos, rot = centre, rotation
-        start_median, _ = _observed_errors(kind, size, (observed_few - centre) @ rotation)
+        start_median, _ = observed_errors(kind, size, (observed_few - centre) @ rotation)
         # Refining a start further off never reached the tolerances on the held-out scenes
         # (accepted fits started 1.1-7.3 mm off); mode "primitive" writes the best anyway.
         if cfg.mode == "primitive" or max(start_rms, start_median) <= REFINE_START_MAX_M:
@@ -233,7 +233,7 @@ def primitive_candidates(mesh: trimesh.Trimesh, cfg: CollisionConfig,
                 pos, rot, size = _refine(kind, size, rot, pos, surface, observed_few, lo[2])
             pos = _not_below(kind, size, pos, rot, lo[2])
         rms = _rms(kind, size, (faces_centre - pos) @ rot, weights)
-        median, p90 = _observed_errors(kind, size, None if observed is None
+        median, p90 = observed_errors(kind, size, None if observed is None
                                        else (observed - pos) @ rot)
         volume_error = abs(primitive_volume(kind, size) - volume) / max(volume, 1e-12)
         candidate = CollisionPrimitive(kind=kind, size=np.round(size, 7), pos_body=pos,

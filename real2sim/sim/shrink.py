@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from real2sim.config import CollisionConfig
-from real2sim.geometry.primitives import (primitive_mass_properties, primitive_mesh,
-                                          signed_distance)
+from real2sim.geometry.primitives import (observed_errors, primitive_mass_properties,
+                                          primitive_mesh)
 from real2sim.transforms import transform_points
 
 # contact normal to the face's axis at most; beyond, moving that face back leaves a slanted
@@ -66,7 +66,7 @@ def _shrunk_size(kind: str, size: np.ndarray, normal_local: np.ndarray, depth: f
     left = size[index] - amount / 2.0
     if left <= 0.0 or fitted[index] - left > MAX_SHRINK_SHARE * extent / 2.0:
         return None  # (a capsule's caps count in its extent, not in its half length)
-    size[index] -= amount / 2.0
+    size[index] = left
     return size, -direction * amount / 2.0
 
 
@@ -91,12 +91,10 @@ def shrink_primitive(obj, normal_table: np.ndarray, depth: float,
     pos = np.asarray(primitive.pos_body, dtype=float) + rotation @ shift
     if observed_table is not None and len(observed_table):
         seen_body = transform_points(body_from_table, np.asarray(observed_table, float))
-        local = (seen_body - pos) @ rotation
-        distance = np.abs(signed_distance(primitive.kind, size, local))
+        median, p90 = observed_errors(primitive.kind, size, (seen_body - pos) @ rotation)
         # a fit written whatever its error (--collision primitive) keeps at least its own
-        if (np.median(distance) > max(bars.max_observed_median_m, primitive.observed_median_m)
-                or np.percentile(distance, 90) > max(bars.max_observed_p90_m,
-                                                     primitive.observed_p90_m)):
+        if (median > max(bars.max_observed_median_m, primitive.observed_median_m)
+                or p90 > max(bars.max_observed_p90_m, primitive.observed_p90_m)):
             return None
     shrunk = dataclasses.replace(primitive, size=np.round(size, 7), pos_body=pos)
     mass = obj.geometry.mass

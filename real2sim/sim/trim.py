@@ -42,7 +42,7 @@ from scipy.spatial import ConvexHull, QhullError
 from real2sim.config import CollisionConfig, SceneConfig
 from real2sim.errors import GeometryError
 from real2sim.geometry.mass import hulls_mass_properties
-from real2sim.geometry.primitives import tolerances_for_noise
+from real2sim.geometry.primitives import fit_error, tolerances_for_noise
 from real2sim.sim.shrink import shrink_primitive
 from real2sim.sim.overlap import collision_model
 from real2sim.transforms import transform_points
@@ -265,8 +265,6 @@ def blocked_primitives(objects: list, table: TablePlane, cfg: SceneConfig,
     fits its points worse, geometry.primitives.fit_error) or a static part. normal: unit,
     table frame, out of the object into what it overlaps, at its deepest such contact; depth
     in metres."""
-    from real2sim.geometry.primitives import fit_error
-
     if all(obj.geometry.primitive is None for obj in objects):
         return {}  # nothing to block: no collision model to compile
     model, contacts = _deep_contacts(objects, table, cfg, statics)

@@ -33,6 +33,7 @@ from real2sim.transforms import transform_points
 from real2sim.types import TablePlane
 
 BASE_THICKNESS_M = 0.002  # the prism's height
+MIN_OUTLINE_WIDTH_M = 0.001  # a footprint or pad outline narrower than this is none
 BOTTOM_BAND_M = 0.004  # collision vertices this close to the lowest one belong to the bottom
 OBSERVED_BAND_M = 0.015  # observed points this close to the table show the footprint
 ON_TABLE_MAX_M = 0.01  # an object whose lowest collision point is below this stands on the table
@@ -44,14 +45,20 @@ VERTICAL_NORMAL_Z = 0.7  # as sim/overlap.py: |n_z| above this is resting on, be
 
 
 def convex_outline(points_xy: np.ndarray) -> np.ndarray | None:
-    """(P, 2) convex hull vertices of 2D points, or None when they span no area."""
+    """(P, 2) convex hull vertices of 2D points, or None when they span no area (a hull
+    narrower than MIN_OUTLINE_WIDTH_M: its prism is a sheet MuJoCo cannot hull)."""
     if len(points_xy) < 3:
         return None
     try:
         hull = ConvexHull(points_xy)
     except QhullError:
         return None
-    return points_xy[hull.vertices]
+    outline = points_xy[hull.vertices]
+    # the width is the smallest, over the hull's edges, of the farthest vertex from its line
+    depth = outline @ hull.equations[:, :2].T + hull.equations[:, 2]  # <= 0 inside
+    if -np.max(np.min(depth, axis=0)) < MIN_OUTLINE_WIDTH_M:
+        return None
+    return outline
 
 
 def point_inside(outline: np.ndarray, point: np.ndarray, margin: float) -> bool:

@@ -173,3 +173,15 @@ def test_box_leaning_on_a_static_wall_leans_on_it(tmp_path):
     add_object_body(spec, placed[0], np.eye(4))
     report = check_stability(write_scene(spec, tmp_path), CFG)
     assert report.passed and report.rotation_deg["object_00"] < 1.0, report
+
+
+def test_an_outline_narrower_than_a_millimetre_is_none():
+    # A sliver footprint makes a sheet-like prism that MuJoCo refuses to hull ("coplanar
+    # vertices"), seen in a repair of a benchmark scene.
+    from real2sim.sim.support import convex_outline
+    sliver = np.array([[0.0, 0.0], [0.0085, 2e-7], [0.004, 1e-7], [0.002, 0.0]])
+    assert convex_outline(sliver) is None
+    assert convex_outline(np.array([[0.0, 0.0], [0.01, 0.0], [0.01, 0.0009], [0.0, 0.0009]])) \
+        is None
+    square = np.array([[0.0, 0.0], [0.01, 0.0], [0.01, 0.01], [0.0, 0.01], [0.005, 0.005]])
+    assert len(convex_outline(square)) == 4

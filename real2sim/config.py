@@ -35,6 +35,12 @@ class PerceptionConfig:
     above_table_max_m: float = 0.5  # and at most this far (ignores shelves and people)
     cluster_distance_m: float = 0.012  # points closer than this may join one object
     colour_weight: float = 0.6  # weight of RGB distance (0..1 per channel) against metres
+    # grid edges whose chroma (segment.chroma: colour without its brightness) differs more
+    # are cut too (a colour-only cut); 0 = off. Black against red (RGB distance 0.72) passes
+    # the RGB budget and a shadow does not change chroma. With the colour judge below, on
+    # the 100 held-out scenes precision / recall 0.853 / 0.809 -> 0.868 / 0.842, whole builds
+    # volume IoU 0.396 -> 0.417 (docs/results.md, "Session 18")
+    chroma_cut: float = 0.6
     normal_break_deg: float = 50.0  # neighbouring points whose normals differ more are cut apart
     min_object_points: int = 150  # clusters smaller than this are noise (after down-sampling)
     min_object_size_m: float = 0.02  # clusters whose largest extent is below this are noise
@@ -62,11 +68,11 @@ class PerceptionConfig:
     crease_join: str = "learned"
     crease_join_weights: str = "assets/models/crease_judge.npz"  # repo-relative or absolute
     # "off" | "learned": join two components that border along colour-only cuts when the
-    # crease judge's MLP, trained on such pairs, finds them one object
-    # (perception/colour_joins.py, docs/model.md). Learned: on the 100 held-out scenes
-    # segmentation precision 0.853 -> 0.869, recall 0.809 -> 0.806, but whole builds 98 -> 97
-    # stable and DHD 10.52 -> 10.57 mm, so off by default (docs/results.md, "Session 15")
-    colour_join: str = "off"
+    # crease judge's MLP, trained on such pairs (with the chroma cut on), finds them one
+    # object (perception/colour_joins.py, docs/model.md). Without the chroma cut it was off
+    # by default (whole builds 98 -> 97 stable, docs/results.md "Session 15"); with it the
+    # two together measure better in every whole-build figure ("Session 18")
+    colour_join: str = "learned"
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
 
 

@@ -18,11 +18,16 @@ import numpy as np
 
 from real2sim.perception.container_floor import is_wide_floor
 from real2sim.perception.creases import graph_components
-from real2sim.perception.part_pairs import PartView, pair_features
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
 from real2sim.perception.support import LOW_PERCENTILE, container_kind
 
 COLOUR_LINKS = 5  # colour-only grid edges that make two components border each other
 MIN_PART_POINTS = 30  # smaller pieces are joined by size (segment.merge_tiny_components)
+# Pairs whose mean chromaticities differ more never join: no one-object pair of the judge's
+# 665 training pairs goes beyond 0.78 (99th percentile 0.76), and past the data the MLP
+# extrapolates (it joined a flat red box and a flat blue one touching, at 0.97).
+CHROMA_JOIN_MAX = 0.8
+_CHROMA = FEATURE_NAMES.index("chroma_distance")
 
 
 def colour_split_pairs(labels: np.ndarray, colour_edges: np.ndarray) -> np.ndarray:
@@ -47,8 +52,9 @@ def learned_colour_judge(judge):
                         bool)
         join = np.zeros(len(pairs), bool)
         if free.any():
-            join[free] = judge.probabilities(pair_features(view, pairs[free])) >= \
-                judge.threshold
+            features = pair_features(view, pairs[free])
+            join[free] = (judge.probabilities(features) >= judge.threshold) \
+                & (features[:, _CHROMA] <= CHROMA_JOIN_MAX)
         return join
     return allowed
 

@@ -6,6 +6,10 @@ which bridge single missing depth pixels). An edge is cut when
     metres and drgb the Euclidean RGB distance (channels in [0, 1]): a colour step of RGB_UNIT
     spends colour_weight of the distance budget (default: a pure colour edge cuts at
     drgb > 0.83, e.g. red against blue), or
+  * their chroma (segment.chroma: RGB less its mean, over the mean plus CHROMA_DARK)
+    differs by more than chroma_cut: black against red (drgb 0.72) passes the RGB budget
+    and merged a black tool with the red book under it, while a shadow on one surface
+    changes brightness, not chroma (both cuts are colour-only cuts for the joins below), or
   * the normals differ by more than normal_break_deg at a concave crease (where one object
     meets another or the table; convex creases are box edges and stay joined, as in LCCP).
 Concave creases (perception/creases.py, LCCP-like on a wider baseline) split the graph
@@ -71,6 +75,7 @@ from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
 o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
 RGB_UNIT = 0.5  # RGB distance that weighs like colour_weight x cluster_distance_m
+CHROMA_DARK = 0.1  # mean RGB that halves a pixel's chroma (segment.chroma)
 EXTENT_MARGIN_M = 0.03  # objects may overhang the observed table extent this much
 FLAT_HEIGHT_M = 0.012  # components lower than this must step up from the support
 THIN_MIN_M = 0.004  # window-mean height that makes a point part of a thin object
@@ -155,7 +160,19 @@ def colour_cut(geometric: np.ndarray, colors: np.ndarray, edges: np.ndarray,
     weighing colour_factor x cfg.colour_weight); geometric: (E,) 3D edge lengths over
     cfg.cluster_distance_m."""
     drgb = np.linalg.norm(colors[edges[:, 0]] - colors[edges[:, 1]], axis=1)
-    return geometric + colour_factor * cfg.colour_weight * drgb / RGB_UNIT > 1.0
+    spent = geometric + colour_factor * cfg.colour_weight * drgb / RGB_UNIT > 1.0
+    if cfg.chroma_cut > 0:
+        hue = chroma(colors)
+        spent |= np.linalg.norm(hue[edges[:, 0]] - hue[edges[:, 1]], axis=1) \
+            > cfg.chroma_cut / colour_factor
+    return spent
+
+
+def chroma(colors: np.ndarray) -> np.ndarray:
+    """(N, 3) shading-free colour: each RGB minus its mean, over the mean plus CHROMA_DARK
+    (a dark pixel's hue is noise, so it tends to grey instead of amplifying it)."""
+    mean = colors.mean(axis=1, keepdims=True)
+    return (colors - mean) / (mean + CHROMA_DARK)
 
 
 def edge_lengths(points: np.ndarray, edges: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:

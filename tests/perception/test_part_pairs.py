@@ -157,9 +157,10 @@ def step_scene(upper_rgb):
 
 
 def test_shipped_judge_parts_touching_boxes_the_rule_joins():
-    # RGB distance 0.33: under the colour cut (0.83), so only the crease separates them
+    # RGB distance 0.27, chroma distance 0.1 (a darker shade of the same orange): under both
+    # colour cuts (0.83, 0.6), so only the crease separates them
     from test_segment import best_iou, segment
-    scene = step_scene((0.55, 0.5, 0.35))
+    scene = step_scene((0.55, 0.25, 0.15))
     rule, _ = segment(scene, noise_m=0.001, cfg=PerceptionConfig(crease_join="rule"))
     learned, gt = segment(scene, noise_m=0.001, cfg=PerceptionConfig(crease_join="learned"))
     assert len(rule) == 1

@@ -7,7 +7,7 @@ from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.plane import fit_support_plane
 from real2sim.transforms import transform_points
-from real2sim.perception.segment import build_grid_edges, segment_objects
+from real2sim.perception.segment import build_grid_edges, chroma, segment_objects
 
 CFG = PerceptionConfig()
 
@@ -39,6 +39,27 @@ def test_touching_boxes_of_different_colour_come_apart(two_touching_boxes):
     assert sorted(k for k, _ in matches) == [1, 2]
     # the bottom few millimetres sit below above_table_min_m, hence not 1.0
     assert all(iou > 0.85 for _, iou in matches)
+
+
+def test_black_box_flush_against_a_red_one_comes_apart():
+    # Tops level, faces flush: only colour tells them apart, and black against dark red (RGB
+    # distance 0.5) is under the RGB budget; the chroma cut separates them. (Whether such a
+    # flush pair is then one two-coloured object is the colour judge's call, off here:
+    # tests/perception/test_colour_joins.py.)
+    scene = Scene(shapes=[Box((-0.04, 0.0), (0.08, 0.06, 0.05), 0.0, (0.55, 0.05, 0.08)),
+                          Box((0.04, 0.0), (0.08, 0.06, 0.05), 0.0, (0.05, 0.05, 0.06))])
+    edge_test_only = dataclasses.replace(CFG, colour_join="off")
+    masks, gt = segment(scene, cfg=edge_test_only)
+    assert sorted(best_iou(m, gt)[0] for m in masks) == [1, 2]
+    assert len(segment(scene, cfg=dataclasses.replace(edge_test_only, chroma_cut=0.0))[0]) == 1
+
+
+def test_chroma_ignores_shading_and_greys_dark_pixels():
+    lit, shaded = np.array([[0.8, 0.1, 0.15]]), np.array([[0.4, 0.05, 0.075]])
+    black, grey = np.array([[0.05, 0.06, 0.04]]), np.array([[0.5, 0.5, 0.5]])
+    assert np.linalg.norm(chroma(lit) - chroma(shaded)) < 0.3 < CFG.chroma_cut
+    assert np.linalg.norm(chroma(black) - chroma(grey)) < 0.2
+    assert np.linalg.norm(chroma(lit) - chroma(black)) > 2 * CFG.chroma_cut
 
 
 def test_same_colour_boxes_apart_in_space_are_two_objects():

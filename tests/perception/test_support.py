@@ -208,11 +208,12 @@ def test_an_object_behind_another_at_the_image_border_is_kept():
 
 
 def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():
-    # A phone lying on a bin's floor joins the floor and walls (its colour alone never cuts
-    # a short grid edge), and that cluster is background: segmented above the floor it is
-    # an object resting on the floor; the walls and the floor stay background.
+    # A dark grey phone lying on a bin's grey floor joins the floor and walls (neither its
+    # RGB step nor its chroma cuts a short grid edge), and that cluster is background:
+    # segmented above the floor it is an object resting on the floor; the walls and the
+    # floor stay background.
     floor = Box((0.0, 0.0), (0.30, 0.22, 0.012), 0.0, GREY)
-    phone = Box((0.02, -0.01), (0.12, 0.06, 0.01), 20.0, (0.9, 0.45, 0.1), base_z=0.012)
+    phone = Box((0.02, -0.01), (0.12, 0.06, 0.01), 20.0, (0.25, 0.25, 0.27), base_z=0.012)
     scene = Scene(shapes=bin_walls(0.15, 0.11, 0.07) + [floor, phone], size=(320, 240),
                   focal_px=280)
     result, gt = perceive(scene)

@@ -19,6 +19,8 @@ CENTRE_SIGMA = 0.5  # std of the centrality weight, in half image diagonals
 MIN_VIEW_DOT = 0.05  # the camera must see the plane's front side (not edge-on)
 PARALLEL_AXIS_NZ = 0.05  # optical axis this close to parallel: use the inlier centroid instead
 MAX_AXIS_HIT_M = 10.0  # an axis hit further away than this is not a useful origin
+BELOW_MIN_M = 0.02  # points further behind a candidate plane than this lie under it
+BELOW_MAX_M = 0.3  # and nearer than this (a floor seen past the table's edge is further)
 MAX_RANSAC_POINTS = 20000  # RANSAC sees an even stride of the voxels; refinement sees all
 
 
@@ -101,8 +103,8 @@ def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGB
     return keep
 
 
-def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGBDFrame
-                    ) -> float:
+def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGBDFrame,
+                    points_cam: np.ndarray | None = None) -> float:
     """How table-like a candidate plane is (larger is better); 0 when it cannot be the table.
 
     Pure geometry, no image direction (any camera roll, any elevation down to straight down):
@@ -110,6 +112,12 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
     makes more than MIN_VIEW_DOT with the view ray to the plane's centroid), and the score
     is the plane's connected region weighted by centrality, a radial weight (so
     invariant to roll): the table fills the image centre, walls and floors the rim.
+    Given all points_cam (N, 3), the score is also multiplied by (1 - b)^2, b the share of
+    them lying BELOW_MIN_M to BELOW_MAX_M behind the plane: the table holds things up, so
+    little of the scene lies just under it. Seen close up, a book or a plate lying in a bin
+    fills the image centre more than the table does, with the table and the bin's floor
+    5-15 cm under it (b 0.25-0.34 in three of 200 synthetic scenes; correct tables reach
+    0.14, with a floor in view beyond the table's edge).
     """
     normal = plane_cam[:3]
     centroid = inlier_points.mean(axis=0)
@@ -121,7 +129,11 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
     half_diag = 0.5 * np.hypot(k.width, k.height)
     r = np.hypot(u - 0.5 * (k.width - 1), v - 0.5 * (k.height - 1)) / half_diag
     centrality = np.exp(-0.5 * (np.nan_to_num(r, nan=10.0) / CENTRE_SIGMA) ** 2)
-    return float(centrality.sum())
+    if points_cam is None or len(points_cam) == 0:
+        return float(centrality.sum())
+    height = points_cam @ normal + plane_cam[3]  # the camera side is positive
+    below = float(np.mean((height < -BELOW_MIN_M) & (height > -BELOW_MAX_M)))
+    return float(centrality.sum()) * (1.0 - below) ** 2
 
 
 def build_table_from_cam(plane_cam: np.ndarray, inlier_centroid_cam: np.ndarray) -> np.ndarray:
@@ -176,7 +188,8 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
         # Share of ALL valid pixels, not of the denoised points: noise that denoising
         # thins to a few points must not pass as a table.
         fraction = on_plane.sum() / max(n_total, int(np.count_nonzero(frame.depth_m > 0)))
-        score = score_candidate(plane, points_cam[on_plane], frame) if on_plane.sum() else 0.0
+        score = score_candidate(plane, points_cam[on_plane], frame, points_cam) \
+            if on_plane.sum() else 0.0
         seen.append(f"normal {np.round(plane[:3], 2).tolist()} share {fraction:.2f}")
         if fraction >= cfg.min_table_fraction and score > best_score:
             best, best_score = plane, score

@@ -121,3 +121,22 @@ def test_the_support_plane_measures_the_depth_noise():
     # Gaussian depth noise: median |e| = 0.67 sigma along the ray, less along the normal
     assert 0.0005 < low.noise_m[0] < 0.0014 and low.noise_m[1] > 1.5 * low.noise_m[0]
     assert high.noise_m[0] == pytest.approx(2 * low.noise_m[0], rel=0.25)
+
+
+def test_a_large_slab_filling_the_centre_is_not_the_table():
+    # Seen close up, the 36 x 30 cm top of an 8 cm box holds the image centre better than
+    # the table around it (centrality alone picks the top), but the table lies 8 cm under
+    # the top's plane: what holds things up has little of the scene just under it.
+    from real2sim.perception.plane import fit_plane_lstsq, score_candidate
+    scene = Scene(shapes=[Box((0.0, 0.0), (0.36, 0.3, 0.08), 0.0, (0.6, 0.3, 0.2))],
+                  eye=(0.0, -0.3, 0.5))
+    frame, _, gt = render_scene(scene)
+    points, colors, _ = backproject_depth(frame)
+    height = transform_points(gt, points)[:, 2]
+    top, floor = points[np.abs(height - 0.08) < 1e-3], points[np.abs(height) < 1e-3]
+    top_plane, floor_plane = fit_plane_lstsq(top), fit_plane_lstsq(floor)
+    assert score_candidate(top_plane, top, frame) > score_candidate(floor_plane, floor, frame)
+    assert score_candidate(top_plane, top, frame, points) < \
+        score_candidate(floor_plane, floor, frame, points)
+    table = fit_support_plane(points, colors, frame, CFG)
+    assert table.plane_cam[3] == pytest.approx(0.5, abs=3e-3)  # the camera's height

@@ -71,7 +71,8 @@ class PerceptionConfig:
     # crease judge's MLP, trained on such pairs (with the chroma cut on), finds them one
     # object (perception/colour_joins.py, docs/model.md). Without the chroma cut it was off
     # by default (whole builds 98 -> 97 stable, docs/results.md "Session 15"); with it the
-    # two together measure better in every whole-build figure ("Session 18")
+    # two together give all 100 held-out builds lower DHD and higher volume IoU and
+    # mIoU@0.5 at the same stability ("Session 18")
     colour_join: str = "learned"
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
 

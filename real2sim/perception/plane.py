@@ -104,7 +104,7 @@ def keep_largest_region(on_plane: np.ndarray, points_cam: np.ndarray, frame: RGB
 
 
 def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGBDFrame,
-                    points_cam: np.ndarray | None = None) -> float:
+                    heights: np.ndarray | None = None) -> float:
     """How table-like a candidate plane is (larger is better); 0 when it cannot be the table.
 
     Pure geometry, no image direction (any camera roll, any elevation down to straight down):
@@ -112,8 +112,9 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
     makes more than MIN_VIEW_DOT with the view ray to the plane's centroid), and the score
     is the plane's connected region weighted by centrality, a radial weight (so
     invariant to roll): the table fills the image centre, walls and floors the rim.
-    Given all points_cam (N, 3), the score is also multiplied by (1 - b)^2, b the share of
-    them lying BELOW_MIN_M to BELOW_MAX_M behind the plane: the table holds things up, so
+    Given heights (N,), the signed distances of all points to the plane (the camera side
+    positive), the score is also multiplied by (1 - b)^2, b the share of them lying
+    BELOW_MIN_M to BELOW_MAX_M behind the plane: the table holds things up, so
     little of the scene lies just under it. Seen close up, a book or a plate lying in a bin
     fills the image centre more than the table does, with the table and the bin's floor
     5-15 cm under it (b 0.25-0.34 in three of 200 synthetic scenes; correct tables reach
@@ -129,10 +130,9 @@ def score_candidate(plane_cam: np.ndarray, inlier_points: np.ndarray, frame: RGB
     half_diag = 0.5 * np.hypot(k.width, k.height)
     r = np.hypot(u - 0.5 * (k.width - 1), v - 0.5 * (k.height - 1)) / half_diag
     centrality = np.exp(-0.5 * (np.nan_to_num(r, nan=10.0) / CENTRE_SIGMA) ** 2)
-    if points_cam is None or len(points_cam) == 0:
+    if heights is None or len(heights) == 0:
         return float(centrality.sum())
-    height = points_cam @ normal + plane_cam[3]  # the camera side is positive
-    below = float(np.mean((height < -BELOW_MIN_M) & (height > -BELOW_MAX_M)))
+    below = float(np.mean((heights < -BELOW_MIN_M) & (heights > -BELOW_MAX_M)))
     return float(centrality.sum()) * (1.0 - below) ** 2
 
 
@@ -183,12 +183,13 @@ def fit_support_plane(points_cam: np.ndarray, colors: np.ndarray | None, frame: 
         if len(inlier_ids) < 3:
             break
         plane = fit_plane_lstsq(remaining[inlier_ids])
-        on_plane = np.abs(points_cam @ plane[:3] + plane[3]) < cfg.plane_distance_m
+        heights = points_cam @ plane[:3] + plane[3]  # the camera side is positive
+        on_plane = np.abs(heights) < cfg.plane_distance_m
         on_plane = keep_largest_region(on_plane, points_cam, frame) if on_plane.any() else on_plane
         # Share of ALL valid pixels, not of the denoised points: noise that denoising
         # thins to a few points must not pass as a table.
         fraction = on_plane.sum() / max(n_total, int(np.count_nonzero(frame.depth_m > 0)))
-        score = score_candidate(plane, points_cam[on_plane], frame, points_cam) \
+        score = score_candidate(plane, points_cam[on_plane], frame, heights) \
             if on_plane.sum() else 0.0
         seen.append(f"normal {np.round(plane[:3], 2).tolist()} share {fraction:.2f}")
         if fraction >= cfg.min_table_fraction and score > best_score:

@@ -136,7 +136,7 @@ def test_a_large_slab_filling_the_centre_is_not_the_table():
     top, floor = points[np.abs(height - 0.08) < 1e-3], points[np.abs(height) < 1e-3]
     top_plane, floor_plane = fit_plane_lstsq(top), fit_plane_lstsq(floor)
     assert score_candidate(top_plane, top, frame) > score_candidate(floor_plane, floor, frame)
-    assert score_candidate(top_plane, top, frame, points) < \
-        score_candidate(floor_plane, floor, frame, points)
+    assert score_candidate(top_plane, top, frame, points @ top_plane[:3] + top_plane[3]) < \
+        score_candidate(floor_plane, floor, frame, points @ floor_plane[:3] + floor_plane[3])
     table = fit_support_plane(points, colors, frame, CFG)
     assert table.plane_cam[3] == pytest.approx(0.5, abs=3e-3)  # the camera's height

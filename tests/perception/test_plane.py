@@ -140,3 +140,14 @@ def test_a_large_slab_filling_the_centre_is_not_the_table():
         score_candidate(floor_plane, floor, frame, points @ floor_plane[:3] + floor_plane[3])
     table = fit_support_plane(points, colors, frame, CFG)
     assert table.plane_cam[3] == pytest.approx(0.5, abs=3e-3)  # the camera's height
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (2, 2), (5, 1), (23, 31)])
+def test_close_3x3_is_scipys_binary_closing(shape):
+    from scipy import ndimage
+    from real2sim.perception.plane import close_3x3
+    rng = np.random.default_rng(sum(shape))
+    for share in (0.0, 0.3, 0.7, 1.0):
+        mask = rng.random(shape) < share
+        expected = ndimage.binary_closing(mask, np.ones((3, 3), bool))
+        assert np.array_equal(close_3x3(mask), expected)

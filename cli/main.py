@@ -95,7 +95,7 @@ def build(
         None, help="auto (a primitive where it fits, else hulls) | primitive | mesh [default auto]"),
     seed: Optional[int] = typer.Option(None, help="seed of every random choice [default 0]"),
     settle: bool = typer.Option(False, help="write the settled poses instead of the raw ones"),
-    fast: bool = typer.Option(False, help="coarser decomposition, no preview: ~3x faster"),
+    fast: bool = typer.Option(False, help="carving, coarser hulls, no preview: ~2x faster (docs/benchmarks.md)"),
     overwrite: bool = typer.Option(False, help="replace an existing output folder"),
     allow_empty: bool = typer.Option(False, help="write the table-only scene if no object is found"),
     strict: bool = typer.Option(False, help="exit 11 when the scene fails validation"),

@@ -76,6 +76,24 @@ def floor_clearance(points: np.ndarray, normals: np.ndarray, level: float) -> fl
     return max(FLOOR_CLEAR_M, FLOOR_NOISE_SIGMAS * sigma)
 
 
+def floor_extent(points: np.ndarray, normals: np.ndarray) -> tuple[float, float] | None:
+    """(floor level, its clearance) of one container cluster, None without a floor level."""
+    level = floor_level(points, normals)
+    return None if level is None else (level, floor_clearance(points, normals, level))
+
+
+def is_floor_piece(points: np.ndarray, floor: tuple[float, float] | None,
+                   outline: ConvexHull) -> bool:
+    """The points lie flat at a container's floor level (within its clearance, as the floor
+    band of objects_on_floor does), their median xy inside the container's outline."""
+    if floor is None or len(points) < 10:
+        return False
+    level, clear = floor
+    low, high = np.percentile(points[:, 2], [LOW_PERCENTILE, 100 - LOW_PERCENTILE])
+    return bool(low >= level - clear and high <= level + clear
+                and inside_hull(np.median(points[:, :2], axis=0)[None], outline)[0])
+
+
 def is_wide_floor(points: np.ndarray, normals: np.ndarray) -> bool:
     """A floor level whose points span more than CONTAINER_MIN_M: a bin's floor, whatever
     lies on it (the whole cluster need not be flat)."""

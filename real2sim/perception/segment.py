@@ -58,7 +58,8 @@ from real2sim.config import PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
 from real2sim.perception.colour_joins import join_colour_splits, learned_colour_judge
-from real2sim.perception.container_floor import clear_around, is_wide_floor, objects_on_floor
+from real2sim.perception.container_floor import (clear_around, floor_extent, is_floor_piece,
+                                                 is_wide_floor, objects_on_floor)
 from real2sim.perception.crease_judge import load_crease_judge
 from real2sim.perception.denoise import count_voxels
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
@@ -67,7 +68,7 @@ from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
 from real2sim.perception.part_pairs import PartView
 from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
-from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M,
+from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M, _hull_xy,
                                          classify_clusters, excluded_record,
                                          make_static_parts, support_outline)
 from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
@@ -416,9 +417,13 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
     """The objects lying on each container's floor (perception/container_floor.py) taken
     out of its cluster as objects of their own (flag "on_container_floor"); a cluster that
     touches a container wall and holds a wide floor is that floor (reason
-    "container_floor"). Returns the new comps, reasons and flags."""
+    "container_floor"). A cluster lying flat at a container's floor level inside it is a
+    piece of that floor that came apart at a shadow or a colour step (held-out bins 3, 8, 13,
+    48: slabs of 600-1300 pixels, 5-16 mm high on floors 5-8 mm up, became objects).
+    Returns the new comps, reasons and flags."""
     walls = [k for k, r in enumerate(reasons) if r == "container_wall"]
     out = list(zip(comps, reasons, flags))
+    floors, held = [], []  # (level, clearance) of each container's floor; its points
     for k, (members, reason, _) in enumerate(zip(comps, reasons, flags)):
         floor_like = reason is None and touch[k, walls].any() and is_wide_floor(
             pts[members], normals[members])
@@ -432,10 +437,18 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
         found = objects_on_floor(members, pts, normals, edges[own], keep[own], cfg,
                                  lambda p: is_object_sized(p, cfg, cfg.min_isolated_object_points),
                                  reason == "container_wall")
+        floors.append(floor_extent(pts[members], normals[members]))
+        held.append(members)
         rest = clear_around(np.setdiff1d(members, np.concatenate(found)), found, pts, normals) \
             if found else members
         out[k] = (rest, "container_floor" if floor_like else reason, [])
         out += [(part, None, ["on_container_floor"]) for part in found]
+    # the bin's walls and floor may be several clusters: inside any is inside their hull
+    outline = _hull_xy(pts[np.concatenate(held)]) if held else None
+    for k in range(len(comps)):
+        if out[k][1] is None and outline is not None and any(
+                is_floor_piece(pts[out[k][0]], floor, outline) for floor in floors):
+            out[k] = (out[k][0], "container_floor", [])
     return [c for c, _, _ in out], [r for _, r, _ in out], [f for _, _, f in out]
 
 

@@ -177,6 +177,41 @@ def test_a_wall_top_that_does_not_reach_the_floor_is_a_wall_where_it_meets_one()
     assert reasons == [None, None] and flags[0] == ["contact_hidden"]
 
 
+def test_a_bins_rim_segmented_apart_from_its_walls_is_wall_but_a_book_on_it_is_not():
+    # Held-out bin 53: the rims of 14.5 cm walls (30 x 27 cm, 12-14.5 cm up) came apart from
+    # the walls' lower faces and became one hollow object whose contact was hidden.
+    t = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    walls = np.c_[0.15 * np.cos(t), 0.135 * np.sin(t), np.tile([0.0, 0.05, 0.1], 200)]
+    rim = np.c_[0.15 * np.cos(t), 0.135 * np.sin(t), np.tile([0.118, 0.13, 0.145], 200)]
+    book = _slab(-0.12, -0.08, 0.24, 0.16, 0.145, 0.165, n=600)  # lying across the rim
+    for top, expected in ((rim, "container_wall"), (book, None)):
+        points = np.vstack([walls, top])
+        clusters = [np.arange(600), np.arange(600, len(points))]
+        touching = np.array([[False, True], [True, False]])
+        reasons, _ = classify_clusters(clusters, points, touching, [False] * 2, None)
+        assert reasons == ["container_wall", expected]
+
+
+def test_walls_on_a_floor_segmented_apart_are_the_container_and_the_floor_its_floor():
+    # Held-out bin 38: the bin's floor (7 mm up, 33 x 27 cm) came apart from its walls, whose
+    # lowest points (2.1 cm) no longer reached the table; the floor became one object.
+    g = np.arange(-0.16, 0.16, 0.005)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    floor = np.c_[x, y, np.full(len(x), 0.007)]
+    t = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    walls = np.c_[0.17 * np.cos(t), 0.17 * np.sin(t), np.tile([0.021, 0.04, 0.06], 200)]
+    points = np.vstack([floor, walls])
+    clusters = [np.arange(len(floor)), np.arange(len(floor), len(points))]
+    touching = np.array([[False, True], [True, False]])
+    reasons, _ = classify_clusters(clusters, points, touching, [False] * 2, None)
+    assert reasons == ["container_floor", "container_wall"]
+    # a box (no ring) resting on a wide, flat book stays an object stacked on it
+    box = _slab(-0.05, -0.04, 0.1, 0.08, 0.025, 0.08, n=600)
+    points = np.vstack([floor, box])
+    reasons, flags = classify_clusters(clusters, points, touching, [False] * 2, None)
+    assert reasons == [None, None] and flags[1] == ["stacked"]
+
+
 def test_an_object_behind_another_with_its_base_hidden_is_not_stacked_on_it():
     # A tall box seen over a low box in front of it: the low box hides the tall one's base,
     # so its lowest visible points are higher, yet it stands behind, not on top.
@@ -205,6 +240,21 @@ def test_an_object_behind_another_at_the_image_border_is_kept():
     reasons, _ = classify_clusters([np.arange(300), np.arange(300, 600)],
                                    np.vstack([front, behind]), alone, [False, True], None)
     assert reasons == [None, "held_from_border"]
+
+
+def test_a_stain_on_a_bin_floor_is_floor_not_an_object():
+    # A patch of another colour on a bin's floor (a print, a shadow) comes apart from the
+    # floor at its colour step; lying flat at the floor's level it is floor (held-out bins
+    # 3, 8, 13 and 48 made such slabs objects).
+    floor = Box((0.0, 0.0), (0.30, 0.22, 0.006), 0.0, (0.25, 0.25, 0.3))
+    stain = Box((0.07, 0.05), (0.08, 0.05, 0.0062), 0.0, (0.75, 0.7, 0.3))
+    block = Box((-0.05, 0.0), (0.06, 0.06, 0.05), 15.0, (0.9, 0.2, 0.1), base_z=0.006)
+    scene = Scene(shapes=bin_walls(0.15, 0.11, 0.07) + [floor, stain, block], size=(320, 240),
+                  focal_px=280)
+    result, _ = perceive(scene)
+    assert len(result.objects) == 1
+    assert result.objects[0].box.extents.max() < 0.07  # the block alone
+    assert {"container_floor", "container_wall"} <= {e.reason for e in result.excluded}
 
 
 def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():

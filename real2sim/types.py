@@ -146,7 +146,8 @@ class ObjectEstimate:
 class ExcludedCluster:
     """A cluster above the support that did not become an object (perception/support.py).
 
-    reason: "outside_support" | "container_wall" | "container_floor" | "held_from_border".
+    reason: "outside_support" | "container_wall" | "container_floor" | "held_from_border" |
+        "held_above".
     pixel_count: its image pixels.  center_table, extent_table: (3,) centre and size of its
     axis-aligned bounds, table frame, metres.
     """

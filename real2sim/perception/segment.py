@@ -590,7 +590,8 @@ def _assemble(comps, reasons, flags, selected, pts, normals, touch) -> Segmentat
     records in component order; statics from containers and from excluded clusters that an
     object touches."""
     objects = [k for k, r in enumerate(reasons) if r is None]
-    holding = [k for k, r in enumerate(reasons) if r is not None and r != "held_from_border"
+    holding = [k for k, r in enumerate(reasons) if r is not None
+               and r not in ("held_from_border", "held_above")
                and (r.startswith("container") or touch[k, objects].any())]
     order = sorted(objects, key=lambda k: int(selected[comps[k]][0]))
     return Segmentation(

@@ -25,6 +25,10 @@ A cluster (perception/segment.py) is classified in this order (first rule that a
     it (segment.reaches_in_from_border: a gripper or an arm entering the image), and not
     beside a standing object that could hide its base (it would have rested on that object
     were it over it);
+  * "held_above": not grounded nor stacked, nor beside a standing object, and its lowest
+    visible point more than HOVER_M above the support (a gripper held level over the
+    table, a lamp; an object that tall seen straight down would be lost: a choice for the
+    scenes robots see);
   * otherwise an object whose contact is hidden (e.g. a tall box seen straight down), flag
     "contact_hidden".
 Then what lies on a container's floor is segmented with the floor as its support and taken
@@ -48,6 +52,10 @@ EXTENT_MARGIN_M = 0.03  # a cluster may overhang the support outline this much
 CONTACT_M = 0.02  # lowest points this close to the support: the cluster stands on it
 LOW_PERCENTILE = 2.0  # percentile of heights taken as the cluster's lowest point
 STACK_GAP_M = 0.015  # 3D gap across which two clusters touch
+# Nothing holds it from below and its lowest visible point is this high above the support: a
+# gripper's fingers held level over the table (dev edge scenes 19, 29, 94: 0.39-0.47 m up),
+# a lamp, a shelf. The tallest objects found with their contact hidden stood 0.16 m.
+HOVER_M = 0.3
 # a cluster rests on another only when this share of it lies over the other's xy hull (an
 # object behind a box, its base hidden by the box, stands on the table: heldout clutter 96)
 STACK_OVER_SHARE = 0.3
@@ -273,6 +281,8 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
         if reasons[k] is None and not standing[k]:
             if at_border[k] and not behind[k]:
                 reasons[k] = "held_from_border"
+            elif low[k] > HOVER_M and not behind[k]:
+                reasons[k] = "held_above"
             else:
                 flags[k].append("contact_hidden")
     return reasons, flags

@@ -257,6 +257,26 @@ def test_a_stain_on_a_bin_floor_is_floor_not_an_object():
     assert {"container_floor", "container_wall"} <= {e.reason for e in result.excluded}
 
 
+def test_a_gripper_held_level_over_the_table_is_excluded_but_a_box_behind_another_is_not():
+    # Dev edge scenes 19, 29 and 94: a gripper's fingers held level 0.4-0.47 m over the
+    # table, not rising towards the border, became objects whose contact was hidden.
+    fingers = _slab(-0.05, 0.0, 0.1, 0.03, 0.40, 0.43)
+    front = _slab(-0.05, -0.06, 0.1, 0.04, 0.0, 0.32, seed=1)  # a tall box in front
+    behind = _slab(-0.05, 0.0, 0.1, 0.05, 0.31, 0.35, seed=2)  # its base hidden by the box
+    apart = np.zeros((2, 2), bool)
+    reasons, _ = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                   np.vstack([front, fingers]), apart, [False] * 2, None)
+    assert reasons == [None, "held_above"]
+    touching = ~np.eye(2, dtype=bool)
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, behind]), touching, [False] * 2, None)
+    assert reasons == [None, None] and flags[1] == ["contact_hidden"]
+    lower = _slab(-0.05, 0.0, 0.1, 0.03, 0.15, 0.17)  # 15 cm up: a tall object seen from above
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, lower]), apart, [False] * 2, None)
+    assert reasons == [None, None] and flags[1] == ["contact_hidden"]
+
+
 def test_a_flat_object_on_a_bin_floor_is_found_with_the_floor_as_its_support():
     # A dark grey phone lying on a bin's grey floor joins the floor and walls (neither its
     # RGB step nor its chroma cuts a short grid edge), and that cluster is background:

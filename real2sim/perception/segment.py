@@ -68,7 +68,7 @@ from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
 from real2sim.perception.part_pairs import PartView
 from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
-from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M, _hull_xy,
+from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M, hull_xy,
                                          classify_clusters, excluded_record,
                                          make_static_parts, support_outline)
 from real2sim.types import ExcludedCluster, RGBDFrame, StaticPart, TablePlane
@@ -444,7 +444,7 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
         out[k] = (rest, "container_floor" if floor_like else reason, [])
         out += [(part, None, ["on_container_floor"]) for part in found]
     # the bin's walls and floor may be several clusters: inside any is inside their hull
-    outline = _hull_xy(pts[np.concatenate(held)]) if held else None
+    outline = hull_xy(pts[np.concatenate(held)]) if held else None
     for k in range(len(comps)):
         if out[k][1] is None and outline is not None and any(
                 is_floor_piece(pts[out[k][0]], floor, outline) for floor in floors):

@@ -252,7 +252,7 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
 
     def hull_of(k: int) -> ConvexHull | None:  # each cluster's xy hull, built once
         if k not in hulls:
-            hulls[k] = _hull_xy(points[clusters[k]])
+            hulls[k] = hull_xy(points[clusters[k]])
         return hulls[k]
 
     for k, c in enumerate(clusters):
@@ -288,7 +288,7 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
     return reasons, flags
 
 
-def _hull_xy(points_table: np.ndarray) -> ConvexHull | None:
+def hull_xy(points_table: np.ndarray) -> ConvexHull | None:
     try:
         return ConvexHull(points_table[:, :2])
     except QhullError:

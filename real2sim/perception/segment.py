@@ -62,6 +62,7 @@ from real2sim.perception.container_floor import (clear_around, floor_extent, is_
                                                  is_wide_floor, objects_on_floor)
 from real2sim.perception.crease_judge import load_crease_judge
 from real2sim.perception.denoise import count_voxels
+from real2sim.perception.holes import bridge_depth_holes
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
                                          hand_band_to_stacked, merge_grounded_parts)
@@ -352,7 +353,7 @@ class Segmentation:
 
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
-                     edge_keep=None, crease_judge=None, colour_judge=None
+                     edge_keep=None, crease_judge=None, colour_judge=None, no_depth=None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
     points above the table.
@@ -363,7 +364,9 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     crease_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the crease joins allowed
     (perception/crease_judge.py); None: the one cfg.crease_join names.
     colour_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the colour-split joins
-    allowed (perception/colour_joins.py); None: the one cfg.colour_join names."""
+    allowed (perception/colour_joins.py); None: the one cfg.colour_join names.
+    no_depth: optional (H * W,) bool of the pixels without depth, across which pieces of
+    one surface are joined (perception/holes.py)."""
     edges = build_grid_edges(pixels, shape)
     normals = estimate_normals(pts, camera_table)
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
@@ -392,6 +395,8 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
         PartView(labelled, pts, cols, normals, kept, pixels), pairs))
     labels = merge_grounded_parts(parts, pts, kept, judge)
     labels = merge_repeated_colours(labels, cols, normals, edges, colour_only)
+    if no_depth is not None:
+        labels = bridge_depth_holes(labels, pts, cols, pixels, no_depth, shape)
     labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
     if cfg.colour_join not in ("off", "learned"):
         raise ConfigError(f"perception.colour_join = {cfg.colour_join!r}; valid: off, learned")
@@ -480,7 +485,8 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     pts, cols, pixels = points_table[selected], colors[selected], pixel_indices[selected]
     labels, normals, edges, keep = component_labels(pts, cols, pixels,
                                                     table.table_from_cam[:3, 3], shape, cfg,
-                                                    edge_keep, crease_judge, colour_judge)
+                                                    edge_keep, crease_judge, colour_judge,
+                                                    ~(frame.depth_m.reshape(-1) > 0))
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

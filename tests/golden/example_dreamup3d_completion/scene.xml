@@ -71,11 +71,11 @@
       <geom name="object_02_collision_01" class="collision" pos="-2.84495e-16 -9.54098e-18 -1.11022e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_base" class="collision" pos="-4.11997e-18 6.17995e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0503162 0.0933698 0.0257126" quat="0.99991 0 0 0.0134184">
-      <inertial pos="0.00100712 0.00438832 -0.000983748" mass="0.0333644" diaginertia="8.49231e-06 8.49231e-06 8.36631e-06"/>
+    <body name="object_03" pos="0.0514181 0.0934242 0.0255423" quat="0.999851 0 0 0.017279">
+      <inertial pos="7.931e-05 0.00440467 -0.00102349" mass="0.0333125" diaginertia="8.49058e-06 8.49058e-06 8.307e-06"/>
       <joint name="object_03_free" type="free"/>
-      <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0249653 0.0003961" pos="0.00100712 0.00438832 -0.000983748" quat="0.998235 0 0 0.0593889" type="capsule"/>
+      <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1585 0.1581 1" mesh="object_03_visual"/>
+      <geom name="object_03_collision" class="collision" size="0.0248642 0.0005756" pos="7.93095e-05 0.00440467 -0.00102349" quat="0.99988 0 0 0.0154816" type="capsule"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">

@@ -74,12 +74,12 @@
       <geom name="object_02_collision_02" class="collision" pos="-2.35922e-16 -1.17094e-17 -1.07553e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_02"/>
       <geom name="object_02_base" class="collision" pos="5.42101e-18 -4.66207e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0515045 0.0937507 0.0291081" quat="0.994526 0 0 0.104494">
-      <inertial pos="0.000777528 0.00394368 -0.00225069" mass="0.0394517" diaginertia="1.1172e-05 1.1172e-05 1.1172e-05"/>
+    <body name="object_03" pos="0.0515045 0.0937507 0.029108" quat="0.994526 0 0 0.104494">
+      <inertial pos="0.000822508 0.0041041 -0.00229395" mass="0.0392594" diaginertia="1.10814e-05 1.10814e-05 1.10814e-05"/>
       <joint name="object_03_free" type="free"/>
-      <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1586 0.1582 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0266074" pos="0.000777528 0.00394368 -0.00225068" quat="0.995275 0 0 -0.0970976"/>
-      <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
+      <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1585 0.1581 1" mesh="object_03_visual"/>
+      <geom name="object_03_collision" class="collision" size="0.0265641" pos="0.000822508 0.0041041 -0.00229395" quat="0.999854 0 0 0.0170586"/>
+      <geom name="object_03_base" class="collision" pos="6.72205e-18 -2.6563e-18 2.46331e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
     <body name="object_04" pos="0.129681 -0.0736072 0.047063" quat="0.998954 0 0 -0.0457311">
       <inertial pos="0.00155447 0.00450476 -0.00446046" quat="0.710435 -0.00650451 -0.101565 0.696365" mass="0.238122" diaginertia="0.000251858 0.000229664 0.000213235"/>

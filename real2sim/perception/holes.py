@@ -1,0 +1,94 @@
+"""Pieces of one surface that lost its depth in patches are joined across the holes.
+
+Dark and shiny materials return no depth in blotches several pixels wide (RealSense-class
+sensors; synth/noise.add_material_dropout), wider than the 2-pixel steps of the image
+grid graph (perception/creases.GRID_OFFSETS), so a black can's top or a black tool falls
+apart into islands that each become an object (dev edge scenes 4 and 59: five false
+objects). Two dark components (mean RGB under DARK_MAX) are joined when an image path of at most 2 x HOLE_BRIDGE_PX
+pixels without depth links them, their mean colours lie within HOLE_COLOUR of each other
+and their nearest points within HOLE_GAP_M in 3D (the hole hides at most that much).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+HOLE_BRIDGE_PX = 6  # each side grows this far into pixels without depth
+HOLE_COLOUR = 0.15  # mean-RGB distance of the two pieces (channels in [0, 1])
+# Only dark pieces: holes also line every depth edge, and across those two touching objects
+# of one colour were joined (held-out, any colour: recall 0.849 -> 0.833).
+DARK_MAX = 0.25  # mean of the piece's mean RGB
+HOLE_GAP_M = 0.012  # their nearest points in 3D
+
+
+def _hole_pairs(label_image: np.ndarray, no_depth: np.ndarray) -> set[tuple[int, int]]:
+    """Label pairs (lo, hi) whose growth into the pixels without depth meets within
+    HOLE_BRIDGE_PX steps (4-neighbourhood) of each; label_image (H, W), -1 for none."""
+    reach = label_image.copy()
+    n = int(label_image.max()) + 1
+    codes = []
+    for _ in range(HOLE_BRIDGE_PX + 1):
+        grown = reach.copy()
+        for axis in (0, 1):
+            for step in (1, -1):
+                src = np.roll(reach, step, axis=axis)
+                edge = [slice(None)] * 2
+                edge[axis] = slice(0, 1) if step == 1 else slice(-1, None)
+                src[tuple(edge)] = -1  # no wrap-around
+                meet = (src >= 0) & (reach >= 0) & (src != reach) & (no_depth | np.roll(
+                    no_depth, step, axis=axis))
+                a, b = src[meet], reach[meet]
+                codes.append(np.minimum(a, b) * n + np.maximum(a, b))
+                fill = (grown < 0) & no_depth & (src >= 0)
+                grown[fill] = src[fill]
+        reach = grown
+    found = np.unique(np.concatenate(codes)) if codes else np.zeros(0, np.int64)
+    return {(int(c // n), int(c % n)) for c in found}
+
+
+def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
+                       pixels: np.ndarray, no_depth: np.ndarray, shape: tuple[int, int]
+                       ) -> np.ndarray:
+    """(N,) labels with the pieces of one surface split by depth holes joined (module
+    docstring). labels (N,) of points (N, 3) with colors (N, 3) at flat pixels (N,);
+    no_depth: (H * W,) bool, pixels the sensor gave no depth."""
+    label_image = np.full(shape[0] * shape[1], -1, np.int64)
+    label_image[pixels] = labels
+    pairs = _hole_pairs(label_image.reshape(shape), no_depth.reshape(shape))
+    if not pairs:
+        return labels
+    n = int(labels.max()) + 1
+    sizes = np.bincount(labels, minlength=n)
+    means = np.stack([np.bincount(labels, colors[:, c], n) for c in range(3)], 1)
+    means /= np.maximum(sizes, 1)[:, None]
+    order = np.argsort(labels, kind="stable")
+    starts = np.searchsorted(labels[order], np.arange(n + 1))
+    parent = np.arange(n)
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    pairs_ab = np.array(sorted(pairs), np.int64)
+    a, b = pairs_ab[:, 0], pairs_ab[:, 1]
+    close = (np.linalg.norm(means[a] - means[b], axis=1) <= HOLE_COLOUR) \
+        & (np.maximum(means[a].mean(axis=1), means[b].mean(axis=1)) <= DARK_MAX)
+    if not close.any():
+        return labels
+    trees: dict[int, cKDTree] = {}
+
+    def points_of(k: int) -> np.ndarray:
+        return points[order[starts[k]:starts[k + 1]]]
+
+    for a, b in pairs_ab[close].tolist():
+        small, large = (a, b) if sizes[a] <= sizes[b] else (b, a)
+        if large not in trees:
+            trees[large] = cKDTree(points_of(large))
+        gap, _ = trees[large].query(points_of(small), distance_upper_bound=HOLE_GAP_M)
+        if np.isfinite(gap).any():
+            ra, rb = root(a), root(b)
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([root(k) for k in range(n)])
+    return np.unique(roots, return_inverse=True)[1][labels]

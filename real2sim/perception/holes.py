@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from real2sim.perception.creases import graph_components
+
 HOLE_BRIDGE_PX = 6  # each side grows this far into pixels without depth
 HOLE_COLOUR = 0.15  # mean-RGB distance of the two pieces (channels in [0, 1])
 # Only dark pieces: holes also line every depth edge, and across those two touching objects
@@ -63,13 +65,6 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     means /= np.maximum(sizes, 1)[:, None]
     order = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[order], np.arange(n + 1))
-    parent = np.arange(n)
-
-    def root(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
 
     pairs_ab = np.array(sorted(pairs), np.int64)
     a, b = pairs_ab[:, 0], pairs_ab[:, 1]
@@ -82,13 +77,14 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     def points_of(k: int) -> np.ndarray:
         return points[order[starts[k]:starts[k + 1]]]
 
+    joined = []
     for a, b in pairs_ab[close].tolist():
         small, large = (a, b) if sizes[a] <= sizes[b] else (b, a)
         if large not in trees:
             trees[large] = cKDTree(points_of(large))
         gap, _ = trees[large].query(points_of(small), distance_upper_bound=HOLE_GAP_M)
         if np.isfinite(gap).any():
-            ra, rb = root(a), root(b)
-            parent[max(ra, rb)] = min(ra, rb)
-    roots = np.array([root(k) for k in range(n)])
-    return np.unique(roots, return_inverse=True)[1][labels]
+            joined.append((a, b))
+    if not joined:
+        return labels
+    return graph_components(np.array(joined, np.int64), n)[labels]

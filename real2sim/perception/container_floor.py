@@ -82,11 +82,12 @@ def floor_extent(points: np.ndarray, normals: np.ndarray) -> tuple[float, float]
     return None if level is None else (level, floor_clearance(points, normals, level))
 
 
-def is_floor_piece(points: np.ndarray, floor: tuple[float, float] | None,
-                   outline: ConvexHull) -> bool:
-    """The points lie flat at a container's floor level (within its clearance, as the floor
-    band of objects_on_floor does), their median xy inside the container's outline."""
-    if floor is None or len(points) < 10:
+def is_floor_piece(points: np.ndarray, floor: tuple[float, float], outline: ConvexHull
+                   ) -> bool:
+    """The points lie flat at a container's floor level (floor_extent's (level, clearance),
+    as the floor band of objects_on_floor does), their median xy inside the container's
+    outline."""
+    if len(points) < 10:
         return False
     level, clear = floor
     low, high = np.percentile(points[:, 2], [LOW_PERCENTILE, 100 - LOW_PERCENTILE])

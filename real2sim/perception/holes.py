@@ -4,9 +4,10 @@ Dark and shiny materials return no depth in blotches several pixels wide (RealSe
 sensors; synth/noise.add_material_dropout), wider than the 2-pixel steps of the image
 grid graph (perception/creases.GRID_OFFSETS), so a black can's top or a black tool falls
 apart into islands that each become an object (dev edge scenes 4 and 59: five false
-objects). Two dark components (mean RGB under DARK_MAX) are joined when an image path of at most 2 x HOLE_BRIDGE_PX
-pixels without depth links them, their mean colours lie within HOLE_COLOUR of each other
-and their nearest points within HOLE_GAP_M in 3D (the hole hides at most that much).
+objects). Two dark components (mean RGB under DARK_MAX) are joined when an image path of
+at most 2 x HOLE_BRIDGE_PX pixels without depth links them, their mean colours lie within
+HOLE_COLOUR of each other and their nearest points within HOLE_GAP_M in 3D (the hole hides
+at most that much).
 """
 from __future__ import annotations
 
@@ -23,29 +24,35 @@ DARK_MAX = 0.25  # mean of the piece's mean RGB
 HOLE_GAP_M = 0.012  # their nearest points in 3D
 
 
-def _hole_pairs(label_image: np.ndarray, no_depth: np.ndarray) -> set[tuple[int, int]]:
-    """Label pairs (lo, hi) whose growth into the pixels without depth meets within
-    HOLE_BRIDGE_PX steps (4-neighbourhood) of each; label_image (H, W), -1 for none."""
-    reach = label_image.copy()
+def _shifted(image: np.ndarray, step: int, axis: int, fill) -> np.ndarray:
+    """image moved one pixel by step along axis, the entering border set to fill."""
+    out = np.roll(image, step, axis=axis)
+    border = [slice(None)] * 2
+    border[axis] = slice(0, 1) if step == 1 else slice(-1, None)
+    out[tuple(border)] = fill
+    return out
+
+
+def _hole_pairs(label_image: np.ndarray, no_depth: np.ndarray) -> np.ndarray:
+    """(P, 2) label pairs (lo < hi, sorted) whose growth into the pixels without depth meets
+    within HOLE_BRIDGE_PX steps (4-neighbourhood) of each; label_image (H, W), -1 for none."""
+    moves = [(step, axis) for axis in (0, 1) for step in (1, -1)]
+    # a meeting counts where either pixel has no depth (else it is an ordinary grid edge)
+    through_hole = [no_depth | _shifted(no_depth, step, axis, False) for step, axis in moves]
     n = int(label_image.max()) + 1
-    codes = []
+    reach, codes = label_image.copy(), []
     for _ in range(HOLE_BRIDGE_PX + 1):
         grown = reach.copy()
-        for axis in (0, 1):
-            for step in (1, -1):
-                src = np.roll(reach, step, axis=axis)
-                edge = [slice(None)] * 2
-                edge[axis] = slice(0, 1) if step == 1 else slice(-1, None)
-                src[tuple(edge)] = -1  # no wrap-around
-                meet = (src >= 0) & (reach >= 0) & (src != reach) & (no_depth | np.roll(
-                    no_depth, step, axis=axis))
-                a, b = src[meet], reach[meet]
-                codes.append(np.minimum(a, b) * n + np.maximum(a, b))
-                fill = (grown < 0) & no_depth & (src >= 0)
-                grown[fill] = src[fill]
+        for (step, axis), hole in zip(moves, through_hole):
+            src = _shifted(reach, step, axis, -1)
+            meet = (src >= 0) & (reach >= 0) & (src != reach) & hole
+            a, b = src[meet], reach[meet]
+            codes.append(np.minimum(a, b) * n + np.maximum(a, b))
+            fill = (grown < 0) & no_depth & (src >= 0)
+            grown[fill] = src[fill]
         reach = grown
-    found = np.unique(np.concatenate(codes)) if codes else np.zeros(0, np.int64)
-    return {(int(c // n), int(c % n)) for c in found}
+    found = np.unique(np.concatenate(codes))
+    return np.stack([found // n, found % n], axis=1)
 
 
 def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,
@@ -56,8 +63,8 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     no_depth: (H * W,) bool, pixels the sensor gave no depth."""
     label_image = np.full(shape[0] * shape[1], -1, np.int64)
     label_image[pixels] = labels
-    pairs = _hole_pairs(label_image.reshape(shape), no_depth.reshape(shape))
-    if not pairs:
+    pairs_ab = _hole_pairs(label_image.reshape(shape), no_depth.reshape(shape))
+    if not len(pairs_ab):
         return labels
     n = int(labels.max()) + 1
     sizes = np.bincount(labels, minlength=n)
@@ -65,8 +72,6 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     means /= np.maximum(sizes, 1)[:, None]
     order = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[order], np.arange(n + 1))
-
-    pairs_ab = np.array(sorted(pairs), np.int64)
     a, b = pairs_ab[:, 0], pairs_ab[:, 1]
     close = (np.linalg.norm(means[a] - means[b], axis=1) <= HOLE_COLOUR) \
         & (np.maximum(means[a].mean(axis=1), means[b].mean(axis=1)) <= DARK_MAX)

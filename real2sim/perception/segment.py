@@ -442,17 +442,19 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
         found = objects_on_floor(members, pts, normals, edges[own], keep[own], cfg,
                                  lambda p: is_object_sized(p, cfg, cfg.min_isolated_object_points),
                                  reason == "container_wall")
-        floors.append(floor_extent(pts[members], normals[members]))
+        floor = floor_extent(pts[members], normals[members])
+        if floor is not None:
+            floors.append(floor)
         held.append(members)
         rest = clear_around(np.setdiff1d(members, np.concatenate(found)), found, pts, normals) \
             if found else members
         out[k] = (rest, "container_floor" if floor_like else reason, [])
         out += [(part, None, ["on_container_floor"]) for part in found]
     # the bin's walls and floor may be several clusters: inside any is inside their hull
-    outline = hull_xy(pts[np.concatenate(held)]) if held else None
-    for k in range(len(comps)):
-        if out[k][1] is None and outline is not None and any(
-                is_floor_piece(pts[out[k][0]], floor, outline) for floor in floors):
+    outline = hull_xy(pts[np.concatenate(held)]) if floors else None
+    for k in range(len(comps) if outline is not None else 0):
+        if out[k][1] is None and any(is_floor_piece(pts[out[k][0]], floor, outline)
+                                     for floor in floors):
             out[k] = (out[k][0], "container_floor", [])
     return [c for c, _, _ in out], [r for _, r, _ in out], [f for _, _, f in out]
 

@@ -239,13 +239,13 @@ def classify_clusters(clusters: list[np.ndarray], points: np.ndarray, touching: 
             walls.append(k)
     # A bin whose floor segmented apart from its walls: the walls stand on the floor's level,
     # so a ring or wall piece resting on a wide, flat, grounded cluster is a container wall.
-    floors = [j for j, c in enumerate(clusters) if reasons[j] is None and low[j] <= CONTACT_M
-              and is_container_floor(points[c])]
+    floor_levels = {j: float(np.median(points[c, 2])) for j, c in enumerate(clusters)
+                    if reasons[j] is None and low[j] <= CONTACT_M
+                    and is_container_floor(points[c])}
     for k, c in enumerate(clusters):
         if reasons[k] is None and low[k] > CONTACT_M:
-            on = [j for j in floors if touching[k, j]]
-            if on and container_kind(points[c], low[k] - max(
-                    float(np.median(points[clusters[j], 2])) for j in on)) is not None:
+            on = [level for j, level in floor_levels.items() if touching[k, j]]
+            if on and container_kind(points[c], low[k] - max(on)) is not None:
                 reasons[k] = "container_wall"
                 walls.append(k)
     hulls: dict[int, ConvexHull | None] = {}

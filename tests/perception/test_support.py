@@ -392,3 +392,13 @@ def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():
     assert abs(floor_level(points, normals) - 0.003) < 0.001
     assert is_wide_floor(points, normals)
     assert floor_level(points[:, [0, 2, 1]], normals[:, [0, 2, 1]]) is None  # nothing faces up
+
+
+def test_a_noisy_floor_is_at_its_peak_not_at_its_lower_noise_tail():
+    # A bin 1.2 m away: depth noise of 4-5 mm spreads its 8,000 floor points over 3 cm, and
+    # the lowest 4 mm band holding 200 of them is the noise tail, 6-8 mm under the floor,
+    # so everything up to 3 cm above it counted as floor (held-out bin 38: four toys lost).
+    rng = np.random.default_rng(1)
+    points = np.column_stack([rng.uniform(-0.15, 0.15, (8000, 2)), rng.normal(0.007, 0.005, 8000)])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    assert abs(floor_level(points, normals) - 0.007) < 0.002

@@ -6,6 +6,7 @@ import numpy as np
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.geometric import perceive_geometric
+from real2sim.perception.holes import bridge_depth_holes
 
 BLACK = (0.05, 0.05, 0.06)
 
@@ -53,3 +54,29 @@ def test_two_black_boxes_a_hand_apart_stay_two_objects():
     result = perceive_geometric(dataclasses.replace(frame, depth_m=depth), PerceptionConfig(),
                                 complete=False)
     assert len(result.objects) == 2
+
+
+
+def _two_pieces_across_a_hole(gap_m: float):
+    """Labels 0 and 1 of two dark 10 x 10 px patches side by side in a 12 x 26 image, 4 px
+    without depth between them, their facing edges gap_m apart in 3D."""
+    shape = (12, 26)
+    no_depth = np.zeros(shape, bool)
+    no_depth[1:11, 11:15] = True
+    rows, cols = np.mgrid[1:11, 1:11]
+    left = rows * shape[1] + cols
+    right = left + 14
+    pixels = np.concatenate([left.ravel(), right.ravel()])
+    x = np.concatenate([cols.ravel() * 0.001, 0.009 + gap_m + (cols.ravel() - 1) * 0.001])
+    points = np.column_stack([x, np.concatenate([rows.ravel(), rows.ravel()]) * 0.001,
+                              np.full(len(x), 0.03)])
+    labels = np.repeat([0, 1], 100)
+    colors = np.full((200, 3), 0.05)
+    return labels, points, colors, pixels, no_depth.ravel(), shape
+
+
+def test_pieces_that_nearly_touch_were_split_by_the_edge_test_not_by_the_hole():
+    # 6 mm apart: the hole hid the surface between them; 1 mm apart: the edge test itself
+    # (a crease, a depth step between touching objects) kept them apart
+    assert len(np.unique(bridge_depth_holes(*_two_pieces_across_a_hole(0.006)))) == 1
+    assert len(np.unique(bridge_depth_holes(*_two_pieces_across_a_hole(0.001)))) == 2

@@ -6,7 +6,8 @@ import pytest
 
 from perception_scenes import Box, Scene, render_scene
 from real2sim.config import PerceptionConfig
-from real2sim.perception.container_floor import floor_level, is_wide_floor, objects_on_floor
+from real2sim.perception.container_floor import (floor_clearance, floor_level, is_wide_floor,
+                                                 objects_on_floor)
 from real2sim.perception.denoise import count_voxels
 from real2sim.perception.segment import is_object_sized
 from real2sim.perception.geometric import perceive_geometric
@@ -402,3 +403,17 @@ def test_a_noisy_floor_is_at_its_peak_not_at_its_lower_noise_tail():
     points = np.column_stack([rng.uniform(-0.15, 0.15, (8000, 2)), rng.normal(0.007, 0.005, 8000)])
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
     assert abs(floor_level(points, normals) - 0.007) < 0.002
+
+
+def test_a_book_on_the_floor_does_not_widen_the_floor_noise():
+    # 2 mm floor noise and a book whose top is 7 mm up: the clearance stays about 4 floor
+    # sigmas (8 mm); a sigma measured on both sides of the level counted the book's top as
+    # noise (11 mm, held-out bin 53, where the book was lost in the floor)
+    rng = np.random.default_rng(2)
+    floor = np.column_stack([rng.uniform(-0.15, 0.15, (6000, 2)), rng.normal(0.0, 0.002, 6000)])
+    book = np.column_stack([rng.uniform(-0.05, 0.05, (3000, 2)), rng.normal(0.007, 0.002, 3000)])
+    points = np.vstack([floor, book])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    level = floor_level(points, normals)
+    assert abs(level) < 0.0015
+    assert floor_clearance(points, normals, level) < 0.0095

@@ -353,6 +353,24 @@ def test_a_box_against_a_bin_wall_is_peeled_off_the_wall():
     assert box[:, 2].min() < 0.015  # it takes back its sides: it rests on the floor
 
 
+def test_a_box_on_a_noisy_floor_rests_on_it_though_its_sides_are_hidden():
+    # A far bin's floor, come apart from its walls: 3 mm of depth noise make a clearance of
+    # about 11 mm, and a box seen straight down shows only its top, its lowest points 28 mm
+    # over the floor level, more than CONTACT_M, but within it of the clearance, where the
+    # part above the floor begins (held-out bin 8).
+    cell = 0.002
+    height = np.full((110, 150), 0.008)
+    height[40:75, 60:95] = 0.042  # a 7 x 7 cm box top, 3.4 cm over the floor
+    pts, normals, edges = _height_map_cloud(height, cell)
+    rng = np.random.default_rng(3)
+    pts[:, 2] += rng.normal(0.0, 0.003, len(pts))
+    keep = np.abs(pts[edges[:, 0], 2] - pts[edges[:, 1], 2]) < 0.012
+    found = objects_on_floor(np.arange(len(pts)), pts, normals, edges, keep, CFG,
+                             lambda p: len(p) >= 300, with_walls=False)
+    assert len(found) == 1
+    assert pts[found[0], 2].max() > 0.03
+
+
 def test_a_small_part_over_floor_seen_below_it_is_no_floor_object():
     # A small part (below the ordinary size bar) takes back the floor points right below it
     # as its sides; when the floor is seen under it (raised at one end, seen obliquely)

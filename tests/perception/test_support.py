@@ -400,14 +400,19 @@ def test_a_small_part_over_floor_seen_below_it_is_no_floor_object():
     assert objects(below) == []  # the floor seen under it
 
 
+def _flat_patches(seed: int, *patches: tuple[float, int, float, float]):
+    """Points (N, 3) and up normals of square patches (half width m, points, mean height m,
+    height noise m) centred on the origin, heights drawn with the seeded generator."""
+    rng = np.random.default_rng(seed)
+    points = np.vstack([np.column_stack([rng.uniform(-half, half, (n, 2)), rng.normal(z, sd, n)])
+                        for half, n, z, sd in patches])
+    return points, np.tile([0.0, 0.0, 1.0], (len(points), 1))
+
+
 def test_the_floor_level_is_the_lowest_up_facing_band_not_the_widest():
     # A book lying in a bin shows more up-facing points than the floor around it: the floor
     # is still the lowest band, so the book stands on it instead of being taken for it.
-    rng = np.random.default_rng(0)
-    floor = np.column_stack([rng.uniform(-0.15, 0.15, (400, 2)), rng.normal(0.003, 0.0005, 400)])
-    book = np.column_stack([rng.uniform(-0.08, 0.08, (1500, 2)), rng.normal(0.015, 0.0005, 1500)])
-    points = np.vstack([floor, book])
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    points, normals = _flat_patches(0, (0.15, 400, 0.003, 0.0005), (0.08, 1500, 0.015, 0.0005))
     assert abs(floor_level(points, normals) - 0.003) < 0.001
     assert is_wide_floor(points, normals)
     assert floor_level(points[:, [0, 2, 1]], normals[:, [0, 2, 1]]) is None  # nothing faces up
@@ -417,9 +422,7 @@ def test_a_noisy_floor_is_at_its_peak_not_at_its_lower_noise_tail():
     # A bin 1.2 m away: depth noise of 4-5 mm spreads its 8,000 floor points over 3 cm, and
     # the lowest 4 mm band holding 200 of them is the noise tail, 6-8 mm under the floor,
     # so everything up to 3 cm above it counted as floor (held-out bin 38: four toys lost).
-    rng = np.random.default_rng(1)
-    points = np.column_stack([rng.uniform(-0.15, 0.15, (8000, 2)), rng.normal(0.007, 0.005, 8000)])
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    points, normals = _flat_patches(1, (0.15, 8000, 0.007, 0.005))
     assert abs(floor_level(points, normals) - 0.007) < 0.002
 
 
@@ -427,11 +430,7 @@ def test_a_book_on_the_floor_does_not_widen_the_floor_noise():
     # 2 mm floor noise and a book whose top is 7 mm up: the clearance stays about 4 floor
     # sigmas (8 mm); a sigma measured on both sides of the level counted the book's top as
     # noise (11 mm, held-out bin 53, where the book was lost in the floor)
-    rng = np.random.default_rng(2)
-    floor = np.column_stack([rng.uniform(-0.15, 0.15, (6000, 2)), rng.normal(0.0, 0.002, 6000)])
-    book = np.column_stack([rng.uniform(-0.05, 0.05, (3000, 2)), rng.normal(0.007, 0.002, 3000)])
-    points = np.vstack([floor, book])
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    points, normals = _flat_patches(2, (0.15, 6000, 0.0, 0.002), (0.05, 3000, 0.007, 0.002))
     level = floor_level(points, normals)
     assert abs(level) < 0.0015
     assert floor_clearance(points, normals, level) < 0.0095

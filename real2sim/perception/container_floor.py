@@ -116,17 +116,20 @@ def is_wide_floor(points: np.ndarray, normals: np.ndarray) -> bool:
 
 def objects_on_floor(members: np.ndarray, pts: np.ndarray, normals: np.ndarray,
                      edges: np.ndarray, keep: np.ndarray, cfg: PerceptionConfig,
-                     is_object_sized, with_walls: bool) -> list[np.ndarray]:
+                     is_object_sized, with_walls: bool,
+                     extent: tuple[float, float] | None = None) -> list[np.ndarray]:
     """Index arrays (into pts) of the objects lying on one container cluster's floor.
 
     members: the cluster's indices into pts (N, 3, table frame); edges (E, 2) the grid
     edges of pts and keep (E,) their edge test; is_object_sized: callable(points) -> bool;
     with_walls: the cluster holds the container's walls (a floor-only cluster's outline is
-    the floor's, and what lies near it is no wall)."""
-    floor = floor_level(pts[members], normals[members])
-    if floor is None:
+    the floor's, and what lies near it is no wall); extent: the cluster's floor_extent when
+    the caller has it (None: computed here)."""
+    if extent is None:
+        extent = floor_extent(pts[members], normals[members])
+    if extent is None:
         return []
-    clear = floor_clearance(pts[members], normals[members], floor)
+    floor, clear = extent
     try:
         hull = ConvexHull(pts[members, :2])
     except QhullError:

@@ -439,10 +439,11 @@ def take_floor_objects(comps: list[np.ndarray], reasons: list, flags: list[list[
         own = inside[edges[:, 0]] & inside[edges[:, 1]]
         # the lower bar of a lone component: a part standing on the floor clear of the
         # walls is no fragment (training bins: recall 0.63 -> 0.68, no false piece more)
-        found = objects_on_floor(members, pts, normals, edges[own], keep[own], cfg,
-                                 lambda p: is_object_sized(p, cfg, cfg.min_isolated_object_points),
-                                 reason == "container_wall")
-        floor = floor_extent(pts[members], normals[members])
+        floor = floor_extent(pts[members], normals[members])  # once, for both uses
+        found = [] if floor is None else objects_on_floor(
+            members, pts, normals, edges[own], keep[own], cfg,
+            lambda p: is_object_sized(p, cfg, cfg.min_isolated_object_points),
+            reason == "container_wall", floor)
         if floor is not None:
             floors.append(floor)
         held.append(members)

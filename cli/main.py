@@ -109,6 +109,8 @@ def build(
         None, help="robot keyframe held in validation (default: its first, else qpos0)"),
 ) -> None:
     """Build OUT/scene.xml (+ meshes, scene.json, preview.png) from one RGB-D image."""
+    from real2sim.native import load_mujoco_without_gl
+    load_mujoco_without_gl()  # a build's views are ray-cast: no OpenGL to import
     from real2sim.errors import ValidationFailed
     from real2sim.pipeline import build_scene
     from real2sim_cli.robot_commands import print_robot_summary, robot_request

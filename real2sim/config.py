@@ -191,8 +191,8 @@ class ValidationConfig:
 
 @dataclass(frozen=True)
 class RenderConfig:
-    preview: bool = True  # write preview.png (MuJoCo offscreen, MUJOCO_GL=osmesa)
-    fidelity: bool = True  # render depth from input_camera and compare with the input
+    preview: bool = True  # write preview.png (ray-cast by MuJoCo, no OpenGL: sim/raycast.py)
+    fidelity: bool = True  # ray-cast depth from input_camera and compare with the input
 
 
 @dataclass(frozen=True)

@@ -72,6 +72,29 @@ def load_coacd(with_open3d: bool = True) -> ModuleType:
     return coacd
 
 
+def load_mujoco_without_gl() -> ModuleType:
+    """mujoco with its OpenGL backend left unloaded, for a process that never renders with GL
+    (a build: its views are ray-cast, sim/raycast.py).
+
+    `import mujoco` imports the backend MUJOCO_GL names; for osmesa that is PyOpenGL, 0.2-0.3 s
+    of every build's start-up. MUJOCO_GL=disable for the length of the import skips it, and the
+    variable is restored after, so child processes and a later renderer see the user's choice
+    (sim/render.py loads that backend when a renderer is first made). A mujoco imported
+    before this call is returned as it is."""
+    if "mujoco" in sys.modules:
+        return sys.modules["mujoco"]
+    chosen = os.environ.get("MUJOCO_GL")
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        import mujoco
+    finally:
+        if chosen is None:
+            del os.environ["MUJOCO_GL"]
+        else:
+            os.environ["MUJOCO_GL"] = chosen
+    return mujoco
+
+
 select_headless_gl()
 
 

@@ -462,7 +462,7 @@ def _render_outputs(xml_path, frame, perception, objects, cfg, out_dir, timer) -
                 write_preview(frame.color, perception.labels, views.rgb,
                               out_dir / "preview.png")
     except SimulationError as exc:
-        # Rendering needs an offscreen GL; a machine without one still gets a valid scene.
+        # A view that cannot be made (no input_camera in a user's model) leaves a valid scene.
         fidelity = {**fidelity, "render_error": str(exc)}
     return fidelity
 

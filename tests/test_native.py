@@ -26,6 +26,34 @@ def test_load_open3d_gives_geometry_without_the_visualisation_stack():
     assert result.stdout.split("\n")[:2] == ["2 []", "True True"], result.stdout + result.stderr
 
 
+def test_mujoco_without_gl_skips_pyopengl_and_still_renders_on_demand():
+    # A build imports mujoco so (its views are ray-cast); MUJOCO_GL comes back for child
+    # processes, and a GL renderer made later loads the backend it names.
+    probe = (
+        "import os, sys\n"
+        "os.environ['MUJOCO_GL'] = 'osmesa'\n"
+        "from real2sim.native import load_mujoco_without_gl\n"
+        "mujoco = load_mujoco_without_gl()\n"
+        "print('OpenGL' in sys.modules, os.environ['MUJOCO_GL'])\n"
+        "model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><camera name=\"c\" "
+        "pos=\"0 0 1\"/><geom type=\"box\" size=\".1 .1 .1\"/></worldbody></mujoco>')\n"
+        "data = mujoco.MjData(model)\n"
+        "mujoco.mj_forward(model, data)\n"
+        "from real2sim.sim.render import render_camera\n"
+        "try:\n"
+        "    _, depth = render_camera(model, data, 'c', 32, 24, color=False)\n"
+        "    print('OpenGL' in sys.modules, round(float(depth[12, 16]), 3))\n"
+        "except Exception as exc:\n"
+        "    print('no GL', exc)\n")
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                            timeout=120, cwd=REPO)
+    lines = result.stdout.split("\n")
+    assert lines[0] == "False osmesa", result.stdout + result.stderr
+    if lines[1].startswith("no GL") and "offscreen rendering is unavailable" in lines[1]:
+        return  # this machine cannot render offscreen at all; the import half still held
+    assert lines[1] == "True 0.9", result.stdout + result.stderr
+
+
 def test_open3d_and_coacd_are_imported_only_by_native():
     # One direct `import open3d` brings its visualisation stack back into every build; coacd
     # loaded before open3d breaks open3d.

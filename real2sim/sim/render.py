@@ -1,5 +1,7 @@
 """Offscreen rendering from the scene's cameras and the preview image.
 
+A build's own views (render_input_views: preview and fidelity) are ray-cast without OpenGL
+(sim/raycast.py); render_camera is MuJoCo's OpenGL renderer, for everything else.
 Headless machines need MUJOCO_GL=osmesa, and MuJoCo reads it only once, at `import mujoco`.
 real2sim.native sets it (when unset, on Linux without a display) when the package is imported,
 so before mujoco. When mujoco was imported earlier (MUJOCO_GL unset, so GLFW was chosen) on a
@@ -18,6 +20,7 @@ import numpy as np
 from PIL import Image
 
 from real2sim.errors import OutputError, SimulationError
+from real2sim.sim.raycast import cast_camera
 from real2sim.sim.write import load_model
 
 VISUAL_GROUP = 2
@@ -46,19 +49,35 @@ def _is_headless() -> bool:
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _gl_context_class(name: str):
+    """The GLContext class of MuJoCo's backend `name` (osmesa, egl or glfw); ImportError when
+    its libraries are missing."""
+    if name == "osmesa":
+        from mujoco.osmesa import GLContext
+    elif name == "egl":
+        from mujoco.egl import GLContext
+    else:
+        from mujoco.glfw import GLContext
+    return GLContext
+
+
 def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """mujoco.Renderer, switching to OSMesa when mujoco was imported (before this module set
-    MUJOCO_GL) with the GLFW backend on a machine without a display: GLFW cannot work there,
-    and a second failed GLFW attempt can abort the process."""
+    """mujoco.Renderer with a GL backend that can work here. Two cases need help: mujoco
+    imported without one (native.load_mujoco_without_gl: load the one MUJOCO_GL names now),
+    and mujoco imported (before this package set MUJOCO_GL) with GLFW on a machine without a
+    display: GLFW cannot work there, and a second failed GLFW attempt can abort the process,
+    so switch to OSMesa."""
     from mujoco.rendering.classic import gl_context
 
     chosen = getattr(gl_context, "GLContext", None)
-    if _is_headless() and chosen is not None and chosen.__module__.startswith("mujoco.glfw"):
+    wanted = os.environ.get("MUJOCO_GL", "").lower().strip()
+    if chosen is None or (_is_headless() and chosen.__module__.startswith("mujoco.glfw")):
+        if chosen is not None or (not wanted and _is_headless()):
+            wanted = "osmesa"
         try:
-            from mujoco.osmesa import GLContext as OSMesaContext
-            gl_context.GLContext = OSMesaContext
+            gl_context.GLContext = _gl_context_class(wanted)
         except ImportError:
-            pass  # keep GLFW; the error below tells the user what to install
+            pass  # the error below tells the user what to install
     try:
         return mujoco.Renderer(model, height=int(height), width=int(width))
     except Exception as exc:  # noqa: BLE001  (GL backends raise many unrelated types)
@@ -122,15 +141,16 @@ class InputViews:
 def render_input_views(xml_path: str | Path, width: int, height: int, color: bool = True,
                        depth: bool = True, camera: str = "input_camera") -> InputViews:
     """Load scene.xml once and render what the preview (colour, with the floor) and the
-    fidelity check (depth, without it) need, from one renderer. The floor stands in for
+    fidelity check (depth, without it) need, ray-cast by MuJoCo (sim/raycast.py: no OpenGL,
+    the depth of an OSMesa render to float32 precision). The floor stands in for
     whatever is behind the table in the photo (walls, chairs): in the depth it would dominate
     the fidelity error without saying anything about the scene."""
     model = load_model(xml_path)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    rgb, depth_m = render_camera(model, data, camera, width, height, color, depth,
-                                 hidden_in_depth=(floor,) if floor >= 0 else ())
+    rgb, depth_m = cast_camera(model, data, camera, width, height, color, depth,
+                               hidden_in_depth=(floor,) if floor >= 0 else ())
     return InputViews(model, data, rgb, depth_m)
 
 

@@ -10,6 +10,7 @@ from PIL import Image
 
 from real2sim.config import SceneConfig
 from real2sim.errors import SimulationError
+from real2sim.sim.raycast import cast_camera
 from real2sim.sim.render import overlay_labels, render_camera, render_scene_preview, write_preview
 from real2sim.sim.write import load_model
 from real2sim.types import CameraIntrinsics
@@ -98,8 +99,12 @@ def test_preview_png_layout(tmp_path, offscreen):
     np.testing.assert_array_equal(image[:, :320], rgb)  # left: the photo itself
     assert not np.array_equal(image[110, 320 + 50], rgb[110, 50])  # middle: tinted object
     np.testing.assert_array_equal(image[200, 320 + 200], rgb[200, 200])  # table untouched
-    # Right: the scene rendered again from input_camera matches the render we passed in.
-    assert np.abs(image[:, 640:].astype(int) - rgb.astype(int)).mean() < 2.0
+    # Right: the scene ray-cast from input_camera (sim/raycast.py), as the build shows it.
+    model = load_model(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cast, _ = cast_camera(model, data, "input_camera", 320, 240, depth=False)
+    np.testing.assert_array_equal(image[:, 640:], cast)
     # Same inputs, same bytes.
     again = write_preview(rgb, labels, image[:, 640:], tmp_path / "again.png")
     assert np.array_equal(np.asarray(Image.open(again)), image)

@@ -102,6 +102,14 @@ def attach_crease_points(labels: np.ndarray, crease: np.ndarray, normals: np.nda
     return labels
 
 
+def label_members(labels: np.ndarray, n_labels: int) -> list[np.ndarray]:
+    """The point indices (ascending) of each label 0..n_labels-1 of (N,) labels, from one
+    stable sort instead of a mask over all points per label."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_labels + 1))
+    return [order[bounds[k]:bounds[k + 1]] for k in range(n_labels)]
+
+
 def graph_components(edges: np.ndarray, n: int) -> np.ndarray:
     """(n,) connected-component labels of the graph with these (E, 2) edges."""
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from real2sim.perception.creases import graph_components
+from real2sim.perception.creases import graph_components, label_members
 
 HOLE_BRIDGE_PX = 6  # each side grows this far into pixels without depth
 HOLE_COLOUR = 0.15  # mean-RGB distance of the two pieces (channels in [0, 1])
@@ -76,8 +76,7 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     sizes = np.bincount(labels, minlength=n)
     means = np.stack([np.bincount(labels, colors[:, c], n) for c in range(3)], 1)
     means /= np.maximum(sizes, 1)[:, None]
-    order = np.argsort(labels, kind="stable")
-    starts = np.searchsorted(labels[order], np.arange(n + 1))
+    members = label_members(labels, n)
     a, b = pairs_ab[:, 0], pairs_ab[:, 1]
     close = (np.linalg.norm(means[a] - means[b], axis=1) <= HOLE_COLOUR) \
         & (np.maximum(means[a].mean(axis=1), means[b].mean(axis=1)) <= DARK_MAX)
@@ -86,7 +85,7 @@ def bridge_depth_holes(labels: np.ndarray, points: np.ndarray, colors: np.ndarra
     trees: dict[int, cKDTree] = {}
 
     def points_of(k: int) -> np.ndarray:
-        return points[order[starts[k]:starts[k + 1]]]
+        return points[members[k]]
 
     joined = []
     for a, b in pairs_ab[close].tolist():

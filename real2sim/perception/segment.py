@@ -65,7 +65,8 @@ from real2sim.perception.denoise import count_voxels
 from real2sim.perception.holes import bridge_depth_holes
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
-                                         hand_band_to_stacked, merge_grounded_parts)
+                                         hand_band_to_stacked, label_members,
+                                         merge_grounded_parts)
 from real2sim.perception.part_pairs import PartView
 from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
@@ -207,14 +208,6 @@ def is_object_sized(points: np.ndarray, cfg: PerceptionConfig, min_voxels: int |
     if len(points) == 0 or count_voxels(points, cfg.voxel_size_m) < min_voxels:
         return False
     return float(np.max(np.ptp(points, axis=0))) >= cfg.min_object_size_m
-
-
-def label_members(labels: np.ndarray, n_labels: int) -> list[np.ndarray]:
-    """The point indices (ascending) of each label 0..n_labels-1 of (N,) labels, from one
-    stable sort instead of a mask over all points per label."""
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(n_labels + 1))
-    return [order[bounds[k]:bounds[k + 1]] for k in range(n_labels)]
 
 
 def merge_tiny_components(labels: np.ndarray, points: np.ndarray, colors: np.ndarray,

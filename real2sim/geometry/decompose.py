@@ -26,7 +26,7 @@ import json
 import atexit
 import os
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 from pathlib import Path
@@ -246,6 +246,12 @@ def _warm_up() -> bool:
 # One pool per process, started early (start_decomposition_pool) so its workers import CoACD
 # while perception runs, and reused by later builds of the same process.
 _POOL: dict = {}
+# In-process (workers <= 1), CoACD runs on threads: it releases the GIL, so two calls on two
+# threads take 0.61x the time of two in a row on 2 cores, and the caller meshes the next
+# object meanwhile; its parts are the same arrays as a call alone (tests/geometry). No worker
+# to start, but no crash isolation either (a CoACD abort ends the process, as it did here).
+IN_PROCESS_THREADS = 2
+_THREADS: dict = {}
 
 
 def start_decomposition_pool(cfg: DecompositionConfig) -> ProcessPoolExecutor | None:
@@ -285,6 +291,30 @@ def _coacd_in_worker(vertices: np.ndarray, faces: np.ndarray, args: dict) -> lis
         return None
 
 
+def _coacd_raw(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple] | None:
+    """In-process thread entry point: run_coacd's raw parts, None when CoACD fails."""
+    try:
+        return [(np.asarray(v), np.asarray(f)) for v, f in run_coacd(vertices, faces, args)]
+    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
+        return None
+
+
+def in_process_threads() -> int:
+    """CoACD threads of an in-process decomposition (cfg.workers <= 1): 2 on a machine with 2+
+    cores, 1 where OMP_NUM_THREADS=1 (a one-CPU task, as Ray runs `real2sim batch`'s)."""
+    if os.environ.get("OMP_NUM_THREADS", "").strip() == "1":
+        return 1
+    return max(1, min(IN_PROCESS_THREADS, os.cpu_count() or 1))
+
+
+def _thread_pool() -> ThreadPoolExecutor:
+    count = in_process_threads()
+    pool = _THREADS.get(count)
+    if pool is None:
+        pool = _THREADS[count] = ThreadPoolExecutor(count, thread_name_prefix="real2sim-coacd")
+    return pool
+
+
 def single_hull(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> list | None:
     """[the mesh's convex hull] when the mesh fills at least cfg.single_hull_fill of it (a
     box, a can, a completed convex shape), else None: CoACD is not needed."""
@@ -300,8 +330,8 @@ class DecompositionBatch:
     """decompose_convex of meshes added one at a time, results in the order added.
 
     A nearly convex mesh is its own hull (single_hull) and a cache hit is served at once; any
-    other mesh goes to the pool as soon as it is added (cfg.workers > 1), so CoACD runs while
-    the caller meshes and fits the next object, or runs in this process (workers = 1). A
+    other mesh goes to the pool as soon as it is added (cfg.workers > 1), or to this process's
+    CoACD threads (workers = 1), so CoACD runs while the caller meshes and fits the next. A
     crashed worker gives that object the hull fallback instead of failing the scene; a pool
     found broken when a mesh is added (a worker killed since the last build) is started anew.
     """
@@ -322,12 +352,13 @@ class DecompositionBatch:
         cached = load_cached(path)
         if cached:
             self._items.append((mesh, name, (cached, []), None, None))
-        elif self.cfg.workers <= 1:
-            self._items.append((mesh, name, decompose_convex(mesh, self.cfg, name), None, None))
         else:
             self._items.append((mesh, name, None, self._submit(mesh), path))
 
     def _submit(self, mesh: trimesh.Trimesh):
+        if self.cfg.workers <= 1:
+            return _thread_pool().submit(_coacd_raw, np.asarray(mesh.vertices),
+                                         np.asarray(mesh.faces), self._args)
         job = (_coacd_in_worker, np.asarray(mesh.vertices), np.asarray(mesh.faces), self._args)
         try:
             return start_decomposition_pool(self.cfg).submit(*job)

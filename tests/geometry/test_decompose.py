@@ -1,4 +1,6 @@
 import dataclasses
+import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -221,3 +223,32 @@ def test_a_cancelled_batch_leaves_the_pool_free_for_the_next_build(l_mesh, dec_c
     assert cancelled >= 1  # the queued jobs are dropped (two may have started)
     boxes = [trimesh.creation.box((0.05, 0.04, 0.03))]
     assert [flags for _, flags in decompose_many(boxes, cfg)] == [[]]
+
+
+def test_in_process_coacd_runs_on_threads_and_gives_the_parts_of_one_call(l_mesh, dec_cfg,
+                                                                          monkeypatch, tmp_path):
+    meshes = [l_mesh, l_mesh.copy().apply_scale(0.8),
+              l_mesh.copy().apply_transform(trimesh.transformations.rotation_matrix(0.7, [0, 0, 1]))]
+    cfg = dataclasses.replace(dec_cfg, workers=1, cache_dir=str(tmp_path / "cache"))
+    alone = [decompose.decompose_uncached(m, cfg) for m in meshes]
+    threads, real = [], decompose.run_coacd
+
+    def recorded(*args, **kwargs):
+        threads.append(threading.current_thread().name)
+        return real(*args, **kwargs)
+    monkeypatch.setattr(decompose, "run_coacd", recorded)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    together = decompose_many(meshes, cfg)
+    assert len(threads) == 3 and all(n.startswith("real2sim-coacd") for n in threads)
+    for (a, fa), (b, fb) in zip(alone, together, strict=True):
+        assert fa == fb == []
+        assert len(a) == len(b)
+        for pa, pb in zip(a, b, strict=True):
+            np.testing.assert_array_equal(pa.vertices, pb.vertices)
+
+
+def test_one_coacd_thread_where_omp_asks_for_one(monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert decompose.in_process_threads() == 1
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert decompose.in_process_threads() == min(2, os.cpu_count() or 1)

@@ -263,3 +263,27 @@ def test_sigterm_during_the_swap_does_not_claim_nothing_changed(small_capture, t
     result = sigterm_during_swap(small_capture, target, monkeypatch)
     assert result.exit_code == 130, result.output
     assert "no output was changed" not in result.output, result.output
+
+
+NO_GL_PROBE = """
+import sys
+from real2sim_cli.main import run
+sys.argv = ["real2sim"] + sys.argv[1:]
+try:
+    run()
+except SystemExit as exc:
+    print("exit", exc.code, "OpenGL" in sys.modules)
+"""
+
+
+def test_a_build_makes_its_preview_without_importing_opengl(small_capture, tmp_path):
+    # The preview and fidelity views are ray-cast (sim/raycast.py); a module that imports
+    # mujoco before the build command would bring PyOpenGL back into every build.
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    result = subprocess.run([sys.executable, "-c", NO_GL_PROBE,
+                             *build_args(small_capture, tmp_path / "scene")],
+                            env=env, capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert result.stdout.split()[-3:] == ["exit", "0", "False"], result.stdout + result.stderr
+    assert (tmp_path / "scene" / "preview.png").is_file()
+    assert json.loads((tmp_path / "scene" / "scene.json").read_text())["fidelity"]["depth_mae_m"] \
+        is not None

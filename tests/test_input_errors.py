@@ -335,7 +335,7 @@ def test_large_image_is_downsampled(build_config, tmp_path):
 def test_coacd_failure_falls_back_to_the_hull_and_flags_it(build_config, tmp_path, monkeypatch):
     import real2sim.geometry.decompose as decompose
 
-    def broken_coacd(vertices, faces, args):
+    def broken_coacd(vertices, faces, args, with_open3d=True):
         raise RuntimeError("CoACD assertion failed")  # what its C++ asserts surface as
 
     monkeypatch.setattr(decompose, "run_coacd", broken_coacd)

@@ -129,9 +129,11 @@ def store_cached(path: Path, parts: list[trimesh.Trimesh]) -> None:
             pass
 
 
-def run_coacd(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple]:
-    """Raw CoACD call: vertices (V, 3) float64, faces (F, 3) int -> [(verts, faces), ...]."""
-    coacd = load_coacd()
+def run_coacd(vertices: np.ndarray, faces: np.ndarray, args: dict,
+              with_open3d: bool = True) -> list[tuple]:
+    """Raw CoACD call: vertices (V, 3) float64, faces (F, 3) int -> [(verts, faces), ...].
+    with_open3d: False only in a pool worker (native.load_coacd)."""
+    coacd = load_coacd(with_open3d)
     mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64),
                       np.ascontiguousarray(faces, np.int32))
     return coacd.run_coacd(mesh, **args)
@@ -279,24 +281,20 @@ def _discard_pool(cfg: DecompositionConfig) -> None:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _coacd_raw(vertices: np.ndarray, faces: np.ndarray, args: dict,
+               with_open3d: bool = True) -> list[tuple] | None:
+    """CoACD's raw parts of (V, 3) vertices and (F, 3) faces as plain arrays, None when CoACD
+    fails (the caller makes the hull fallback): the in-process threads' entry point."""
+    try:
+        return [(np.asarray(v), np.asarray(f))
+                for v, f in run_coacd(vertices, faces, args, with_open3d)]
+    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
+        return None
+
+
 def _coacd_in_worker(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple] | None:
-    """Process-pool entry point: CoACD's raw parts of (V, 3) vertices and (F, 3) faces, None
-    when CoACD fails (the caller makes the hull fallback). Plain arrays in and out."""
-    coacd = load_coacd(with_open3d=False)  # a worker never loads open3d (native.py)
-    try:
-        mesh = coacd.Mesh(np.ascontiguousarray(vertices, np.float64),
-                          np.ascontiguousarray(faces, np.int32))
-        return [(np.asarray(v), np.asarray(f)) for v, f in coacd.run_coacd(mesh, **args)]
-    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
-        return None
-
-
-def _coacd_raw(vertices: np.ndarray, faces: np.ndarray, args: dict) -> list[tuple] | None:
-    """In-process thread entry point: run_coacd's raw parts, None when CoACD fails."""
-    try:
-        return [(np.asarray(v), np.asarray(f)) for v, f in run_coacd(vertices, faces, args)]
-    except Exception:  # CoACD's failures are C++ assertions surfacing as many types
-        return None
+    """Process-pool entry point: _coacd_raw without open3d (a worker never loads it)."""
+    return _coacd_raw(vertices, faces, args, with_open3d=False)
 
 
 def in_process_threads() -> int:

@@ -12,10 +12,10 @@ import trimesh
 
 from real2sim.errors import SimulationError
 from real2sim.geometry.primitives import primitive_mesh
+from real2sim.sim.raycast import COLLISION_GROUP, far_clip_m
 from real2sim.sim.render import InputViews, render_input_views
 from real2sim.types import CameraIntrinsics, CollisionPrimitive
 
-COLLISION_GROUP = 3
 FAR_FRACTION = 0.999  # rendered depth beyond this share of the far clip saw nothing
 _PRIMITIVE_KINDS = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
                     int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
@@ -120,7 +120,7 @@ def fidelity_of_views(views: InputViews, input_depth_m: np.ndarray,
         raise SimulationError(f"fidelity needs the depth rendered at the input's size "
                               f"{depth_in.shape}; got "
                               f"{None if depth_render is None else depth_render.shape}")
-    far_m = float(model.vis.map.zfar * model.stat.extent)
+    far_m = far_clip_m(model)
     valid = (depth_in > 0) & np.isfinite(depth_in) & (depth_render < FAR_FRACTION * far_m)
     mae = float(np.abs(depth_render[valid] - depth_in[valid]).mean()) if valid.any() else None
 

@@ -14,9 +14,17 @@ import numpy as np
 
 from real2sim.errors import SimulationError
 
-VISIBLE_GROUPS = (0, 2)  # the ungrouped floor and table, and the visual meshes
+VISUAL_GROUP = 2
+COLLISION_GROUP = 3
+HIDDEN_GROUP = 5  # a geom group no view shows
+VISIBLE_GROUPS = (0, VISUAL_GROUP)  # the ungrouped floor and table, and the visual meshes
 AMBIENT = 0.35  # share of a surface's colour lit when it faces away from the camera
 NO_HIT_RGB = np.zeros(3)
+
+
+def far_clip_m(model: mujoco.MjModel) -> float:
+    """The far clip distance (m): a view's depth where it sees nothing."""
+    return float(model.vis.map.zfar * model.stat.extent)
 
 
 def camera_pixel_rays(model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, width: int,
@@ -52,7 +60,7 @@ def _cast(model, data, origin, rays, groups) -> tuple[np.ndarray, np.ndarray, np
     mask = np.zeros(mujoco.mjNGROUP, np.uint8)
     mask[list(groups)] = 1
     mujoco.mj_multiRay(model, data, origin, np.ascontiguousarray(rays).reshape(-1), mask, 1, -1,
-                       geom, dist, normal.reshape(-1), n, float(model.vis.map.zfar * model.stat.extent))
+                       geom, dist, normal.reshape(-1), n, far_clip_m(model))
     return geom, dist, normal
 
 
@@ -87,12 +95,12 @@ def cast_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: str, width: 
         shaded[geom < 0] = NO_HIT_RGB
         rgb = np.round(np.clip(shaded, 0, 1) * 255).astype(np.uint8).reshape(height, width, 3)
     if depth:
-        far_m = float(model.vis.map.zfar * model.stat.extent)
+        far_m = far_clip_m(model)
         dist = np.where(geom >= 0, dist, far_m)
         again = np.flatnonzero(np.isin(geom, hidden_in_depth))
         if len(again):
             saved = model.geom_group[list(hidden_in_depth)].copy()
-            model.geom_group[list(hidden_in_depth)] = mujoco.mjNGROUP - 1  # a group not cast
+            model.geom_group[list(hidden_in_depth)] = HIDDEN_GROUP
             try:
                 geom2, dist2, _ = _cast(model, data, origin, rays[again], VISIBLE_GROUPS)
             finally:

@@ -20,12 +20,9 @@ import numpy as np
 from PIL import Image
 
 from real2sim.errors import OutputError, SimulationError
-from real2sim.sim.raycast import cast_camera
+from real2sim.sim.raycast import HIDDEN_GROUP, VISIBLE_GROUPS, cast_camera
 from real2sim.sim.write import load_model
 
-VISUAL_GROUP = 2
-COLLISION_GROUP = 3
-HIDDEN_GROUP = 5  # a geom group the render options never show
 # Segmentation palette (Okabe-Ito, colour-blind safe), cycled by label; fixed, never random.
 PALETTE = np.array([[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66],
                     [0, 114, 178], [213, 94, 0], [204, 121, 167], [120, 120, 120]], np.uint8)
@@ -38,9 +35,8 @@ def _render_options() -> mujoco.MjvOption:
     """Show visual geoms (and the ungrouped floor), hide collision hulls."""
     option = mujoco.MjvOption()
     option.geomgroup[:] = 0
-    option.geomgroup[0] = 1
-    option.geomgroup[VISUAL_GROUP] = 1
-    option.geomgroup[COLLISION_GROUP] = 0
+    for group in VISIBLE_GROUPS:
+        option.geomgroup[group] = 1
     return option
 
 

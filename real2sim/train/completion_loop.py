@@ -61,6 +61,7 @@ class CompletionTrainConfig:
     time_budget_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = off
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     threads: int = 1  # torch CPU threads (the team shares two cores)
+    cache_workers: int = 1  # processes building the sample cache (before training starts)
     # a fresh run starts from these weights (a .pt checkpoint or an .npz export of a net
     # without the 3D carving branch); the added branch starts at zero, so at step 0 the net
     # answers what those weights answered
@@ -206,7 +207,8 @@ def train_completion(data_dir: str | Path, cfg: CompletionTrainConfig, out_dir: 
     validates (the same numbers: iso_level stays equal) and rank 0 writes the files."""
     out_dir, device = start_run(out_dir, cfg.seed, cfg.threads, cfg.device)
     samples = main_first(lambda: build_completion_cache(
-        data_dir, cfg.model, cfg.perception, cfg.labels, out_dir / "cache", progress))
+        data_dir, cfg.model, cfg.perception, cfg.labels, out_dir / "cache", progress,
+        cfg.cache_workers))
     offset, size = batch_share(cfg.batch_size)
     train_set, val_set = split_samples(samples, cfg.val_fraction)
     model = CompletionNet(cfg.model).to(device)

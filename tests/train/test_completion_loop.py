@@ -71,6 +71,30 @@ def test_cache_holds_the_visible_objects_with_consistent_labels(object_data, tmp
         build_completion_cache(object_data, cfg.model, coarser, cfg.labels, tmp_path / "cache")
 
 
+def test_segmentation_samples_hold_the_builds_pixels_labelled_by_the_matched_mesh(
+        object_data, tmp_path):
+    cfg = tiny_train_cfg()
+    truth = build_completion_cache(object_data, cfg.model, cfg.perception, cfg.labels,
+                                   tmp_path / "truth")
+    labels = dataclasses.replace(cfg.labels, pixels="segmentation")
+    seg = build_completion_cache(object_data, cfg.model, cfg.perception, labels,
+                                 tmp_path / "seg")
+    assert 0 < len(seg) <= len(truth)
+    # labelled by the matched true mesh in the fitted table frame the points are in (without
+    # the frame change the mesh lies off the cube): near-surface queries straddle it, and a
+    # box fills part of its cube
+    for sample_labels in seg.labels:
+        assert 0.0 < sample_labels[:512].mean() < 0.6
+        assert 0.2 < sample_labels[512:].mean() < 0.8
+    parallel = build_completion_cache(object_data, cfg.model, cfg.perception, labels,
+                                      tmp_path / "seg2", workers=2)
+    assert np.array_equal(parallel.labels, seg.labels)
+    assert np.array_equal(parallel.points, seg.points)
+    with pytest.raises(ConfigError, match="labels.pixels"):
+        build_completion_cache(object_data, cfg.model, cfg.perception,
+                               dataclasses.replace(cfg.labels, pixels="masks"), tmp_path / "x")
+
+
 def test_training_halves_the_occupancy_loss_and_raises_volume_iou(object_data, tmp_path):
     cfg = tiny_train_cfg()
     records = []

@@ -197,6 +197,12 @@ def segmented_objects(view, frame: RGBDFrame, perception: PerceptionConfig):
                    obj.grid)
 
 
+def check_labels(labels: LabelConfig) -> None:
+    """Raise ConfigError for an unknown pixel source."""
+    if labels.pixels not in PIXEL_SOURCES:
+        raise ConfigError(f"labels.pixels = {labels.pixels!r}; valid: {', '.join(PIXEL_SOURCES)}")
+
+
 def _cache_scene(dataset, index: int, path: Path, cfg: CompletionConfig,
                  perception: PerceptionConfig, labels: LabelConfig) -> None:
     """Write scene `index`'s samples to path (dataset: a loaded data set or its folder)."""
@@ -218,8 +224,7 @@ def build_completion_cache(data_dir: str | Path, cfg: CompletionConfig,
     dataset = load_dataset(data_dir)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    if labels.pixels not in PIXEL_SOURCES:
-        raise ConfigError(f"labels.pixels = {labels.pixels!r}; valid: {', '.join(PIXEL_SOURCES)}")
+    check_labels(labels)
     # a segmentation's samples depend on every perception setting, the truth's on the carving's
     fields = (CACHED_PERCEPTION_FIELDS if labels.pixels == "truth"
               else [f.name for f in dataclasses.fields(perception)])

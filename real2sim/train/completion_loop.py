@@ -25,7 +25,7 @@ from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
 from real2sim.model.weights import save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
-from real2sim.train.completion_data import (LabelConfig, ObjectSamples,
+from real2sim.train.completion_data import (LabelConfig, ObjectSamples, check_labels,
                                             build_completion_cache)
 from real2sim.train.completion_losses import (CompletionBatch, CompletionLossWeights,
                                               completion_losses, inside_cube,
@@ -78,7 +78,12 @@ def config_task(path: str | Path) -> str:
 
 
 def load_completion_config(path: str | Path) -> CompletionTrainConfig:
-    return load_config(path, base=CompletionTrainConfig())
+    """The TOML's config, its label and cache settings checked before a run folder is made."""
+    cfg = load_config(path, base=CompletionTrainConfig())
+    check_labels(cfg.labels)
+    if cfg.cache_workers < 1:
+        raise ConfigError(f"{path}: cache_workers = {cfg.cache_workers}; use 1 or more")
+    return cfg
 
 
 def learning_rate(cfg: CompletionTrainConfig, step: int) -> float:

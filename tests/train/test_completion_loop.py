@@ -16,7 +16,8 @@ from real2sim.model.completion_config import tiny_completion_config
 from real2sim.model.completion_torch import load_completion_model
 from real2sim.train.completion_data import LabelConfig, build_completion_cache, label_queries
 from real2sim.train.completion_loop import (CompletionTrainConfig, collate, config_task,
-                                            init_weights, split_samples, train_completion)
+                                            init_weights, load_completion_config, split_samples,
+                                            train_completion)
 from real2sim.train.distributed import launch_training
 from real2sim.types import OrientedBox
 
@@ -93,6 +94,20 @@ def test_segmentation_samples_hold_the_builds_pixels_labelled_by_the_matched_mes
     with pytest.raises(ConfigError, match="labels.pixels"):
         build_completion_cache(object_data, cfg.model, cfg.perception,
                                dataclasses.replace(cfg.labels, pixels="masks"), tmp_path / "x")
+
+
+def test_a_config_with_an_unknown_pixel_source_is_refused_when_loaded(tmp_path):
+    good = tmp_path / "seg.toml"
+    good.write_text('task = "completion"\ncache_workers = 2\n[labels]\npixels = "segmentation"\n')
+    assert load_completion_config(good).labels.pixels == "segmentation"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('task = "completion"\n[labels]\npixels = "masks"\n')
+    with pytest.raises(ConfigError, match="labels.pixels = 'masks'"):
+        load_completion_config(bad)
+    workers = tmp_path / "workers.toml"
+    workers.write_text('task = "completion"\ncache_workers = 0\n')
+    with pytest.raises(ConfigError, match="cache_workers"):
+        load_completion_config(workers)
 
 
 def test_training_halves_the_occupancy_loss_and_raises_volume_iou(object_data, tmp_path):

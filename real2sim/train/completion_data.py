@@ -140,6 +140,7 @@ def scene_samples(scene, cfg: CompletionConfig, perception: PerceptionConfig,
         found = (segmented_objects(view, frame, perception) if labels.pixels == "segmentation"
                  else true_objects(view, frame, perception, len(scene.objects)))
         for k, table, pts, cols, box, grid in found:
+            # the true table frame is the world's: its meshes stay as they are (same bytes)
             mesh_table = meshes[k] if labels.pixels == "truth" else meshes[k].copy(
                 ).apply_transform(table.table_from_cam @ np.linalg.inv(view.world_from_cam))
             queries, inside = label_queries(mesh_table, box, cfg, labels, rng)
@@ -221,10 +222,10 @@ def build_completion_cache(data_dir: str | Path, cfg: CompletionConfig,
     """Compute (or read) the cached samples of every scene; returns them stacked. workers:
     processes computing the missing scenes (a segmentation cache runs a perception pass per
     view, about 1.5 s each)."""
+    check_labels(labels)  # before the cache folder is made
     dataset = load_dataset(data_dir)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    check_labels(labels)
     # a segmentation's samples depend on every perception setting, the truth's on the carving's
     fields = (CACHED_PERCEPTION_FIELDS if labels.pixels == "truth"
               else [f.name for f in dataclasses.fields(perception)])

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -238,6 +239,36 @@ def fast_config(cfg: BuildConfig) -> BuildConfig:
         validation=dataclasses.replace(cfg.validation, seconds=1.0),
         render=dataclasses.replace(cfg.render, preview=False),
     )
+
+
+# SceneConfig numbers MuJoCo would take without complaint although no scene has them: a
+# negative friction is written as friction="-2" and the scene even settles.
+_POSITIVE_SCENE_FIELDS = ("density_kg_m3", "timestep_s", "table_thickness_m", "impratio")
+_NON_NEGATIVE_SCENE_FIELDS = ("friction", "noslip_iterations", "overlap_tolerance_m")
+
+
+def _check_number(where: str, value: Any, positive: bool, hint: str) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (value <= 0 if positive else value < 0):
+        bound = "> 0" if positive else ">= 0"
+        raise ConfigError(f"{where} = {value!r}: must be a number {bound}{hint}")
+
+
+def check_scene_config(cfg: SceneConfig) -> None:
+    """Raise ConfigError for a scene-wide or per-object (scene.objects) density or friction,
+    or a physics number, that is not a finite number in its range; called before any work."""
+    hints = {"density_kg_m3": " (kg/m^3; household objects 200-1200)",
+             "friction": " (sliding friction; wood and cardboard about 0.5-0.9)"}
+    for key in _POSITIVE_SCENE_FIELDS + _NON_NEGATIVE_SCENE_FIELDS:
+        _check_number(f"scene.{key}", getattr(cfg, key), key in _POSITIVE_SCENE_FIELDS,
+                      hints.get(key, ""))
+    for name, entry in cfg.objects.items():
+        if not isinstance(entry, dict):
+            continue  # object_params names the malformed entry
+        for key in ("density_kg_m3", "friction"):
+            if key in entry:
+                _check_number(f"scene.objects.{name}.{key}", entry[key],
+                              key == "density_kg_m3", hints[key])
 
 
 def config_to_dict(cfg: Any) -> dict:

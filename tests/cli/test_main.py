@@ -80,6 +80,30 @@ def test_bad_config_key_names_valid_keys(tmp_path):
     assert_one_line_error(result, 6, "densityy", "density_kg_m3")
 
 
+@pytest.mark.parametrize("option, config, fragment", [
+    (("--friction", "-2"), "", "scene.friction = -2.0"),
+    (("--density", "0"), "", "scene.density_kg_m3 = 0.0"),
+    ((), "[scene.objects.object_01]\nfriction = -1\n", "scene.objects.object_01.friction"),
+    ((), "[scene]\ntimestep_s = 0\n", "scene.timestep_s"),
+])
+def test_a_physical_number_out_of_range_is_refused_before_any_work(tmp_path, monkeypatch,
+                                                                   option, config, fragment):
+    """A negative friction was written into scene.xml (friction="-2") and the scene passed
+    validation; a zero density failed only after perception, with exit 8."""
+    def no_load(*args, **kwargs):
+        raise AssertionError("the inputs were loaded before the config was checked")
+
+    monkeypatch.setattr("real2sim.io.frame.load_frame", no_load)
+    args = list(option)
+    if config:
+        (tmp_path / "c.toml").write_text(config)
+        args += ["--config", tmp_path / "c.toml"]
+    result = invoke("build", EXAMPLE / "color.png", EXAMPLE / "depth.png", *args,
+                    "--out", tmp_path / "o")
+    assert_one_line_error(result, 6, fragment)
+    assert not (tmp_path / "o").exists()
+
+
 def test_existing_output_needs_overwrite(tmp_path):
     target = tmp_path / "o"
     target.mkdir()

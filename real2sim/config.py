@@ -84,7 +84,7 @@ class MeshConfig:
     occupancy_blur_voxels: float = 1.0  # Gaussian sigma on the grid before marching cubes;
     # removes carving noise so CoACD needs ~10x fewer cuts (docs/decomposition.md); 0 = off
     smooth_iterations: int = 2  # Taubin shrink+inflate pairs after marching cubes; more dents flat faces
-    max_faces: int = 2000  # visual mesh face budget after simplification
+    max_faces: int = 2000  # visual mesh face budget after simplification; 0 or less: none
     min_volume_m3: float = 1e-7  # meshes smaller than this are rejected (a flake, not an object)
 
 

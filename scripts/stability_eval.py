@@ -8,7 +8,9 @@ Builds every scene of DATA (a `real2sim synth` data set) from its first view thr
 capture through `build_scene` with that backend, and prints
 one markdown row per layout: scenes, share passing validation, worst drift in the settle check,
 largest repair displacement from the photographed pose, scenes repaired, median matched-centre
-error, and the primitive-choice rate and collision volume IoU of the gt boxes and cylinders.
+error, median yaw error of matched asymmetric objects with a non-square footprint (and how many
+are within issue 13's 5 deg), and the primitive-choice rate and collision volume IoU of the
+gt boxes and cylinders.
 Works on any checkout (fields a checkout does not write are shown as "-"), so the same script
 measures before and after.
 """
@@ -122,6 +124,8 @@ def run_synthetic(data: Path, cfg, limit: int | None, out: Path | None = None,
                      error=record["error"],
                      center_errors=[o["center_error_m"] for o in record["objects"]
                                     if o["center_error_m"] is not None],
+                     yaw_errors=[o["yaw_error_deg"] for o in record["objects"]
+                                 if o.get("yaw_error_deg") is not None],
                      primitive_gt=[(kinds[record["scene"]][o["gt"]],
                                     stats["collision"].get(o["pred"], "missed"),
                                     o["volumetric_iou"], stats.get("fit", {}).get(o["pred"]),
@@ -146,7 +150,7 @@ def run_real(real: Path, cfg) -> list[dict]:
                              camera=str(capture / "intrinsics.json"), overwrite=True)
         stats = _scene_stats(result.scene)
         stats.update(layout=f"real: {capture.name}", split="real", center_errors=[],
-                     primitive_gt=[], other_gt=[])
+                     yaw_errors=[], primitive_gt=[], other_gt=[])
         rows.append(stats)
     return rows
 
@@ -158,9 +162,9 @@ def _fmt(values: list[float], scale: float, fmt: str = "{:.1f}") -> str:
 
 def table(rows: list[dict]) -> str:
     lines = ["| group | scenes | pass | worst drift mm / deg | worst repair mm / deg | repaired "
-             "| centre err median mm | primitive (box+cyl) | vol IoU of those "
-             "| primitive on other shapes |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| centre err median mm | yaw err median deg (within 5) | primitive (box+cyl) "
+             "| vol IoU of those | primitive on other shapes |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     groups = sorted({r["layout"] for r in rows}, key=lambda g: (g.startswith("real"), g))
     for group in groups + ["all synthetic"]:
         sel = [r for r in rows if r["layout"] == group or
@@ -170,6 +174,9 @@ def table(rows: list[dict]) -> str:
         chosen = [p for p in prim if p[1] == p[0]]
         ious = [p[2] for p in chosen if p[2] is not None]
         centre = f"{1000 * statistics.median(errors):.1f}" if errors else "-"
+        yaws = [e for r in sel for e in r.get("yaw_errors", [])]
+        yaw = (f"{statistics.median(yaws):.1f} ({sum(e <= 5.0 for e in yaws)}/{len(yaws)})"
+               if yaws else "-")
         iou = f"{statistics.mean(ious):.2f}" if ious else "-"
         others = [p for r in sel for p in r.get("other_gt", [])]
         wrong = sum(p[0] not in ("mesh", "missed") for p in others)
@@ -177,7 +184,7 @@ def table(rows: list[dict]) -> str:
             f"| {group} | {len(sel)} | {sum(r['passed'] for r in sel)}/{len(sel)} | "
             f"{_fmt([r['drift_m'] for r in sel], 1000)} / {_fmt([r['drift_deg'] for r in sel], 1)} | "
             f"{_fmt([r['repair_m'] for r in sel], 1000)} / {_fmt([r['repair_deg'] for r in sel], 1)} | "
-            f"{sum(r['repaired'] for r in sel)} | {centre} | {len(chosen)}/{len(prim)} | {iou} "
+            f"{sum(r['repaired'] for r in sel)} | {centre} | {yaw} | {len(chosen)}/{len(prim)} | {iou} "
             f"| {wrong}/{len(others)} |")
     return "\n".join(lines)
 

@@ -141,3 +141,31 @@ def symmetric_box_iou(pred: OrientedBox, gt: OrientedBox, pred_points: np.ndarra
     pred_in_gt_axes = refit_box_in_axes(pred_src, gt.rotation)
     gt_in_pred_axes = refit_box_in_axes(gt_src, pred.rotation)
     return max(plain, box_iou_3d(pred_in_gt_axes, gt), box_iou_3d(pred, gt_in_pred_axes))
+
+
+UPRIGHT_COS = float(np.cos(np.radians(1.0)))  # a box axis this close to table z is its up axis
+MIN_YAW_ASPECT = 1.2  # a footprint squarer than this has no yaw worth scoring (90 deg turns)
+
+
+def _long_horizontal_axis(box: OrientedBox) -> tuple[np.ndarray, float] | None:
+    """(the longer horizontal axis (2,), long / short footprint edge) of an upright box; None
+    when no box axis is within 1 deg of the table normal."""
+    rotation, extents = np.asarray(box.rotation, float), np.asarray(box.extents, float)
+    up = int(np.argmax(np.abs(rotation[2])))
+    if abs(rotation[2, up]) < UPRIGHT_COS:
+        return None
+    a, b = (i for i in range(3) if i != up)
+    long_, short = (a, b) if extents[a] >= extents[b] else (b, a)
+    return rotation[:2, long_], float(extents[long_] / max(extents[short], 1e-9))
+
+
+def upright_yaw_error_deg(pred: OrientedBox, gt: OrientedBox) -> float | None:
+    """Angle, 0-90 deg, between the longer footprint edges of two upright boxes (a rectangle
+    turned 180 deg is the same box); None when either box is not upright or the gt footprint
+    is nearly square (long / short < MIN_YAW_ASPECT), where the yaw is not defined."""
+    pred_axis, gt_axis = _long_horizontal_axis(pred), _long_horizontal_axis(gt)
+    if pred_axis is None or gt_axis is None or gt_axis[1] < MIN_YAW_ASPECT:
+        return None
+    (p, _), (g, _) = pred_axis, gt_axis
+    cos = abs(float(p @ g)) / max(float(np.linalg.norm(p) * np.linalg.norm(g)), 1e-12)
+    return float(np.degrees(np.arccos(np.clip(cos, 0.0, 1.0))))

@@ -2,8 +2,9 @@
 
 Per scene this gives: reconstruction distances of the union of visual meshes (DHD, chamfer),
 Hungarian matching of predicted to gt objects, per matched object the pose box IoU (symmetric
-rule for symmetric gt objects) and the volumetric IoU of the collision geometry, segmentation
-of the input view (mask IoU, ARI), physics and timings. Unmatched gt objects score 0 IoU.
+rule for symmetric gt objects), the centre and yaw errors and the volumetric IoU of the
+collision geometry, segmentation of the input view (mask IoU, ARI), physics and timings.
+Unmatched gt objects score 0 IoU.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
-from real2sim.eval.boxes3d import box_iou_3d, symmetric_box_iou
+from real2sim.eval.boxes3d import box_iou_3d, symmetric_box_iou, upright_yaw_error_deg
 from real2sim.eval.metrics import (MetricError, adjusted_rand_index, directed_hausdorff_mean,
                                    mask_iou, match_objects, sample_surface_points,
                                    volumetric_iou)
@@ -174,12 +175,15 @@ def score_scene(pred: PredScene, gt: list[GtObject], masks: np.ndarray, cfg: Eva
     for g, gt_obj in enumerate(gt):
         p = pred_for_gt.get(g)
         entry = {"gt": gt_obj.name, "symmetry": gt_obj.symmetry, "pred": None, "box_iou": 0.0,
-                 "volumetric_iou": 0.0, "center_error_m": None}
+                 "volumetric_iou": 0.0, "center_error_m": None, "yaw_error_deg": None}
         if p is not None:
             pred_obj = pred.objects[p]
             entry.update(pred=pred_obj.name, box_iou=_pose_iou(pred_obj, gt_obj),
                          center_error_m=float(np.linalg.norm(pred_obj.box.center
-                                                             - gt_obj.box.center)))
+                                                             - gt_obj.box.center)),
+                         # a symmetric object's yaw is not defined (issue 13's 5 deg target)
+                         yaw_error_deg=(upright_yaw_error_deg(pred_obj.box, gt_obj.box)
+                                        if gt_obj.symmetry == "none" else None))
             try:
                 # MuJoCo collides with the convex hull of each collision mesh: test halfspaces.
                 entry["volumetric_iou"] = volumetric_iou(
@@ -203,7 +207,8 @@ def score_scene(pred: PredScene, gt: list[GtObject], masks: np.ndarray, cfg: Eva
 def score_failed_build(gt: list[GtObject], error: str, total_s: float) -> dict:
     """The record of a scene whose build raised: every gt object is missed."""
     objects = [{"gt": g.name, "symmetry": g.symmetry, "pred": None, "box_iou": 0.0,
-                "volumetric_iou": 0.0, "center_error_m": None, "mask_iou": 0.0} for g in gt]
+                "volumetric_iou": 0.0, "center_error_m": None, "yaw_error_deg": None,
+                "mask_iou": 0.0} for g in gt]
     return {"dhd_m": None, "chamfer_m": None, "objects": objects, "n_pred": 0, "n_gt": len(gt),
             "n_matched": 0, "precision": None, "recall": 0.0 if gt else None, "ari": None,
             "fg_ari": None, "physics": score_physics(None), "timings_s": {},

@@ -4,7 +4,7 @@ import pytest
 import trimesh
 
 from real2sim.eval.boxes3d import (BoxMetricError, box_iou_3d, box_corners_table,
-                                   refit_box_in_axes, symmetric_box_iou)
+                                   refit_box_in_axes, symmetric_box_iou, upright_yaw_error_deg)
 from real2sim.eval.metrics import (MetricError, adjusted_rand_index, chamfer_distance,
                                    directed_hausdorff_mean, inside_mesh, mask_iou, match_objects,
                                    sample_surface_points, volumetric_iou)
@@ -207,3 +207,23 @@ def test_box_iou_agrees_with_sampling_for_random_boxes():
         meshes = [trimesh.creation.box(b.extents, transform=b.table_from_box()) for b in boxes]
         sampled = volumetric_iou(meshes[0], meshes[1], n_samples=20000, seed=1)
         assert box_iou_3d(*boxes) == pytest.approx(sampled, abs=0.03)
+
+
+def test_upright_yaw_error_is_the_turn_of_the_footprint_modulo_its_symmetry():
+    gt = _box(extents=(0.2, 0.1, 0.05))
+    def turned(deg):
+        return upright_yaw_error_deg(_box(extents=(0.2, 0.1, 0.05), deg=deg), gt)
+
+    assert turned(7.0) == pytest.approx(7.0)
+    # a rectangle turned 180 deg is the same box; 100 deg is 80 deg off
+    assert turned(180.0) == pytest.approx(0.0, abs=1e-6)
+    assert turned(100.0) == pytest.approx(80.0)
+    # the predicted box's axes may be listed in another order: its longer edge counts
+    swapped = _box(extents=(0.1, 0.2, 0.05), deg=93.0)
+    assert upright_yaw_error_deg(swapped, gt) == pytest.approx(3.0)
+    # no yaw for a square footprint or a box that is not upright
+    assert upright_yaw_error_deg(gt, _box(extents=(0.1, 0.11, 0.05))) is None
+    tilted = OrientedBox(np.zeros(3), np.array([[1.0, 0, 0], [0, np.cos(0.3), -np.sin(0.3)],
+                                                [0, np.sin(0.3), np.cos(0.3)]]),
+                         np.array([0.2, 0.1, 0.05]))
+    assert upright_yaw_error_deg(tilted, gt) is None

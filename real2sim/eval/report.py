@@ -30,6 +30,11 @@ COMPARE_GROUPS: dict[str, list[tuple[str, str, float, str]]] = {
         ("miou@0.7", "mIoU(0.7)", 1.0, "{:.2f}"),
         ("box_iou", "mean IoU", 1.0, "{:.2f}"),
     ],
+    "pose errors of matched objects (issue 13)": [
+        ("center_error_median_m", "centre mm", 1000.0, "{:.1f}"),
+        ("yaw_error_median_deg", "yaw deg", 1.0, "{:.1f}"),
+        ("yaw_within_5deg", "yaw <= 5", 1.0, "{:.0%}"),
+    ],
     "detection, segmentation, physics": [
         ("precision", "Prec", 1.0, "{:.2f}"),
         ("recall", "Rec", 1.0, "{:.2f}"),
@@ -52,13 +57,19 @@ def _std(values) -> float | None:
     return float(np.std(values)) if values else None
 
 
+def _median(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
 def summarise_scenes(records: list[dict], thresholds: Sequence[float] = (0.3, 0.5, 0.7)) -> dict:
     """Aggregate scene records of one backend (see score.score_scene).
 
     Object metrics (box IoU, mIoU shares, volumetric and mask IoU) average over all gt objects,
     missed ones as 0; precision and recall pool the counts of all scenes; DHD, chamfer and ARI
     average over the scenes where they are defined (n_reconstructed says how many); the physics
-    pass rate counts a failed build as not passing.
+    pass rate counts a failed build as not passing; centre and yaw errors are medians over
+    the matched objects that have them (score.score_scene).
     """
     objects = [o for r in records for o in r["objects"]]
     box_ious = [o["box_iou"] for o in objects]
@@ -67,6 +78,7 @@ def summarise_scenes(records: list[dict], thresholds: Sequence[float] = (0.3, 0.
     n_matched = sum(r["n_matched"] for r in records)
     physics = [r["physics"] for r in records]
     stage_keys = sorted({k for r in records for k in r["timings_s"]})
+    yaws = [o["yaw_error_deg"] for o in objects if o.get("yaw_error_deg") is not None]
     summary = {
         "n_scenes": len(records),
         "n_failed": sum(r["error"] is not None for r in records),
@@ -80,6 +92,9 @@ def summarise_scenes(records: list[dict], thresholds: Sequence[float] = (0.3, 0.
         "precision": n_matched / n_pred if n_pred else None,
         "recall": n_matched / n_gt if n_gt else None,
         "mask_iou": _mean(o["mask_iou"] for o in objects),
+        "center_error_median_m": _median(o.get("center_error_m") for o in objects),
+        "yaw_error_median_deg": _median(yaws),
+        "yaw_within_5deg": sum(y <= 5.0 for y in yaws) / len(yaws) if yaws else None,
         "ari": _mean(r["ari"] for r in records),
         "fg_ari": _mean(r["fg_ari"] for r in records),
         "physics_pass_rate": (sum(p["passed"] is True for p in physics) / len(records)

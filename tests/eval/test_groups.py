@@ -26,3 +26,16 @@ def test_groups_split_every_metric_by_layout_and_split():
     table = format_markdown_table(group_result(result, "geometric"), row_header="Scenes (n)")
     assert "| Scenes (n) |" in table and "| clutter (2) |" in table
     assert "| held-out objects (1) |" in table and "| all (3) |" in table
+
+
+def test_summary_gives_the_median_centre_and_yaw_errors_of_the_objects_that_have_them():
+    record = _record("sparse", "train", True, 0.01)
+    errors = [(0.004, 1.0), (0.006, None), (None, None), (0.030, 12.0), (0.005, 3.0)]
+    record["objects"] = [dict(record["objects"][0], center_error_m=c, yaw_error_deg=y)
+                         for c, y in errors]
+    summary = summarise_scenes([record])
+    assert summary["center_error_median_m"] == 0.0055  # missed objects (None) left out
+    assert summary["yaw_error_median_deg"] == 3.0
+    assert summary["yaw_within_5deg"] == 2 / 3
+    table = format_markdown_table({"backends": {"b": {"summary": summary}}})
+    assert "| b | 5.5 | 3.0 | 67% |" in table

@@ -271,6 +271,41 @@ def check_scene_config(cfg: SceneConfig) -> None:
                               key == "density_kg_m3", hints[key])
 
 
+# Lengths and bounds that have no meaning at zero or below, and one angle: a voxel edge of 0
+# ended in "internal error (ValueError: negative dimensions ...)", a down-sampling voxel of 0
+# in "no table plane found", a negative validation bound passed every scene's check silently.
+# (section, field, must be > 0 (else >= 0), upper bound or None)
+_RANGE_FIELDS = (
+    ("perception", "voxel_size_m", True, None),
+    ("perception", "completion_voxel_m", True, None),
+    ("perception", "plane_distance_m", True, None),
+    ("perception", "cluster_distance_m", True, None),
+    ("perception", "normal_break_deg", True, 180.0),
+    ("validation", "max_translation_m", True, None),
+    ("validation", "max_rotation_deg", True, None),
+    ("validation", "repair_seconds", True, None),
+    ("validation", "repair_max_translation_m", False, None),
+    ("validation", "repair_max_rotation_deg", False, None),
+    ("validation", "push_speed_m_s", False, None),
+    ("validation", "push_seconds", True, None),
+)
+
+
+def check_build_numbers(cfg: BuildConfig) -> None:
+    """check_scene_config, and the perception and validation lengths, bounds and angle of
+    _RANGE_FIELDS: ConfigError (one line) for a value out of its range; called before any
+    work."""
+    check_scene_config(cfg.scene)
+    for section, key, positive, upper in _RANGE_FIELDS:
+        value = getattr(getattr(cfg, section), key)
+        default = getattr(type(getattr(cfg, section))(), key)
+        hint = f" (default {default})" if upper is None else f" and <= {upper:g} (default {default})"
+        _check_number(f"{section}.{key}", value, positive, hint)
+        if upper is not None and value > upper:
+            raise ConfigError(f"{section}.{key} = {value!r}: must be <= {upper:g} "
+                              f"(default {default})")
+
+
 def config_to_dict(cfg: Any) -> dict:
     """Plain nested dict of a config dataclass (for JSON next to every output)."""
     return dataclasses.asdict(cfg)

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from real2sim.config import BuildConfig, check_scene_config
+from real2sim.config import BuildConfig, check_build_numbers
 from real2sim.errors import ConfigError, PerceptionError
 from real2sim.io.json_format import format_json
 from real2sim.scene_report import scene_from_table_frame
@@ -110,7 +110,7 @@ def build_scene_from_frame(frame: RGBDFrame, cfg: BuildConfig, out_dir: Path | N
                            allow_empty: bool = False) -> BuildResult:
     """Build a scene from a loaded frame into `out_dir` (a temporary folder when None, deleted
     afterwards: validation needs the files on disk, the in-memory result survives)."""
-    check_scene_config(cfg.scene)
+    check_build_numbers(cfg)
     if out_dir is None:
         with tempfile.TemporaryDirectory(prefix="real2sim-") as tmp:
             result = _build_into(frame, cfg, Path(tmp), progress, allow_empty)
@@ -485,9 +485,9 @@ def build_scene(color_path: Path, depth_path: Path, out_dir: Path, cfg: BuildCon
 
     from real2sim.errors import OutputError
     from real2sim.geometry.primitives import check_collision_config
-    resolve_backend(cfg.backend)  # fail on a bad name, collision mode or scene number first
+    resolve_backend(cfg.backend)  # fail on a bad name, collision mode or number first
     check_collision_config(cfg.collision)
-    check_scene_config(cfg.scene)
+    check_build_numbers(cfg)
     if robot is not None:
         from real2sim.sim.robot_scene import check_robot_request
         check_robot_request(robot)  # a bad robot file fails before perception

@@ -85,11 +85,15 @@ def test_bad_config_key_names_valid_keys(tmp_path):
     (("--density", "0"), "", "scene.density_kg_m3 = 0.0"),
     ((), "[scene.objects.object_01]\nfriction = -1\n", "scene.objects.object_01.friction"),
     ((), "[scene]\ntimestep_s = 0\n", "scene.timestep_s"),
+    ((), "[perception]\ncompletion_voxel_m = 0\n", "perception.completion_voxel_m"),
+    ((), "[perception]\nnormal_break_deg = 200\n", "perception.normal_break_deg"),
+    ((), "[validation]\nmax_translation_m = -1\n", "validation.max_translation_m"),
 ])
 def test_a_physical_number_out_of_range_is_refused_before_any_work(tmp_path, monkeypatch,
                                                                    option, config, fragment):
     """A negative friction was written into scene.xml (friction="-2") and the scene passed
-    validation; a zero density failed only after perception, with exit 8."""
+    validation; a zero density failed only after perception, with exit 8; a zero voxel edge
+    ended in an internal error; a negative validation bound was taken silently."""
     def no_load(*args, **kwargs):
         raise AssertionError("the inputs were loaded before the config was checked")
 

@@ -6,6 +6,7 @@ verbatim into dataset.json so a data set documents how it was made.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass
 
@@ -26,6 +27,15 @@ MESHES_ENV = "REAL2SIM_MESHES"
 def meshes_dirs_from_env(environ=os.environ) -> tuple[str, ...]:
     """The folders in $REAL2SIM_MESHES (separated by os.pathsep); () when unset or empty."""
     return tuple(d for d in environ.get(MESHES_ENV, "").split(os.pathsep) if d)
+
+
+# SynthConfig's fixed-length number tuples (SynthConfig._validate_shapes), which of them are
+# (low, high) ranges and which hold sizes that must be positive.
+_NUMBER_TUPLES = ("clutter_objects", "bin_objects", "bin_wall_height_m", "spawn_half_extent_m",
+                  "table_size_m", "distance_range_m", "elevation_range_deg", "hole_radius_px")
+_RANGES = ("clutter_objects", "bin_objects", "bin_wall_height_m", "distance_range_m",
+           "elevation_range_deg", "hole_radius_px")
+_POSITIVE_TUPLES = ("spawn_half_extent_m", "table_size_m", "distance_range_m", "bin_wall_height_m")
 
 
 @dataclass(frozen=True)
@@ -141,7 +151,25 @@ class SynthConfig:
             raise ConfigError(f"synth.png_compress_level={self.png_compress_level}; use 0-9")
         if self.workers < 1:
             raise ConfigError(f"synth.workers={self.workers}; use 1 or more")
+        self._validate_shapes()
         return self
+
+    def _validate_shapes(self) -> None:
+        """Fixed-length number tuples have their length, ranges are low <= high, sizes and
+        the timestep are > 0: table_size_m = [0, 0] had ended in an internal error."""
+        for name in _NUMBER_TUPLES:
+            value, default = getattr(self, name), getattr(SynthConfig, name)
+            numbers = [v for v in value if isinstance(v, (int, float)) and math.isfinite(v)]
+            if len(value) != len(default) or len(numbers) != len(default):
+                raise ConfigError(f"synth.{name}={list(value)}; need {len(default)} numbers, "
+                                  f"e.g. {list(default)}")
+            if name in _RANGES and value[0] > value[1]:
+                raise ConfigError(f"synth.{name}={list(value)}; need low <= high")
+            if name in _POSITIVE_TUPLES and min(value) <= 0:
+                raise ConfigError(f"synth.{name}={list(value)}; every value must be > 0")
+        for name in ("fx", "fy", "timestep_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"synth.{name}={getattr(self, name)}; must be > 0")
 
     def to_dict(self) -> dict:
         """Plain dict (tuples as lists) for dataset.json."""

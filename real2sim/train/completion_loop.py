@@ -77,12 +77,35 @@ def config_task(path: str | Path) -> str:
         return ""  # load_train_config reports the file's problem
 
 
+# (field, smallest allowed value, whether the bound itself is allowed): steps = 0 or a
+# negative lr were taken and the sample cache (minutes) was built before anything failed.
+_TRAIN_BOUNDS = (("steps", 1, True), ("batch_size", 1, True), ("queries", 2, True),
+                 ("lr", 0.0, False), ("weight_decay", 0.0, True), ("grad_clip", 0.0, False),
+                 ("val_fraction", 0.0, False), ("val_objects", 1, True), ("val_every", 1, True),
+                 ("checkpoint_every", 1, True), ("log_every", 1, True),
+                 ("time_budget_s", 0.0, True), ("threads", 1, True), ("cache_workers", 1, True))
+
+
 def load_completion_config(path: str | Path) -> CompletionTrainConfig:
-    """The TOML's config, its label and cache settings checked before a run folder is made."""
+    """The TOML's config, its label, cache and step settings checked before a run folder is
+    made (one ConfigError line naming the key)."""
     cfg = load_config(path, base=CompletionTrainConfig())
     check_labels(cfg.labels)
-    if cfg.cache_workers < 1:
-        raise ConfigError(f"{path}: cache_workers = {cfg.cache_workers}; use 1 or more")
+    for key, low, inclusive in _TRAIN_BOUNDS:
+        value = getattr(cfg, key)
+        if not (math.isfinite(value) and (value >= low if inclusive else value > low)):
+            bound = f">= {low}" if inclusive else f"> {low}"
+            raise ConfigError(f"{path}: {key} = {value}; must be {bound} (default "
+                              f"{getattr(CompletionTrainConfig(), key)})")
+    if cfg.val_fraction >= 1.0:
+        raise ConfigError(f"{path}: val_fraction = {cfg.val_fraction}; must be below 1 (the "
+                          "last share of the scenes is held out, the rest trains)")
+    half = cfg.queries // 2
+    if half > min(cfg.labels.uniform_queries, cfg.labels.surface_queries):
+        raise ConfigError(f"{path}: queries = {cfg.queries} draws {half} uniform and {half} "
+                          f"near-surface labels a step, but labels.uniform_queries = "
+                          f"{cfg.labels.uniform_queries} and labels.surface_queries = "
+                          f"{cfg.labels.surface_queries} are cached; lower queries or raise those")
     return cfg
 
 

@@ -110,6 +110,19 @@ def test_a_config_with_an_unknown_pixel_source_is_refused_when_loaded(tmp_path):
         load_completion_config(workers)
 
 
+@pytest.mark.parametrize("line, fragment", [
+    ("steps = 0", "steps = 0; must be >= 1"), ("lr = -0.001", "lr = -0.001; must be > 0"),
+    ("batch_size = 0", "batch_size = 0"), ("val_fraction = 1.0", "val_fraction = 1.0"),
+    ("queries = 8192", "labels.uniform_queries = 2048"), ("time_budget_s = -5.0", "time_budget_s"),
+])
+def test_a_step_setting_out_of_range_is_refused_when_loaded(tmp_path, line, fragment):
+    """These were taken, and the sample cache (minutes) was built before anything failed."""
+    path = tmp_path / "bad.toml"
+    path.write_text(f'task = "completion"\n{line}\n')
+    with pytest.raises(ConfigError, match=fragment):
+        load_completion_config(path)
+
+
 def test_training_halves_the_occupancy_loss_and_raises_volume_iou(object_data, tmp_path):
     cfg = tiny_train_cfg()
     records = []

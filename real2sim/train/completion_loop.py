@@ -25,6 +25,7 @@ from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
 from real2sim.model.weights import save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
+from real2sim.train.checks import COMMON_BOUNDS, check_bounds
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples, check_labels,
                                             build_completion_cache)
 from real2sim.train.completion_losses import (CompletionBatch, CompletionLossWeights,
@@ -77,13 +78,10 @@ def config_task(path: str | Path) -> str:
         return ""  # load_train_config reports the file's problem
 
 
-# (field, smallest allowed value, whether the bound itself is allowed): steps = 0 or a
-# negative lr were taken and the sample cache (minutes) was built before anything failed.
-_TRAIN_BOUNDS = (("steps", 1, True), ("batch_size", 1, True), ("queries", 2, True),
-                 ("lr", 0.0, False), ("weight_decay", 0.0, True), ("grad_clip", 0.0, False),
-                 ("val_fraction", 0.0, False), ("val_objects", 1, True), ("val_every", 1, True),
-                 ("checkpoint_every", 1, True), ("log_every", 1, True),
-                 ("time_budget_s", 0.0, True), ("threads", 1, True), ("cache_workers", 1, True))
+# Beyond the common ones (train/checks.py).
+_COMPLETION_BOUNDS = COMMON_BOUNDS + (
+    ("queries", 2, True), ("grad_clip", 0.0, False), ("val_fraction", 0.0, False),
+    ("val_objects", 1, True), ("val_every", 1, True), ("cache_workers", 1, True))
 
 
 def load_completion_config(path: str | Path) -> CompletionTrainConfig:
@@ -91,12 +89,7 @@ def load_completion_config(path: str | Path) -> CompletionTrainConfig:
     made (one ConfigError line naming the key)."""
     cfg = load_config(path, base=CompletionTrainConfig())
     check_labels(cfg.labels)
-    for key, low, inclusive in _TRAIN_BOUNDS:
-        value = getattr(cfg, key)
-        if not (math.isfinite(value) and (value >= low if inclusive else value > low)):
-            bound = f">= {low}" if inclusive else f"> {low}"
-            raise ConfigError(f"{path}: {key} = {value}; must be {bound} (default "
-                              f"{getattr(CompletionTrainConfig(), key)})")
+    check_bounds(cfg, path, _COMPLETION_BOUNDS)
     if cfg.val_fraction >= 1.0:
         raise ConfigError(f"{path}: val_fraction = {cfg.val_fraction}; must be below 1 (the "
                           "last share of the scenes is held out, the rest trains)")

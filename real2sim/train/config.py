@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from real2sim.config import config_from_dict, load_config
+from real2sim.train.checks import COMMON_BOUNDS, check_bounds
 from real2sim.model.config import (DBSCAN_EPS_M, DBSCAN_MIN_POINTS, WORKSPACE_HALF_M,
                                    WORKSPACE_TOP_M, DreamUp3DConfig)
 
@@ -58,7 +59,11 @@ class TrainConfig:
 
 def load_train_config(path: str | Path) -> TrainConfig:
     """Read a TOML training config (see configs/small_cpu.toml)."""
-    return load_config(path, base=TrainConfig())
+    cfg = load_config(path, base=TrainConfig())
+    check_bounds(cfg, path, COMMON_BOUNDS + (
+        ("grad_clip", 0.0, False), ("surface_samples", 1, True), ("sparsity_samples", 1, True),
+        ("pool_per_view", 1, True), ("depth_stride", 1, True), ("max_scenes", 0, True)))
+    return cfg
 
 
 def config_to_json(cfg) -> str:

@@ -32,6 +32,7 @@ from real2sim.model.weights import read_checkpoint, save_weights
 from real2sim.perception.backproject import backproject_pixels
 from real2sim.perception.segment import estimate_normals
 from real2sim.synth.dataset import load_dataset
+from real2sim.train.checks import COMMON_BOUNDS, check_bounds
 from real2sim.train.loop import choose_device
 from real2sim.transforms import transform_points
 
@@ -62,7 +63,12 @@ class SegTrainConfig:
 
 def load_seg_train_config(path: str | Path | None) -> SegTrainConfig:
     """configs/segmentation_cpu.toml: top-level training keys and a [model] table."""
-    return load_config(path, base=SegTrainConfig())
+    cfg = load_config(path, base=SegTrainConfig())
+    if path is not None:
+        check_bounds(cfg, path, COMMON_BOUNDS + (
+            ("push_weight", 0.0, True), ("fg_weight", 0.0, True), ("cache_points", 1, True),
+            ("max_scenes", 0, True)))
+    return cfg
 
 
 def prepare_view(depth_m: np.ndarray, color: np.ndarray, masks: np.ndarray, intrinsics,

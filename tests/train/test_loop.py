@@ -9,6 +9,7 @@ from real2sim.errors import ConfigError, ModelError
 from real2sim.train.checkpoint import load_checkpoint
 from real2sim.train.config import load_train_config
 from real2sim.train.loop import batch_indices, train
+from real2sim.train.segmentation import load_seg_train_config
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -47,6 +48,17 @@ def test_resume_refuses_another_architecture(tiny_data, tiny_cfg, tmp_path):
 def test_batches_cover_every_sample_once_per_epoch():
     seen = [i for s in range(5) for i in batch_indices(s, 2, 10, seed=0)]
     assert sorted(seen) == list(range(10))
+
+
+@pytest.mark.parametrize("loader", [load_train_config, load_seg_train_config])
+@pytest.mark.parametrize("line, fragment", [("steps = 0", "steps = 0; must be >= 1"),
+                                            ("lr = -1.0", "lr = -1.0; must be > 0"),
+                                            ("batch_size = 0", "batch_size = 0")])
+def test_a_step_setting_out_of_range_is_refused_when_loaded(tmp_path, loader, line, fragment):
+    path = tmp_path / "bad.toml"
+    path.write_text(line + "\n")
+    with pytest.raises(ConfigError, match=fragment):
+        loader(path)
 
 
 def test_shipped_configs_load(tmp_path):

@@ -247,10 +247,17 @@ _POSITIVE_SCENE_FIELDS = ("density_kg_m3", "timestep_s", "table_thickness_m", "i
 _NON_NEGATIVE_SCENE_FIELDS = ("friction", "noslip_iterations", "overlap_tolerance_m")
 
 
-def _check_number(where: str, value: Any, positive: bool, hint: str) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (value <= 0 if positive else value < 0):
-        bound = "> 0" if positive else ">= 0"
+def is_finite_number(value: Any) -> bool:
+    """An int or float (a bool is not), finite: what a TOML number in a config must be."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_number(where: str, value: Any, positive: bool, hint: str,
+                  upper: float | None = None) -> None:
+    """ConfigError unless value is a finite number > 0 (positive) or >= 0, and <= upper."""
+    ok = is_finite_number(value) and (value > 0 if positive else value >= 0)
+    if not ok or (upper is not None and value > upper):
+        bound = ("> 0" if positive else ">= 0") + ("" if upper is None else f" and <= {upper:g}")
         raise ConfigError(f"{where} = {value!r}: must be a number {bound}{hint}")
 
 
@@ -297,13 +304,10 @@ def check_build_numbers(cfg: BuildConfig) -> None:
     work."""
     check_scene_config(cfg.scene)
     for section, key, positive, upper in _RANGE_FIELDS:
-        value = getattr(getattr(cfg, section), key)
-        default = getattr(type(getattr(cfg, section))(), key)
-        hint = f" (default {default})" if upper is None else f" and <= {upper:g} (default {default})"
-        _check_number(f"{section}.{key}", value, positive, hint)
-        if upper is not None and value > upper:
-            raise ConfigError(f"{section}.{key} = {value!r}: must be <= {upper:g} "
-                              f"(default {default})")
+        part = getattr(cfg, section)
+        default = next(f.default for f in fields(part) if f.name == key)
+        _check_number(f"{section}.{key}", getattr(part, key), positive, f" (default {default})",
+                      upper)
 
 
 def config_to_dict(cfg: Any) -> dict:

@@ -6,11 +6,10 @@ verbatim into dataset.json so a data set documents how it was made.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from dataclasses import dataclass
 
-from real2sim.config import config_from_dict
+from real2sim.config import config_from_dict, is_finite_number
 from real2sim.errors import ConfigError
 
 SHAPE_FAMILIES = ("box", "cylinder", "sphere", "ellipsoid", "capsule", "cone", "cup",
@@ -159,7 +158,7 @@ class SynthConfig:
         the timestep are > 0: table_size_m = [0, 0] had ended in an internal error."""
         for name in _NUMBER_TUPLES:
             value, default = getattr(self, name), getattr(SynthConfig, name)
-            numbers = [v for v in value if isinstance(v, (int, float)) and math.isfinite(v)]
+            numbers = [v for v in value if is_finite_number(v)]
             if len(value) != len(default) or len(numbers) != len(default):
                 raise ConfigError(f"synth.{name}={list(value)}; need {len(default)} numbers, "
                                   f"e.g. {list(default)}")

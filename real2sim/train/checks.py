@@ -3,10 +3,10 @@
 anything failed."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Sequence
 
+from real2sim.config import is_finite_number
 from real2sim.errors import ConfigError
 
 # The step settings every trainer has: (field, smallest allowed value, bound allowed);
@@ -21,8 +21,7 @@ def check_bounds(cfg: Any, path: str | Path, bounds: Sequence[tuple[str, float, 
     `bounds` whose value is not a finite number at or above (inclusive) / above its bound."""
     for key, low, inclusive in bounds:
         value = getattr(cfg, key)
-        number = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not (number and math.isfinite(value) and (value >= low if inclusive else value > low)):
+        if not (is_finite_number(value) and (value >= low if inclusive else value > low)):
             bound = f">= {low}" if inclusive else f"> {low}"
             raise ConfigError(f"{path}: {key} = {value}; must be {bound} (default "
                               f"{getattr(type(cfg)(), key)})")

@@ -64,10 +64,9 @@ class SegTrainConfig:
 def load_seg_train_config(path: str | Path | None) -> SegTrainConfig:
     """configs/segmentation_cpu.toml: top-level training keys and a [model] table."""
     cfg = load_config(path, base=SegTrainConfig())
-    if path is not None:
-        check_bounds(cfg, path, COMMON_BOUNDS + (
-            ("push_weight", 0.0, True), ("fg_weight", 0.0, True), ("cache_points", 1, True),
-            ("max_scenes", 0, True)))
+    check_bounds(cfg, path, COMMON_BOUNDS + (
+        ("push_weight", 0.0, True), ("fg_weight", 0.0, True), ("cache_points", 1, True),
+        ("max_scenes", 0, True)))
     return cfg
 
 

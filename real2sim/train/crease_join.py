@@ -27,11 +27,18 @@ from real2sim.config import PerceptionConfig, load_config
 from real2sim.errors import ConfigError, DataError, PerceptionError
 from real2sim.perception.crease_judge import CreaseJudge
 from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+from real2sim.train.checks import check_bounds
 
 MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
 PAIRS_NAME = "pairs.npz"
 JUDGE_NAMES = {"crease": "crease_judge.npz", "colour": "colour_judge.npz"}
 THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
+# (field, smallest allowed value, bound allowed), as train/checks.COMMON_BOUNDS: a judge
+# config has no checkpoints or time budget, and scenes = 0 means all of them
+_JUDGE_BOUNDS = (("scenes", 0, True), ("views", 1, True), ("save_every", 1, True),
+                 ("val_fraction", 0.0, True), ("steps", 1, True), ("lr", 0.0, False),
+                 ("weight_decay", 0.0, True), ("threads", 0, True), ("log_every", 1, True),
+                 ("batch_size", 1, True))
 
 
 @dataclass(frozen=True)
@@ -230,7 +237,17 @@ def train_crease_join(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir:
 
 
 def load_crease_join_config(path: str | Path) -> CreaseJoinTrainConfig:
+    """The TOML's config, checked before the pairs are collected (the slow part: a value
+    out of range would otherwise fail only at the fit, or never)."""
     cfg = load_config(path, base=CreaseJoinTrainConfig())
     if cfg.joins not in JUDGE_NAMES:
         raise ConfigError(f"{path}: joins = {cfg.joins!r}; valid: {', '.join(JUDGE_NAMES)}")
+    check_bounds(cfg, path, _JUDGE_BOUNDS)
+    if cfg.val_fraction >= 1.0:
+        raise ConfigError(f"{path}: val_fraction = {cfg.val_fraction}; must be below 1 (that "
+                          "share of the scenes only picks the threshold, the rest trains)")
+    if not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in cfg.hidden):
+        raise ConfigError(f"{path}: hidden = {list(cfg.hidden)}; must be layer widths >= 1 "
+                          f"([] for logistic regression; default "
+                          f"{list(CreaseJoinTrainConfig().hidden)})")
     return cfg

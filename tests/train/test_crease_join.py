@@ -91,3 +91,29 @@ def test_an_unknown_kind_of_join_is_refused(tmp_path):
     path.write_text('task = "crease_join"\njoins = "texture"\n')
     with pytest.raises(ConfigError, match="joins = 'texture'"):
         crease_join.load_crease_join_config(path)
+
+
+@pytest.mark.parametrize("line, key", [
+    ("steps = 0", "steps = 0"), ("lr = -0.001", "lr = -0.001"), ("views = 0", "views = 0"),
+    ("save_every = 0", "save_every = 0"), ("val_fraction = 1.0", "val_fraction = 1.0"),
+    ("scenes = -1", "scenes = -1"), ("hidden = [16, 0]", "hidden = \\[16, 0\\]")])
+def test_a_judge_config_out_of_range_is_refused_when_loaded(tmp_path, line, key):
+    from real2sim.errors import ConfigError
+    path = tmp_path / "judge.toml"
+    path.write_text(f'task = "crease_join"\njoins = "colour"\n{line}\n')
+    with pytest.raises(ConfigError, match=key):
+        crease_join.load_crease_join_config(path)
+
+
+def test_the_shipped_judge_configs_load():
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2] / "configs"
+    for name in ("crease_join.toml", "colour_join.toml"):
+        cfg = crease_join.load_crease_join_config(root / name)
+        assert cfg.steps >= 1 and 0 <= cfg.val_fraction < 1
+
+
+def test_no_hidden_layer_is_a_valid_judge_config(tmp_path):
+    path = tmp_path / "judge.toml"
+    path.write_text('task = "crease_join"\nhidden = []\n')
+    assert crease_join.load_crease_join_config(path).hidden == ()

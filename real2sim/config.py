@@ -76,6 +76,11 @@ class PerceptionConfig:
     # mIoU@0.5 at the same stability ("Session 18")
     colour_join: str = "learned"
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
+    # "off" | "learned": join two components that border along depth steps (one object
+    # hiding part of itself) when the judge's MLP, trained on such pairs, finds them one
+    # object (perception/depth_joins.py, docs/model.md)
+    depth_join: str = "off"
+    depth_join_weights: str = "assets/models/depth_judge.npz"  # repo-relative or absolute
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,9 @@ further where one object stands on another or meets a bin's floor; splits betwee
 both stand on the support, or where one part does not rest on top of the other, are undone.
 Connected components follow. Over-segmentation guard: a tiny component joined to a large one by
 colour-only cuts (geometrically continuous) is a decal or highlight and is merged into the
-neighbour closest in mean colour.
+neighbour closest in mean colour. Learned joins then undo colour splits
+(perception/colour_joins.py) and, with perception.depth_join, depth splits of one object
+that hides part of itself (perception/depth_joins.py).
 Thin objects: a point also counts as above the table when the mean height of its
 THIN_WINDOW_PX x THIN_WINDOW_PX image window (heights clipped to +-z_min, so a tall neighbour
 cannot lift the table next to it) is at least THIN_MIN_M: averaging 49 pixels lowers the
@@ -58,6 +60,8 @@ from real2sim.config import PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
 from real2sim.perception.colour_joins import join_colour_splits, learned_colour_judge
+from real2sim.perception.depth_joins import (depth_step_edges, join_depth_splits,
+                                             learned_depth_judge)
 from real2sim.perception.container_floor import (clear_around, floor_extent, is_floor_piece,
                                                  is_wide_floor, objects_on_floor)
 from real2sim.perception.crease_judge import load_crease_judge
@@ -346,8 +350,8 @@ class Segmentation:
 
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
-                     edge_keep=None, crease_judge=None, colour_judge=None, no_depth=None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                     edge_keep=None, crease_judge=None, colour_judge=None, no_depth=None,
+                     depth_judge=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
     points above the table.
     edge_keep: optional further cue (model/segment_learned.LearnedEdgeCue):
@@ -359,7 +363,9 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     colour_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the colour-split joins
     allowed (perception/colour_joins.py); None: the one cfg.colour_join names.
     no_depth: optional (H * W,) bool of the pixels without depth, across which pieces of
-    one surface are joined (perception/holes.py)."""
+    one surface are joined (perception/holes.py).
+    depth_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the depth-split joins
+    allowed (perception/depth_joins.py); None: the one cfg.depth_join names."""
     edges = build_grid_edges(pixels, shape)
     normals = estimate_normals(pts, camera_table)
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
@@ -398,6 +404,15 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     if colour_judge is not None:
         view = PartView(labels, pts, cols, normals, edges[keep | colour_only], pixels)
         labels = join_colour_splits(labels, view, edges[colour_only], colour_judge)
+    if cfg.depth_join not in ("off", "learned"):
+        raise ConfigError(f"perception.depth_join = {cfg.depth_join!r}; valid: off, learned")
+    if depth_judge is None and cfg.depth_join == "learned":
+        depth_judge = learned_depth_judge(load_crease_judge(cfg.depth_join_weights))
+    if depth_judge is not None:
+        steps = edges[depth_step_edges(pts, edges, cfg.cluster_distance_m)]
+        view = PartView(labels, pts, cols, normals, np.concatenate([edges[keep | colour_only],
+                                                                    steps]), pixels)
+        labels = join_depth_splits(labels, view, steps, depth_judge)
     return labels, normals, edges, keep
 
 
@@ -467,12 +482,13 @@ def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarra
 
 def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                   table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
-                  edge_keep=None, crease_judge=None, colour_judge=None) -> Segmentation:
+                  edge_keep=None, crease_judge=None, colour_judge=None, depth_judge=None
+                  ) -> Segmentation:
     """Instance segmentation of the points above the support and their classification.
 
     points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
     pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge,
-    colour_judge: see component_labels.
+    colour_judge, depth_judge: see component_labels.
     """
     shape = frame.depth_m.shape
     selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
@@ -482,7 +498,8 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
     labels, normals, edges, keep = component_labels(pts, cols, pixels,
                                                     table.table_from_cam[:3, 3], shape, cfg,
                                                     edge_keep, crease_judge, colour_judge,
-                                                    ~(frame.depth_m.reshape(-1) > 0))
+                                                    ~(frame.depth_m.reshape(-1) > 0),
+                                                    depth_judge)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -31,7 +31,8 @@ from real2sim.train.checks import check_bounds
 
 MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
 PAIRS_NAME = "pairs.npz"
-JUDGE_NAMES = {"crease": "crease_judge.npz", "colour": "colour_judge.npz"}
+JUDGE_NAMES = {"crease": "crease_judge.npz", "colour": "colour_judge.npz",
+               "depth": "depth_judge.npz"}
 THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
 # (field, smallest allowed value, bound allowed), as train/checks.COMMON_BOUNDS: a judge
 # config has no checkpoints or time budget, and scenes = 0 means all of them
@@ -45,7 +46,8 @@ _JUDGE_BOUNDS = (("scenes", 0, True), ("views", 1, True), ("save_every", 1, True
 class CreaseJoinTrainConfig:
     task: str = "crease_join"  # marks the TOML for `real2sim train`
     # "crease": the crease judge (pairs the crease rule joins); "colour": the colour judge
-    # (pairs of components that border along colour-only cuts, perception/colour_joins.py)
+    # (pairs of components that border along colour-only cuts, perception/colour_joins.py);
+    # "depth": the depth judge (pairs that border along depth steps, perception/depth_joins.py)
     joins: str = "crease"
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     seed: int = 0

@@ -41,7 +41,7 @@ def test_one_class_of_pairs_is_a_clear_error():
         fit_judge(x, np.ones_like(y), scene, CreaseJoinTrainConfig(steps=5))
 
 
-@pytest.mark.parametrize("joins", ["crease", "colour"])
+@pytest.mark.parametrize("joins", ["crease", "colour", "depth"])
 def test_collection_resumes_from_its_saved_pairs(tmp_path, tiny_data, monkeypatch, joins):
     cfg = CreaseJoinTrainConfig(steps=50, views=1, joins=joins)
     x, y, scene = colour_pairs(n=60)
@@ -108,7 +108,7 @@ def test_a_judge_config_out_of_range_is_refused_when_loaded(tmp_path, line, key)
 def test_the_shipped_judge_configs_load():
     from pathlib import Path
     root = Path(__file__).resolve().parents[2] / "configs"
-    for name in ("crease_join.toml", "colour_join.toml"):
+    for name in ("crease_join.toml", "colour_join.toml", "depth_join.toml"):
         cfg = crease_join.load_crease_join_config(root / name)
         assert cfg.steps >= 1 and 0 <= cfg.val_fraction < 1
 

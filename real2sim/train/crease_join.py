@@ -10,7 +10,8 @@ Two stages, both resumable in out_dir:
   * fitting: a ReLU MLP on the standardised features, AdamW on the class-balanced binary
     cross-entropy (wrong joins are the rarer class), full batch, a few seconds on a CPU.
     Every (1 / val_fraction)-th scene is never trained on; the threshold is the one of the
-    best validation accuracy (ties: the higher, which undoes fewer splits). The result is
+    least validation cost, wrong joins weighing wrong_join_cost against refused right ones
+    (1: the best accuracy; ties: the higher, which undoes fewer splits). The result is
     out_dir/crease_judge.npz, with log.jsonl of the fit.
 """
 from __future__ import annotations
@@ -37,7 +38,8 @@ THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
 # (field, smallest allowed value, bound allowed), as train/checks.COMMON_BOUNDS: a judge
 # config has no checkpoints or time budget, and scenes = 0 means all of them
 _JUDGE_BOUNDS = (("scenes", 0, True), ("views", 1, True), ("save_every", 1, True),
-                 ("val_fraction", 0.0, True), ("steps", 1, True), ("lr", 0.0, False),
+                 ("val_fraction", 0.0, True), ("wrong_join_cost", 0.0, False),
+                 ("steps", 1, True), ("lr", 0.0, False),
                  ("weight_decay", 0.0, True), ("threads", 0, True), ("log_every", 1, True),
                  ("batch_size", 1, True))
 
@@ -62,6 +64,10 @@ class CreaseJoinTrainConfig:
     steps: int = 3000  # full-batch AdamW steps
     lr: float = 3e-3
     weight_decay: float = 1e-2
+    # what a wrong join costs against a right one refused when the threshold is chosen on
+    # the validation pairs (1: the best accuracy); a depth join of two objects merges them,
+    # a refused one leaves a piece that was apart before anyway
+    wrong_join_cost: float = 1.0
     threads: int = 1
     device: str = "cpu"  # the fit is tiny; kept for `real2sim train`'s device check
     log_every: int = 500
@@ -204,8 +210,11 @@ def fit_judge(features: np.ndarray, labels: np.ndarray, scene: np.ndarray,
     pick = val if val.any() else train
     prob = judge.probabilities(features[pick])
     truth = labels[pick] > 0.5
-    scores = [(float(np.mean((prob >= t) == truth)), t) for t in THRESHOLDS]
-    accuracy, judge.threshold = max(scores)
+    # the least costly threshold, the higher on a tie (it undoes fewer splits)
+    costs = [(cfg.wrong_join_cost * float(np.sum((prob >= t) & ~truth))
+              + float(np.sum((prob < t) & truth)), -t) for t in THRESHOLDS]
+    judge.threshold = -min(costs)[1]
+    accuracy = float(np.mean((prob >= judge.threshold) == truth))
     vetoed = prob < judge.threshold
     figures = {"val_pairs": int(pick.sum()), "val_wrong_joins": int((~truth).sum()),
                "val_accuracy": accuracy, "val_accuracy_rule": float(truth.mean()),

@@ -117,3 +117,15 @@ def test_no_hidden_layer_is_a_valid_judge_config(tmp_path):
     path = tmp_path / "judge.toml"
     path.write_text('task = "crease_join"\nhidden = []\n')
     assert crease_join.load_crease_join_config(path).hidden == ()
+
+
+def test_a_costly_wrong_join_raises_the_threshold():
+    # overlapping classes, so the threshold trades wrong joins for refused right ones
+    x, y, scene = colour_pairs(n=900, seed=3)
+    rng = np.random.default_rng(4)
+    x[:, RGB] += rng.normal(0, 0.15, len(x))
+    plain, a = fit_judge(x, y, scene, CreaseJoinTrainConfig(steps=200))
+    careful, b = fit_judge(x, y, scene, CreaseJoinTrainConfig(steps=200, wrong_join_cost=8.0))
+    assert careful.threshold > plain.threshold
+    assert b["val_wrong_joins"] - b["val_vetoed_wrong"] < a["val_wrong_joins"] - a["val_vetoed_wrong"]
+    assert a["val_accuracy"] >= b["val_accuracy"]

@@ -78,8 +78,10 @@ class PerceptionConfig:
     colour_join_weights: str = "assets/models/colour_judge.npz"  # repo-relative or absolute
     # "off" | "learned": join two components that border along depth steps (one object
     # hiding part of itself) when the judge's MLP, trained on such pairs, finds them one
-    # object (perception/depth_joins.py, docs/model.md)
-    depth_join: str = "off"
+    # object (perception/depth_joins.py, docs/model.md). Learned: on the 100 held-out
+    # scenes precision 0.908 -> 0.921 at the same recall, mIoU@0.5 0.624 -> 0.633, the same
+    # stability (docs/results.md, "Session 25")
+    depth_join: str = "learned"
     depth_join_weights: str = "assets/models/depth_judge.npz"  # repo-relative or absolute
 
 

@@ -16,15 +16,55 @@ import numpy as np
 
 from real2sim.perception.colour_joins import (colour_split_pairs, join_colour_splits,
                                               learned_colour_judge)
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+
+_RESTS_SMALL = FEATURE_NAMES.index("small_rests_on_large")
+_RESTS_LARGE = FEATURE_NAMES.index("large_rests_on_small")
+_INSIDE_SMALL = FEATURE_NAMES.index("small_inside_large")
+_INSIDE_LARGE = FEATURE_NAMES.index("large_inside_small")
 
 DEPTH_STEP_MAX_M = 0.1  # longer steps lie between things too far apart to be one object
 
 # The candidates, the judge's guards (a container's wall or floor joins nothing; pairs whose
 # chromaticities differ beyond colour_joins.CHROMA_JOIN_MAX never join) and the transitive
-# joins are the colour splits' own; only the border differs (depth steps, not colour cuts).
+# joins are the colour splits' own; the border differs (depth steps, not colour cuts), and
+# two dark parts (DARK_RGB) or a part stacked on the other (stacked) never join.
 depth_split_pairs = colour_split_pairs  # (labels, step edges) -> (P, 2) bordering pairs
-learned_depth_judge = learned_colour_judge  # CreaseJudge -> callable(view, pairs) -> (P,) bool
 join_depth_splits = join_colour_splits  # (labels, view, step edges, judge) -> (N,) labels
+# Both parts darker than this (mean RGB in [0, 1]) never join: their chromaticity carries no
+# colour, so the judge cannot tell a black object seen behind another black one from one
+# object hiding part of itself (dev set, perception only: 0.25 kept one wrong join fewer
+# than 0.15; docs/results.md, "Session 25")
+DARK_RGB = 0.25
+
+
+STACKED_INSIDE = 0.5  # share of a part's footprint inside the other's that makes it stacked
+
+
+def stacked(features: np.ndarray) -> np.ndarray:
+    """(P,) bool: one part of each pair rests on top of the other (the crease rule's test,
+    part_pairs "rests_on") with at least STACKED_INSIDE of its footprint inside the other's:
+    a box on a box of its own colour borders its support along a depth step, and the judge
+    has seen few such stacks."""
+    return ((features[:, _RESTS_SMALL] > 0.5) & (features[:, _INSIDE_SMALL] >= STACKED_INSIDE)) \
+        | ((features[:, _RESTS_LARGE] > 0.5) & (features[:, _INSIDE_LARGE] >= STACKED_INSIDE))
+
+
+def learned_depth_judge(judge):
+    """The joins a CreaseJudge (weights trained on depth-split pairs) allows:
+    callable(PartView, pairs (P, 2)) -> (P,) bool; the colour joins' guards
+    (colour_joins.learned_colour_judge), no join of two dark parts and none of a stack."""
+    allowed = learned_colour_judge(judge)
+
+    def guarded(view: PartView, pairs: np.ndarray) -> np.ndarray:
+        join = allowed(view, pairs)
+        if join.any():
+            join &= ~stacked(pair_features(view, pairs))
+        bright = {int(k): float(view.colors[view.parts == k].mean()) for k in np.unique(pairs)}
+        dark = np.array([max(bright[int(p)], bright[int(q)]) < DARK_RGB for p, q in pairs],
+                        bool)
+        return join & ~dark
+    return guarded
 
 
 def depth_step_edges(points: np.ndarray, edges: np.ndarray, cluster_distance_m: float

@@ -50,6 +50,27 @@ class Scene:
     roll_deg: float = 0.0  # image rotation about the optical axis (180: upside down)
 
 
+def strip_grid(widths):
+    """A 20-row grid cut into vertical strips of the given widths (columns): (labels (N,),
+    grid edges (E, 2), (E,) whether an edge crosses a strip boundary)."""
+    labels_row = np.repeat(np.arange(len(widths)), widths)
+    rows, cols = np.mgrid[0:20, 0:len(labels_row)]
+    labels = labels_row[cols].reshape(-1)
+    index = rows * cols.shape[1] + cols
+    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
+                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
+    return labels, edges, labels[edges[:, 0]] != labels[edges[:, 1]]
+
+
+class AlwaysOneJudge:
+    """A CreaseJudge stand-in that finds every pair one object (to test the guards that
+    overrule the judge)."""
+    threshold = 0.5
+
+    def probabilities(self, features):
+        return np.ones(len(features))
+
+
 def hit_box(o: np.ndarray, d: np.ndarray, box: Box) -> np.ndarray:
     """(P,) ray parameter of the first hit of rays o + t d with a yawed box on z = 0 (inf)."""
     a = np.deg2rad(box.yaw_deg)

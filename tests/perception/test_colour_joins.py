@@ -3,7 +3,7 @@ judge's answers are applied, and that the segmentation asks the judge."""
 from __future__ import annotations
 
 import numpy as np
-from perception_scenes import Box, Scene, render_scene
+from perception_scenes import AlwaysOneJudge, Box, Scene, render_scene, strip_grid
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.colour_joins import colour_split_pairs, join_colour_splits
@@ -11,20 +11,8 @@ from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.part_pairs import PartView
 
 
-def _strip_grid(widths):
-    """A 20-row grid cut into vertical strips of the given widths (columns): (labels, grid
-    edges, colour-only flags: the edges that cross a strip boundary)."""
-    labels_row = np.repeat(np.arange(len(widths)), widths)
-    rows, cols = np.mgrid[0:20, 0:len(labels_row)]
-    labels = labels_row[cols].reshape(-1)
-    index = rows * cols.shape[1] + cols
-    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
-                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
-    return labels, edges, labels[edges[:, 0]] != labels[edges[:, 1]]
-
-
 def test_candidates_border_along_colour_cuts_and_are_not_specks():
-    labels, edges, colour_only = _strip_grid([10, 10, 1, 10])  # strip 2: 20 points, a speck
+    labels, edges, colour_only = strip_grid([10, 10, 1, 10])  # strip 2: 20 points, a speck
     pairs = colour_split_pairs(labels, edges[colour_only])
     assert pairs.tolist() == [[0, 1]]
     short = colour_only & (np.arange(len(edges)) % 7 == 0)  # a few scattered cut edges
@@ -32,7 +20,7 @@ def test_candidates_border_along_colour_cuts_and_are_not_specks():
 
 
 def test_the_judge_decides_and_joins_are_transitive():
-    labels, edges, colour_only = _strip_grid([10, 10, 10])
+    labels, edges, colour_only = strip_grid([10, 10, 10])
     view = PartView(labels, np.zeros((len(labels), 3)), np.zeros((len(labels), 3)),
                     np.zeros((len(labels), 3)), edges, np.arange(len(labels)))
     asked = []
@@ -64,13 +52,6 @@ def test_segmentation_asks_the_colour_judge_about_flush_boxes_of_two_colours():
     assert len(apart.objects) == 2 and len(joined.objects) == 1
 
 
-class _AlwaysOne:
-    threshold = 0.5
-
-    def probabilities(self, features):
-        return np.ones(len(features))
-
-
 def test_a_container_wall_joins_nothing_whatever_the_judge_says():
     from real2sim.perception.colour_joins import learned_colour_judge
     rng = np.random.default_rng(0)
@@ -87,7 +68,7 @@ def test_a_container_wall_joins_nothing_whatever_the_judge_says():
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
     view = PartView(parts, points, rng.uniform(size=(len(points), 3)), normals,
                     np.zeros((0, 2), np.int64), np.arange(len(points)))
-    allowed = learned_colour_judge(_AlwaysOne())(view, np.array([[0, 1], [1, 2]]))
+    allowed = learned_colour_judge(AlwaysOneJudge())(view, np.array([[0, 1], [1, 2]]))
     assert allowed.tolist() == [False, True]
 
 
@@ -104,7 +85,7 @@ def test_colours_beyond_any_one_object_pair_never_join():
         colours = np.repeat([[0.8, 0.1, 0.1], second_rgb], 300, axis=0)
         view = PartView(parts, points, colours, normals, np.zeros((0, 2), np.int64),
                         np.arange(len(points)))
-        return bool(learned_colour_judge(_AlwaysOne())(view, np.array([[0, 1]]))[0])
+        return bool(learned_colour_judge(AlwaysOneJudge())(view, np.array([[0, 1]]))[0])
 
     assert allowed([0.4, 0.05, 0.05])  # the same red in shadow
     assert not allowed([0.1, 0.2, 0.85])  # red against blue

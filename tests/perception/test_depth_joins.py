@@ -4,7 +4,7 @@ asks the judge."""
 from __future__ import annotations
 
 import numpy as np
-from perception_scenes import Box, Scene, render_scene
+from perception_scenes import AlwaysOneJudge, Box, Scene, render_scene, strip_grid
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.depth_joins import (DEPTH_STEP_MAX_M, depth_split_pairs,
@@ -21,27 +21,16 @@ def test_a_depth_step_is_longer_than_the_cluster_distance_and_not_far():
     assert depth_step_edges(points, edges, 0.012).tolist() == [False, True, False]
 
 
-def _two_parts(rows=20, cols=(10, 10)):
-    """(labels, grid edges, step flags) of a grid cut into two parts along one column seam."""
-    labels_row = np.repeat(np.arange(len(cols)), cols)
-    r, c = np.mgrid[0:rows, 0:len(labels_row)]
-    labels = labels_row[c].reshape(-1)
-    index = r * c.shape[1] + c
-    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
-                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
-    return labels, edges, labels[edges[:, 0]] != labels[edges[:, 1]]
-
-
 def test_candidates_border_along_depth_steps_and_are_not_specks():
-    labels, edges, seam = _two_parts()
+    labels, edges, seam = strip_grid([10, 10])
     assert depth_split_pairs(labels, edges[seam]).tolist() == [[0, 1]]
     assert len(depth_split_pairs(labels, edges[seam][:3])) == 0  # 3 links: no border
-    labels, edges, seam = _two_parts(cols=(10, 1))  # a 20-point speck
+    labels, edges, seam = strip_grid([10, 1])  # a 20-point speck
     assert len(depth_split_pairs(labels, edges[seam])) == 0
 
 
 def test_the_judge_decides():
-    labels, edges, seam = _two_parts()
+    labels, edges, seam = strip_grid([10, 10])
     view = PartView(labels, np.zeros((len(labels), 3)), np.zeros((len(labels), 3)),
                     np.zeros((len(labels), 3)), edges, np.arange(len(labels)))
     joined = join_depth_splits(labels, view, edges[seam],
@@ -51,27 +40,27 @@ def test_the_judge_decides():
     assert len(np.unique(joined)) == 1 and np.array_equal(kept, labels)
 
 
-class _AlwaysOne:
-    threshold = 0.5
-
-    def probabilities(self, features):
-        return np.ones(len(features))
-
-
-def test_red_against_blue_never_joins_whatever_the_judge_says():
+def _joins_side_by_side(rgb_a, rgb_b) -> bool:
+    """Whether the depth judge's guards let two 5 cm blocks side by side, of these colours,
+    join when the MLP itself would join anything."""
     rng = np.random.default_rng(1)
     points = np.concatenate([rng.uniform([x, -0.025, 0.0], [x + 0.05, 0.025, 0.05], (300, 3))
                              for x in (-0.05, 0.0)])
-    parts = np.repeat([0, 1], 300)
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    view = PartView(np.repeat([0, 1], 300), points, np.repeat([rgb_a, rgb_b], 300, axis=0),
+                    np.tile([0.0, 0.0, 1.0], (600, 1)), np.zeros((0, 2), np.int64),
+                    np.arange(600))
+    return bool(learned_depth_judge(AlwaysOneJudge())(view, np.array([[0, 1]]))[0])
 
-    def allowed(second_rgb):
-        colours = np.repeat([[0.8, 0.1, 0.1], second_rgb], 300, axis=0)
-        view = PartView(parts, points, colours, normals, np.zeros((0, 2), np.int64),
-                        np.arange(len(points)))
-        return bool(learned_depth_judge(_AlwaysOne())(view, np.array([[0, 1]]))[0])
 
-    assert allowed([0.5, 0.06, 0.06]) and not allowed([0.1, 0.2, 0.85])
+def test_red_against_blue_never_joins_whatever_the_judge_says():
+    red = [0.8, 0.1, 0.1]
+    assert _joins_side_by_side(red, [0.5, 0.06, 0.06])  # the same red in shadow
+    assert not _joins_side_by_side(red, [0.1, 0.2, 0.85])
+
+
+def test_two_dark_parts_never_join_whatever_the_judge_says():
+    assert _joins_side_by_side([0.5, 0.5, 0.55], [0.5, 0.5, 0.55])
+    assert not _joins_side_by_side([0.08, 0.08, 0.1], [0.08, 0.08, 0.1])
 
 
 def test_segmentation_asks_the_depth_judge_about_a_box_seen_behind_a_box():
@@ -81,11 +70,9 @@ def test_segmentation_asks_the_depth_judge_about_a_box_seen_behind_a_box():
     scene = Scene(shapes=[Box((0.0, -0.05), (0.08, 0.05, 0.08), 0.0, grey),
                           Box((0.0, 0.03), (0.08, 0.05, 0.14), 0.0, grey)])
     frame, _, _ = render_scene(scene)
-    cfg = PerceptionConfig()
-    assert cfg.depth_join == "off"
+    cfg = PerceptionConfig(depth_join="off")
+    assert PerceptionConfig().depth_join == "learned"
     today = perceive_geometric(frame, cfg, complete=False)
-    apart = perceive_geometric(frame, cfg, complete=False,
-                               depth_judge=lambda v, pairs: np.zeros(len(pairs), bool))
     asked = []
 
     def yes(view, pairs):
@@ -93,5 +80,17 @@ def test_segmentation_asks_the_depth_judge_about_a_box_seen_behind_a_box():
         return np.ones(len(pairs), bool)
 
     joined = perceive_geometric(frame, cfg, complete=False, depth_judge=yes)
-    assert len(today.objects) == len(apart.objects) == 2
+    assert len(today.objects) == 2
     assert asked and len(joined.objects) == 1
+
+
+def test_a_part_stacked_on_the_other_never_joins_whatever_the_judge_says():
+    rng = np.random.default_rng(3)
+    base = rng.uniform([-0.07, -0.05, 0.0], [0.07, 0.05, 0.05], (600, 3))
+    on_top = rng.uniform([-0.03, -0.03, 0.05], [0.03, 0.03, 0.1], (300, 3))
+    beside = rng.uniform([0.08, -0.03, 0.0], [0.14, 0.03, 0.05], (300, 3))
+    normals = np.tile([0.0, 0.0, 1.0], (1200, 1))
+    view = PartView(np.repeat([0, 1, 2], [600, 300, 300]), np.concatenate([base, on_top, beside]),
+                    np.full((1200, 3), 0.6), normals, np.zeros((0, 2), np.int64), np.arange(1200))
+    allowed = learned_depth_judge(AlwaysOneJudge())(view, np.array([[0, 1], [0, 2]]))
+    assert allowed.tolist() == [False, True]

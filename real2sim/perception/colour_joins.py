@@ -43,9 +43,11 @@ def colour_split_pairs(labels: np.ndarray, colour_edges: np.ndarray) -> np.ndarr
     return pairs[(counts >= COLOUR_LINKS) & (sizes[pairs] >= MIN_PART_POINTS).all(axis=1)]
 
 
-def learned_colour_judge(judge):
+def learned_colour_judge(judge, refuse=None):
     """The joins a CreaseJudge (weights trained on colour-split pairs) allows:
-    callable(PartView, pairs (P, 2)) -> (P,) bool."""
+    callable(PartView, pairs (P, 2)) -> (P,) bool. refuse: optional further guard,
+    callable(view, pairs (Q, 2), their features (Q, F)) -> (Q,) bool of the pairs never to
+    join (perception/depth_joins.py)."""
     def allowed(view: PartView, pairs: np.ndarray) -> np.ndarray:
         container = {int(k): is_container_part(view, int(k)) for k in np.unique(pairs)}
         free = np.array([not (container[int(p)] or container[int(q)]) for p, q in pairs],
@@ -55,6 +57,8 @@ def learned_colour_judge(judge):
             features = pair_features(view, pairs[free])
             join[free] = (judge.probabilities(features) >= judge.threshold) \
                 & (features[:, _CHROMA] <= CHROMA_JOIN_MAX)
+            if refuse is not None:
+                join[free] &= ~refuse(view, pairs[free], features)
         return join
     return allowed
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from real2sim.perception.colour_joins import (colour_split_pairs, join_colour_splits,
                                               learned_colour_judge)
-from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView
 
 _RESTS_SMALL = FEATURE_NAMES.index("small_rests_on_large")
 _RESTS_LARGE = FEATURE_NAMES.index("large_rests_on_small")
@@ -54,17 +54,12 @@ def learned_depth_judge(judge):
     """The joins a CreaseJudge (weights trained on depth-split pairs) allows:
     callable(PartView, pairs (P, 2)) -> (P,) bool; the colour joins' guards
     (colour_joins.learned_colour_judge), no join of two dark parts and none of a stack."""
-    allowed = learned_colour_judge(judge)
-
-    def guarded(view: PartView, pairs: np.ndarray) -> np.ndarray:
-        join = allowed(view, pairs)
-        if join.any():
-            join &= ~stacked(pair_features(view, pairs))
+    def refuse(view: PartView, pairs: np.ndarray, features: np.ndarray) -> np.ndarray:
         bright = {int(k): float(view.colors[view.parts == k].mean()) for k in np.unique(pairs)}
         dark = np.array([max(bright[int(p)], bright[int(q)]) < DARK_RGB for p, q in pairs],
                         bool)
-        return join & ~dark
-    return guarded
+        return dark | stacked(features)
+    return learned_colour_judge(judge, refuse)
 
 
 def depth_step_edges(points: np.ndarray, edges: np.ndarray, cluster_distance_m: float

@@ -409,7 +409,8 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     if depth_judge is None and cfg.depth_join == "learned":
         depth_judge = learned_depth_judge(load_crease_judge(cfg.depth_join_weights))
     if depth_judge is not None:
-        steps = edges[depth_step_edges(pts, edges, cfg.cluster_distance_m)]
+        cut = edges[~keep]  # a depth step is longer than cluster_distance_m: never kept
+        steps = cut[depth_step_edges(pts, cut, cfg.cluster_distance_m)]
         view = PartView(labels, pts, cols, normals, np.concatenate([edges[keep | colour_only],
                                                                     steps]), pixels)
         labels = join_depth_splits(labels, view, steps, depth_judge)

@@ -397,17 +397,11 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     if no_depth is not None:
         labels = bridge_depth_holes(labels, pts, cols, pixels, no_depth, shape)
     labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
-    if cfg.colour_join not in ("off", "learned"):
-        raise ConfigError(f"perception.colour_join = {cfg.colour_join!r}; valid: off, learned")
-    if colour_judge is None and cfg.colour_join == "learned":
-        colour_judge = learned_colour_judge(load_crease_judge(cfg.colour_join_weights))
+    colour_judge = _pair_judge(cfg, "colour_join", colour_judge, learned_colour_judge)
     if colour_judge is not None:
         view = PartView(labels, pts, cols, normals, edges[keep | colour_only], pixels)
         labels = join_colour_splits(labels, view, edges[colour_only], colour_judge)
-    if cfg.depth_join not in ("off", "learned"):
-        raise ConfigError(f"perception.depth_join = {cfg.depth_join!r}; valid: off, learned")
-    if depth_judge is None and cfg.depth_join == "learned":
-        depth_judge = learned_depth_judge(load_crease_judge(cfg.depth_join_weights))
+    depth_judge = _pair_judge(cfg, "depth_join", depth_judge, learned_depth_judge)
     if depth_judge is not None:
         cut = edges[~keep]  # a depth step is longer than cluster_distance_m: never kept
         steps = cut[depth_step_edges(pts, cut, cfg.cluster_distance_m)]
@@ -415,6 +409,17 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
                                                                     steps]), pixels)
         labels = join_depth_splits(labels, view, steps, depth_judge)
     return labels, normals, edges, keep
+
+
+def _pair_judge(cfg: PerceptionConfig, key: str, given, wrap):
+    """`given` when a judge is passed, else the one cfg.<key> names ("learned": the weights
+    at cfg.<key>_weights, wrapped by wrap; "off": None); ConfigError for another mode."""
+    mode = getattr(cfg, key)
+    if mode not in ("off", "learned"):
+        raise ConfigError(f"perception.{key} = {mode!r}; valid: off, learned")
+    if given is None and mode == "learned":
+        return wrap(load_crease_judge(getattr(cfg, f"{key}_weights")))
+    return given
 
 
 def _labels_of(comps: list[np.ndarray], n: int) -> np.ndarray:

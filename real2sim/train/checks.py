@@ -25,3 +25,11 @@ def check_bounds(cfg: Any, path: str | Path, bounds: Sequence[tuple[str, float, 
             bound = f">= {low}" if inclusive else f"> {low}"
             raise ConfigError(f"{path}: {key} = {value}; must be {bound} (default "
                               f"{getattr(type(cfg)(), key)})")
+
+
+def check_fraction_below_one(cfg: Any, path: str | Path, key: str, why: str) -> None:
+    """ConfigError when cfg.<key> (already checked against its lower bound) is 1 or more;
+    `why` says what the share is for."""
+    value = getattr(cfg, key)
+    if value >= 1.0:
+        raise ConfigError(f"{path}: {key} = {value}; must be below 1 ({why})")

@@ -25,7 +25,7 @@ from real2sim.model.compose import interpolate_voxels
 from real2sim.model.noise import BatchShare
 from real2sim.model.weights import save_weights
 from real2sim.train.checkpoint import CHECKPOINT_NAME, resume_weights
-from real2sim.train.checks import COMMON_BOUNDS, check_bounds
+from real2sim.train.checks import COMMON_BOUNDS, check_bounds, check_fraction_below_one
 from real2sim.train.completion_data import (LabelConfig, ObjectSamples, check_labels,
                                             build_completion_cache)
 from real2sim.train.completion_losses import (CompletionBatch, CompletionLossWeights,
@@ -90,9 +90,8 @@ def load_completion_config(path: str | Path) -> CompletionTrainConfig:
     cfg = load_config(path, base=CompletionTrainConfig())
     check_labels(cfg.labels)
     check_bounds(cfg, path, _COMPLETION_BOUNDS)
-    if cfg.val_fraction >= 1.0:
-        raise ConfigError(f"{path}: val_fraction = {cfg.val_fraction}; must be below 1 (the "
-                          "last share of the scenes is held out, the rest trains)")
+    check_fraction_below_one(cfg, path, "val_fraction",
+                             "the last share of the scenes is held out, the rest trains")
     half = cfg.queries // 2
     if half > min(cfg.labels.uniform_queries, cfg.labels.surface_queries):
         raise ConfigError(f"{path}: queries = {cfg.queries} draws {half} uniform and {half} "

@@ -28,7 +28,7 @@ from real2sim.config import PerceptionConfig, load_config
 from real2sim.errors import ConfigError, DataError, PerceptionError
 from real2sim.perception.crease_judge import CreaseJudge
 from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
-from real2sim.train.checks import check_bounds
+from real2sim.train.checks import check_bounds, check_fraction_below_one
 
 MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
 PAIRS_NAME = "pairs.npz"
@@ -254,9 +254,8 @@ def load_crease_join_config(path: str | Path) -> CreaseJoinTrainConfig:
     if cfg.joins not in JUDGE_NAMES:
         raise ConfigError(f"{path}: joins = {cfg.joins!r}; valid: {', '.join(JUDGE_NAMES)}")
     check_bounds(cfg, path, _JUDGE_BOUNDS)
-    if cfg.val_fraction >= 1.0:
-        raise ConfigError(f"{path}: val_fraction = {cfg.val_fraction}; must be below 1 (that "
-                          "share of the scenes only picks the threshold, the rest trains)")
+    check_fraction_below_one(cfg, path, "val_fraction",
+                             "that share of the scenes only picks the threshold, the rest trains")
     if not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in cfg.hidden):
         raise ConfigError(f"{path}: hidden = {list(cfg.hidden)}; must be layer widths >= 1 "
                           f"([] for logistic regression; default "

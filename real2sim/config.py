@@ -83,12 +83,6 @@ class PerceptionConfig:
     # stability (docs/results.md, "Session 25")
     depth_join: str = "learned"
     depth_join_weights: str = "assets/models/depth_judge.npz"  # repo-relative or absolute
-    # "off" | "learned": split components at the grid edges an MLP finds to lie between two
-    # objects (a seeded watershed over its scores), then join the regions a pair judge finds
-    # one object (perception/boundary_split.py, docs/model.md)
-    boundary_split: str = "off"
-    boundary_edge_weights: str = "assets/models/boundary_edge_judge.npz"
-    boundary_join_weights: str = "assets/models/boundary_judge.npz"
 
 
 @dataclass(frozen=True)

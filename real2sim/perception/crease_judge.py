@@ -25,9 +25,7 @@ class CreaseJudge:
     """Standardised features -> ReLU MLP -> probability that a pair is one object."""
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, layers: list[tuple[np.ndarray,
-                 np.ndarray]], threshold: float, step: int = 0,
-                 feature_names: tuple[str, ...] = FEATURE_NAMES):
-        self.feature_names = tuple(feature_names)  # what the inputs are (pairs or edges)
+                 np.ndarray]], threshold: float, step: int = 0):
         self.mean, self.std = np.asarray(mean, np.float64), np.asarray(std, np.float64)
         self.layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64))
                        for w, b in layers]
@@ -58,7 +56,7 @@ class CreaseJudge:
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {"mean": self.mean, "std": self.std, "threshold": np.float64(self.threshold),
                   "step": np.int64(self.step), "format": np.int64(JUDGE_FORMAT),
-                  "features": np.array(",".join(self.feature_names))}
+                  "features": np.array(",".join(FEATURE_NAMES))}
         for k, (w, b) in enumerate(self.layers):
             arrays[f"w{k}"], arrays[f"b{k}"] = w.astype(np.float32), b.astype(np.float32)
         tmp = path.with_name(f".{path.stem}.tmp.npz")
@@ -67,8 +65,7 @@ class CreaseJudge:
         return path
 
     @classmethod
-    def load(cls, path: str | Path, feature_names: tuple[str, ...] = FEATURE_NAMES
-             ) -> "CreaseJudge":
+    def load(cls, path: str | Path) -> "CreaseJudge":
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"{path}: crease judge weights not found; train them with "
@@ -80,23 +77,21 @@ class CreaseJudge:
                 n_layers = sum(1 for k in data.files if k.startswith("w"))
                 layers = [(data[f"w{k}"], data[f"b{k}"]) for k in range(n_layers)]
                 judge = cls(data["mean"], data["std"], layers, float(data["threshold"]),
-                            int(data["step"]), feature_names)
+                            int(data["step"]))
         except (OSError, ValueError, KeyError) as exc:
             raise ModelError(f"{path}: cannot read crease judge weights ({type(exc).__name__}: "
                              f"{exc}); retrain them with `real2sim train`") from None
-        if fmt != JUDGE_FORMAT or names != ",".join(feature_names):
+        if fmt != JUDGE_FORMAT or names != ",".join(FEATURE_NAMES):
             raise ModelError(f"{path}: crease judge weights are for other features (format "
                              f"{fmt}); retrain them with `real2sim train`")
         return judge
 
 
-def load_crease_judge(path: str, feature_names: tuple[str, ...] = FEATURE_NAMES
-                      ) -> CreaseJudge:
-    """The judge of a config path (repo-relative or absolute), loaded once per process;
-    feature_names: what its inputs must be (part_pairs.FEATURE_NAMES, or an edge judge's)."""
+def load_crease_judge(path: str) -> CreaseJudge:
+    """The judge of a config path (repo-relative or absolute), loaded once per process."""
     from real2sim.config import resolve_checkpoint
     resolved = resolve_checkpoint(path)
     key = (str(resolved), resolved.stat().st_mtime_ns if resolved.is_file() else 0)
     if key not in _LOADED:
-        _LOADED[key] = CreaseJudge.load(resolved, feature_names)
+        _LOADED[key] = CreaseJudge.load(resolved)
     return _LOADED[key]

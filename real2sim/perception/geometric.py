@@ -66,16 +66,15 @@ def carve_object(points_table: np.ndarray, table: TablePlane, frame: RGBDFrame,
 
 def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool = True,
                        edge_keep=None, crease_judge=None, colour_judge=None,
-                       depth_judge=None, boundary_edge_judge=None, boundary_judge=None
-                       ) -> PerceptionResult:
+                       depth_judge=None) -> PerceptionResult:
     """Perceive the table and the objects on it from one RGB-D frame without learning.
 
     complete=True: geometric completion (free-space carving + fill to the table) and a box
     refit; False: ObPose's observed-only boxes with the extruded convex hull as occupancy.
     edge_keep: a further segmentation cue (segment.component_labels), e.g. the learned
     affinity of model/segment_learned.py; None: geometric cues only. crease_judge and
-    colour_judge, depth_judge, boundary_edge_judge, boundary_judge: override cfg.crease_join,
-    cfg.colour_join, cfg.depth_join and cfg.boundary_split (segment.component_labels).
+    colour_judge, depth_judge: override cfg.crease_join, cfg.colour_join and cfg.depth_join
+    (segment.component_labels).
     Objects are sorted by box centre x, then y (table frame, mm). Returns no objects (an empty list)
     rather than failing when the table is bare; raises PerceptionError when no table is found.
     """
@@ -96,8 +95,7 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     points_table = transform_points(table.table_from_cam, points_cam)
     lap("plane")
     seg = segment_scene(points_table, colors, pixel_indices, table, frame, cfg, edge_keep,
-                        crease_judge, colour_judge, depth_judge, boundary_edge_judge,
-                        boundary_judge)
+                        crease_judge, colour_judge, depth_judge)
     lap("segment")
     objects = []
     for idx, seg_flags in zip(seg.objects, seg.object_flags):

@@ -59,8 +59,6 @@ from scipy.spatial import ConvexHull, QhullError
 from real2sim.config import PerceptionConfig
 from real2sim.errors import ConfigError
 from real2sim.native import load_open3d
-from real2sim.perception.boundary_split import (EDGE_FEATURE_NAMES, learned_edge_scores,
-                                                split_at_boundaries, unit_steps)
 from real2sim.perception.colour_joins import join_colour_splits, learned_colour_judge
 from real2sim.perception.depth_joins import (depth_step_edges, join_depth_splits,
                                              learned_depth_judge)
@@ -353,8 +351,7 @@ class Segmentation:
 def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, camera_table,
                      shape: tuple[int, int], cfg: PerceptionConfig,
                      edge_keep=None, crease_judge=None, colour_judge=None, no_depth=None,
-                     depth_judge=None, boundary_edge_judge=None, boundary_judge=None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                     depth_judge=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(labels (N,), normals (N, 3), grid edges (E, 2), their edge test keep (E,)) of the
     points above the table.
     edge_keep: optional further cue (model/segment_learned.LearnedEdgeCue):
@@ -368,11 +365,7 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     no_depth: optional (H * W,) bool of the pixels without depth, across which pieces of
     one surface are joined (perception/holes.py).
     depth_judge: callable(PartView, pairs (P, 2)) -> (P,) bool, the depth-split joins
-    allowed (perception/depth_joins.py); None: the one cfg.depth_join names.
-    boundary_edge_judge: callable(pts, cols, normals, pixels, shape, kept edges (E, 2),
-    cluster_distance_m, camera) -> (E,) boundary probabilities, and boundary_judge: the
-    joins allowed between the regions split at them (perception/boundary_split.py); None:
-    those cfg.boundary_split names."""
+    allowed (perception/depth_joins.py); None: the one cfg.depth_join names."""
     edges = build_grid_edges(pixels, shape)
     normals = estimate_normals(pts, camera_table)
     keep, colour_only = classify_edges(pts, cols, normals, edges, cfg)
@@ -404,9 +397,6 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
     if no_depth is not None:
         labels = bridge_depth_holes(labels, pts, cols, pixels, no_depth, shape)
     labels = merge_tiny_components(labels, pts, cols, edges, colour_only, cfg)
-    labels = _split_at_boundaries(labels, pts, cols, normals, pixels, shape, edges, keep,
-                                  colour_only, camera_table, cfg, boundary_edge_judge,
-                                  boundary_judge)
     colour_judge = _pair_judge(cfg, "colour_join", colour_judge, learned_colour_judge)
     if colour_judge is not None:
         view = PartView(labels, pts, cols, normals, edges[keep | colour_only], pixels)
@@ -419,33 +409,6 @@ def component_labels(pts: np.ndarray, cols: np.ndarray, pixels: np.ndarray, came
                                                                     steps]), pixels)
         labels = join_depth_splits(labels, view, steps, depth_judge)
     return labels, normals, edges, keep
-
-
-def _split_at_boundaries(labels, pts, cols, normals, pixels, shape, edges, keep, colour_only,
-                         camera_table, cfg: PerceptionConfig, edge_judge, pair_judge
-                         ) -> np.ndarray:
-    """labels split at learned boundaries and the judged regions joined again
-    (perception/boundary_split.py), or as they are when cfg.boundary_split is off and no
-    judge is passed."""
-    if cfg.boundary_split not in ("off", "learned"):
-        raise ConfigError(f"perception.boundary_split = {cfg.boundary_split!r}; valid: off, "
-                          "learned")
-    if edge_judge is None and cfg.boundary_split == "learned":
-        edge_judge = learned_edge_scores(load_crease_judge(cfg.boundary_edge_weights,
-                                                           EDGE_FEATURE_NAMES))
-    if edge_judge is None:
-        return labels
-    kept = unit_steps(edges[keep], pixels, shape[1])
-    score = edge_judge(pts, cols, normals, pixels, shape, kept, cfg.cluster_distance_m,
-                       np.asarray(camera_table))
-    labels, border = split_at_boundaries(labels, kept, score, pixels, shape,
-                                         lambda idx: is_object_sized(pts[idx], cfg))
-    if pair_judge is None and cfg.boundary_split == "learned":
-        pair_judge = learned_colour_judge(load_crease_judge(cfg.boundary_join_weights))
-    if pair_judge is None or len(border) == 0:
-        return labels
-    view = PartView(labels, pts, cols, normals, edges[keep | colour_only], pixels)
-    return join_colour_splits(labels, view, border, pair_judge)
 
 
 def _pair_judge(cfg: PerceptionConfig, key: str, given, wrap):
@@ -525,13 +488,13 @@ def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarra
 
 def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                   table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
-                  edge_keep=None, crease_judge=None, colour_judge=None, depth_judge=None,
-                  boundary_edge_judge=None, boundary_judge=None) -> Segmentation:
+                  edge_keep=None, crease_judge=None, colour_judge=None, depth_judge=None
+                  ) -> Segmentation:
     """Instance segmentation of the points above the support and their classification.
 
     points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
     pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge,
-    colour_judge, depth_judge, boundary_edge_judge, boundary_judge: see component_labels.
+    colour_judge, depth_judge: see component_labels.
     """
     shape = frame.depth_m.shape
     selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
@@ -542,8 +505,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
                                                     table.table_from_cam[:3, 3], shape, cfg,
                                                     edge_keep, crease_judge, colour_judge,
                                                     ~(frame.depth_m.reshape(-1) > 0),
-                                                    depth_judge, boundary_edge_judge,
-                                                    boundary_judge)
+                                                    depth_judge)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

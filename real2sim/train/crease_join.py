@@ -26,7 +26,6 @@ import numpy as np
 
 from real2sim.config import PerceptionConfig, load_config
 from real2sim.errors import ConfigError, DataError, PerceptionError
-from real2sim.perception.boundary_split import EDGE_FEATURE_NAMES, edge_features
 from real2sim.perception.crease_judge import CreaseJudge
 from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
 from real2sim.train.checks import check_bounds, check_fraction_below_one
@@ -34,11 +33,7 @@ from real2sim.train.checks import check_bounds, check_fraction_below_one
 MIN_PURITY = 0.6  # share of a part's points of its main true object (or the background)
 PAIRS_NAME = "pairs.npz"
 JUDGE_NAMES = {"crease": "crease_judge.npz", "colour": "colour_judge.npz",
-               "depth": "depth_judge.npz", "boundary": "boundary_judge.npz",
-               "boundary_edges": "boundary_edge_judge.npz"}
-# the perception hook each kind records through (perception.geometric.perceive_geometric)
-_HOOKS = {"crease": "crease_judge", "colour": "colour_judge", "depth": "depth_judge",
-          "boundary": "boundary_judge", "boundary_edges": "boundary_edge_judge"}
+               "depth": "depth_judge.npz"}
 THRESHOLDS = tuple(round(0.05 * i, 2) for i in range(2, 19))  # 0.1 .. 0.9
 # (field, smallest allowed value, bound allowed), as train/checks.COMMON_BOUNDS: a judge
 # config has no checkpoints or time budget, and scenes = 0 means all of them
@@ -54,10 +49,7 @@ class CreaseJoinTrainConfig:
     task: str = "crease_join"  # marks the TOML for `real2sim train`
     # "crease": the crease judge (pairs the crease rule joins); "colour": the colour judge
     # (pairs of components that border along colour-only cuts, perception/colour_joins.py);
-    # "depth": the depth judge (pairs that border along depth steps, perception/depth_joins.py);
-    # "boundary_edges": the edge judge of perception/boundary_split.py (kept grid edges,
-    # label 1 between two objects); "boundary": its pair judge (regions split at the edge
-    # judge's boundaries; needs perception.boundary_split = "learned" and edge weights)
+    # "depth": the depth judge (pairs that border along depth steps, perception/depth_joins.py)
     joins: str = "crease"
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     seed: int = 0
@@ -107,62 +99,21 @@ class PairRecorder:
         return np.full(len(pairs), self.allow, bool)
 
 
-class EdgeRecorder:
-    """An edge judge that records kept grid edges with their labels (1: its two points lie
-    on two true objects, 0: on one; edges touching the background are left out), every
-    boundary edge and interior_per_boundary times as many interior ones (at least
-    min_interior) drawn by rng, and scores every edge 0 (no split: today's segmentation)."""
-
-    def __init__(self, masks: np.ndarray, rng: np.random.Generator,
-                 interior_per_boundary: int = 4, min_interior: int = 2000):
-        self.masks, self.rng = masks.reshape(-1), rng
-        self.interior_per_boundary, self.min_interior = interior_per_boundary, min_interior
-        self.features: list[np.ndarray] = []
-        self.labels: list[np.ndarray] = []
-
-    def __call__(self, pts, cols, normals, pixels, shape, kept, cluster_distance_m, camera):
-        truth = self.masks[pixels]
-        a, b = truth[kept[:, 0]], truth[kept[:, 1]]
-        both = (a > 0) & (b > 0)
-        boundary, inner = np.flatnonzero(both & (a != b)), np.flatnonzero(both & (a == b))
-        n = min(len(inner), max(self.interior_per_boundary * len(boundary), self.min_interior))
-        inner = np.sort(self.rng.choice(inner, n, replace=False))
-        pick = np.concatenate([boundary, inner])
-        if len(pick):
-            self.features.append(edge_features(pts, cols, normals, pixels, shape, kept[pick],
-                                               cluster_distance_m, camera).astype(np.float32))
-            self.labels.append(np.r_[np.ones(len(boundary)),
-                                     np.zeros(len(inner))].astype(np.float32))
-        return np.zeros(len(kept))
-
-
-def _feature_names(joins: str) -> tuple[str, ...]:
-    return EDGE_FEATURE_NAMES if joins == "boundary_edges" else FEATURE_NAMES
-
-
-def _recorder(cfg: "CreaseJoinTrainConfig", masks: np.ndarray, number: int):
-    if cfg.joins == "boundary_edges":  # seeded per scene: a resumed run draws the same edges
-        return EdgeRecorder(masks, np.random.default_rng([cfg.seed, number]))
-    return PairRecorder(masks, allow=cfg.joins == "crease")
-
-
-def _read_pairs(path: Path, names: tuple[str, ...] = FEATURE_NAMES
-                ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+def _read_pairs(path: Path) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     if not path.is_file():
-        return 0, np.zeros((0, len(names)), np.float32), np.zeros(0, np.float32), \
+        return 0, np.zeros((0, len(FEATURE_NAMES)), np.float32), np.zeros(0, np.float32), \
             np.zeros(0, np.int64)
     with np.load(path, allow_pickle=False) as data:
-        if str(data["features_names"]) != ",".join(names):
+        if str(data["features_names"]) != ",".join(FEATURE_NAMES):
             raise DataError(f"{path}: recorded with other pair features; delete it to collect "
                             "again")
         return int(data["scenes_done"]), data["features"], data["labels"], data["scene"]
 
 
-def _write_pairs(path: Path, done: int, features, labels, scene,
-                 names: tuple[str, ...] = FEATURE_NAMES) -> None:
+def _write_pairs(path: Path, done: int, features, labels, scene) -> None:
     tmp = path.with_name(f".{path.stem}.tmp.npz")
     np.savez(tmp, scenes_done=np.int64(done), features=features, labels=labels, scene=scene,
-             features_names=np.array(",".join(names)))
+             features_names=np.array(",".join(FEATURE_NAMES)))
     tmp.replace(path)
 
 
@@ -186,15 +137,14 @@ def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Pat
     from real2sim.types import RGBDFrame
     scenes = _scene_list(data_dir, cfg)
     path = out_dir / PAIRS_NAME
-    names = _feature_names(cfg.joins)
-    done, features, labels, scene = _read_pairs(path, names)
+    done, features, labels, scene = _read_pairs(path)
     feats, labs, scns = [features], [labels], [scene]
     for number in range(done, len(scenes)):
         dataset, index = scenes[number]
         synth = dataset.load_scene(index)
         for view in synth.views[:cfg.views]:
-            recorder = _recorder(cfg, view.masks, number)
-            judges = {_HOOKS[cfg.joins]: recorder}
+            recorder = PairRecorder(view.masks, allow=cfg.joins == "crease")
+            judges = {f"{cfg.joins}_judge": recorder}
             frame = RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics)
             try:
                 perceive_geometric(frame, cfg.perception, complete=False, **judges)
@@ -209,7 +159,7 @@ def collect_pairs(data_dir: str | Path, cfg: CreaseJoinTrainConfig, out_dir: Pat
             progress({"cache_scene": number + 1, "of": len(scenes)})
         if (number + 1) % cfg.save_every == 0 or number + 1 == len(scenes):
             _write_pairs(path, number + 1, np.concatenate(feats), np.concatenate(labs),
-                         np.concatenate(scns), names)
+                         np.concatenate(scns))
     return np.concatenate(feats), np.concatenate(labs), np.concatenate(scns)
 
 
@@ -233,7 +183,7 @@ def fit_judge(features: np.ndarray, labels: np.ndarray, scene: np.ndarray,
     std = np.maximum(features[train].std(axis=0), 1e-3)
     x = torch.as_tensor((features - mean) / std, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
-    widths = (features.shape[1],) + tuple(cfg.hidden) + (1,)
+    widths = (len(FEATURE_NAMES),) + tuple(cfg.hidden) + (1,)
     layers: list[torch.nn.Module] = []
     for k in range(len(widths) - 1):
         layers.append(torch.nn.Linear(widths[k], widths[k + 1]))
@@ -256,7 +206,7 @@ def fit_judge(features: np.ndarray, labels: np.ndarray, scene: np.ndarray,
     linears = [m for m in net if isinstance(m, torch.nn.Linear)]
     judge = CreaseJudge(mean, std, [(m.weight.detach().numpy().T.copy(),
                                      m.bias.detach().numpy().copy()) for m in linears],
-                        threshold=0.5, step=cfg.steps, feature_names=_feature_names(cfg.joins))
+                        threshold=0.5, step=cfg.steps)
     pick = val if val.any() else train
     prob = judge.probabilities(features[pick])
     truth = labels[pick] > 0.5
@@ -304,10 +254,6 @@ def load_crease_join_config(path: str | Path) -> CreaseJoinTrainConfig:
     if cfg.joins not in JUDGE_NAMES:
         raise ConfigError(f"{path}: joins = {cfg.joins!r}; valid: {', '.join(JUDGE_NAMES)}")
     check_bounds(cfg, path, _JUDGE_BOUNDS)
-    if cfg.joins == "boundary" and cfg.perception.boundary_split != "learned":
-        raise ConfigError(f"{path}: joins = \"boundary\" records the regions split at learned "
-                          "boundaries; set perception.boundary_split = \"learned\" (and "
-                          "perception.boundary_edge_weights to a trained edge judge)")
     check_fraction_below_one(cfg, path, "val_fraction",
                              "that share of the scenes only picks the threshold, the rest trains")
     if not all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in cfg.hidden):

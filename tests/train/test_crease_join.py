@@ -108,8 +108,7 @@ def test_a_judge_config_out_of_range_is_refused_when_loaded(tmp_path, line, key)
 def test_the_shipped_judge_configs_load():
     from pathlib import Path
     root = Path(__file__).resolve().parents[2] / "configs"
-    for name in ("crease_join.toml", "colour_join.toml", "depth_join.toml",
-                 "boundary_edges.toml", "boundary_join.toml"):
+    for name in ("crease_join.toml", "colour_join.toml", "depth_join.toml"):
         cfg = crease_join.load_crease_join_config(root / name)
         assert cfg.steps >= 1 and 0 <= cfg.val_fraction < 1
 
@@ -130,41 +129,3 @@ def test_a_costly_wrong_join_raises_the_threshold():
     assert careful.threshold > plain.threshold
     assert b["val_wrong_joins"] - b["val_vetoed_wrong"] < a["val_wrong_joins"] - a["val_vetoed_wrong"]
     assert a["val_accuracy"] >= b["val_accuracy"]
-
-
-def test_an_edge_recorder_labels_the_edges_between_objects_and_splits_nothing():
-    masks = np.repeat([[5] * 30 + [6] * 30], 20, axis=0)  # two true objects, side by side
-    n = masks.size
-    index = np.arange(n).reshape(20, 60)
-    edges = np.concatenate([np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], 1),
-                            np.stack([index[:-1].ravel(), index[1:].ravel()], 1)])
-    seam = masks.reshape(-1)[edges[:, 0]] != masks.reshape(-1)[edges[:, 1]]
-    rng = np.random.default_rng(0)
-    points, colors = rng.normal(0, 0.02, (n, 3)), rng.uniform(size=(n, 3))
-    normals = np.tile([0.0, 0.0, 1.0], (n, 1))
-    recorder = crease_join.EdgeRecorder(masks, np.random.default_rng(1), min_interior=100)
-    score = recorder(points, colors, normals, np.arange(n), (20, 60), edges, 0.012,
-                     np.zeros(3))
-    assert not score.any()  # recording must not change the segmentation
-    labels = recorder.labels[0]
-    assert labels.sum() == seam.sum() == 20  # every boundary edge, labelled 1
-    assert (labels == 0).sum() == 100  # interior edges: max(4 x 20, min_interior)
-    assert recorder.features[0].shape == (120, len(crease_join.EDGE_FEATURE_NAMES))
-
-
-def test_the_boundary_pairs_need_the_split_on(tmp_path):
-    from real2sim.errors import ConfigError
-    path = tmp_path / "judge.toml"
-    path.write_text('task = "crease_join"\njoins = "boundary"\n')
-    with pytest.raises(ConfigError, match="boundary_split"):
-        crease_join.load_crease_join_config(path)
-
-
-def test_edge_collection_records_edge_features(tmp_path, tiny_data):
-    cfg = CreaseJoinTrainConfig(views=1, joins="boundary_edges")
-    features, labels, _ = crease_join.collect_pairs(tiny_data, cfg, tmp_path)
-    assert features.shape[1] == len(crease_join.EDGE_FEATURE_NAMES) == 23
-    path = tmp_path / crease_join.PAIRS_NAME
-    assert crease_join._read_pairs(path, crease_join.EDGE_FEATURE_NAMES)[0] == 2
-    with pytest.raises(DataError, match="other pair features"):
-        crease_join._read_pairs(path)  # a pair judge's run does not take edge samples

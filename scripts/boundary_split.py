@@ -85,7 +85,10 @@ def mlp_probability(weights, x):
     return 1.0 / (1.0 + np.exp(-x[:, 0]))
 
 
-def fit_mlp(x, y, hidden, steps, lr=3e-3, weight_decay=1e-5, batch=None, seed=0):
+def fit_mlp(x, y, hidden, steps, lr=3e-3, weight_decay=1e-5, batch=None, seed=0,
+            positive_power=1.0, adamw=True):
+    """A ReLU MLP of P(y = 1); the positives weigh ((1 - share) / share) ** positive_power
+    against the negatives (1: balanced classes); full batch, or `batch` drawn a step."""
     import torch
     torch.manual_seed(seed)
     mean, std = x.mean(0), np.maximum(x.std(0), 1e-3)
@@ -98,9 +101,12 @@ def fit_mlp(x, y, hidden, steps, lr=3e-3, weight_decay=1e-5, batch=None, seed=0)
         if k < len(widths) - 2:
             layers.append(torch.nn.ReLU())
     net = torch.nn.Sequential(*layers)
-    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
-    positive = float(yt.mean())
-    weight = torch.where(yt > 0.5, 0.5 / positive, 0.5 / (1 - positive))
+    optimiser = torch.optim.AdamW if adamw else torch.optim.Adam
+    opt = optimiser(net.parameters(), lr=lr, weight_decay=weight_decay)
+    share = float(yt.mean())
+    ratio = ((1 - share) / share) ** positive_power
+    weight = torch.where(yt > 0.5, ratio, 1.0)
+    weight = weight / weight.mean()
     rng = np.random.default_rng(seed)
     for _ in range(steps):
         pick = torch.as_tensor(rng.choice(len(y), batch)) if batch else slice(None)
@@ -114,6 +120,27 @@ def fit_mlp(x, y, hidden, steps, lr=3e-3, weight_decay=1e-5, batch=None, seed=0)
         out[f"w{k}"] = m.weight.detach().numpy().T.astype(np.float64)
         out[f"b{k}"] = m.bias.detach().numpy().astype(np.float64)
     return out
+
+
+def report_edges(weights, x, y):
+    """AUC and the shares flagged at a few thresholds, on held-back edges."""
+    p = mlp_probability(weights, x)
+    order = np.argsort(-p)
+    tp, fp = np.cumsum(y[order]), np.cumsum(1 - y[order])
+    print("AUC", round(float(np.trapezoid(tp / tp[-1], fp / fp[-1])), 4))
+    for t in (0.5, 0.8, 0.9, 0.95):
+        print(f"p >= {t}: boundary edges {np.mean(p[y == 1] >= t):.3f}, "
+              f"others {np.mean(p[y == 0] >= t):.4f}")
+
+
+def report_pairs(x, y, scene, folds=5):
+    """Cross-validated accuracy of the pair judge (folds by scene number)."""
+    guess = np.zeros(len(y))
+    for f in range(folds):
+        test = scene % folds == f
+        weights = fit_mlp(x[~test], y[~test], (8,), 2000, weight_decay=1e-2)
+        guess[test] = mlp_probability(weights, x[test])
+    print(f"{folds}-fold accuracy at 0.5: {np.mean((guess >= 0.5) == (y > 0.5)):.3f}")
 
 
 def _find(parent, a):
@@ -289,11 +316,15 @@ def main(argv):
     stage = argv[0]
     if stage == "edges":
         collect_edges(argv[1], int(argv[2]), int(argv[3]), argv[4])
-    elif stage == "fit-edges":
+    elif stage == "fit-edges":  # every tenth scene held back for the report
         parts = [np.load(p) for p in [argv[1]] + argv[3:]]
-        x = np.concatenate([p["X"] for p in parts])
+        x = np.concatenate([p["X"] for p in parts]).astype(np.float64)
         y = np.concatenate([p["Y"] for p in parts])
-        np.savez(argv[2], **fit_mlp(x, y, (32, 16), 3000, batch=4096))
+        held = np.concatenate([p["S"] for p in parts]) % 10 == 9
+        weights = fit_mlp(x[~held], y[~held], (32, 16), 3000, batch=4096,
+                          positive_power=0.5, adamw=False)
+        report_edges(weights, x[held], y[held])
+        np.savez(argv[2], **weights)
     elif stage == "pairs":
         _install(dict(np.load(argv[1])))
         STATE["record"] = []
@@ -302,6 +333,7 @@ def main(argv):
         np.save(argv[5], np.array(STATE["record"]))
     elif stage == "fit-pairs":
         rows = np.concatenate([np.load(p) for p in [argv[1]] + argv[3:]])
+        report_pairs(rows[:, 2:], rows[:, 1], rows[:, 0])
         np.savez(argv[2], **fit_mlp(rows[:, 2:], rows[:, 1], (8,), 2000, weight_decay=1e-2))
     elif stage == "misses":
         _install(dict(np.load(argv[1])), None if argv[2] == "-" else dict(np.load(argv[2])))

@@ -22,6 +22,9 @@ Stages (each writes one file; run them in order; the collections are a perceptio
    border's mean and median probability and its log length) with its label.
 4. `fit-pairs`: an MLP (8) of "one object" over those pairs, and `misses` runs
    scripts/segmentation_misses.py with the split and that judge (`-`: no judge).
+Session 26's edge judge, its 350 labelled split pairs (scenes 0-999 of build/cj21/train) and
+their pair judge are in runs/boundary_split_probe/ (`misses runs/boundary_split_probe/
+edge_judge.npz runs/boundary_split_probe/pair_judge.npz build/s18dev 100 OUT.json`).
 Nothing here is used by a build; the figures are in docs/results.md, "Session 26".
 """
 import os

@@ -22,6 +22,8 @@ Stages (each writes one file; run them in order; the collections are a perceptio
    border's mean and median probability and its log length) with its label.
 4. `fit-pairs`: an MLP (8) of "one object" over those pairs, and `misses` runs
    scripts/segmentation_misses.py with the split and that judge (`-`: no judge).
+   BOUNDARY_MAX_REGIONS=2 in the environment leaves whole a component the split would cut
+   into more than two regions (the multi-way splits are where it went wrong).
 Session 26's edge judge, its 350 labelled split pairs (scenes 0-999 of build/cj21/train) and
 their pair judge are in runs/boundary_split_probe/ (`misses runs/boundary_split_probe/
 edge_judge.npz runs/boundary_split_probe/pair_judge.npz build/s18dev 100 OUT.json`).
@@ -38,6 +40,8 @@ from real2sim.perception.creases import graph_components  # noqa: E402
 from real2sim.perception.part_pairs import PartView, pair_features  # noqa: E402
 
 SEED_P, MERGE_P, MIN_SEED, JOIN_P = 0.2, 0.85, 100, 0.5
+# a component that splits into more regions than this stays whole (0: no limit)
+MAX_REGIONS = int(os.environ.get("BOUNDARY_MAX_REGIONS", "0"))
 OFFSETS = (2, 4)  # pixels beyond each end of an edge for the wider-baseline features
 
 
@@ -238,6 +242,8 @@ def split_at_boundaries(labels, pts, cols, edges, colour_only, cfg):
         local[idx] = np.arange(len(idx))
         region = split_component(len(idx), local[kept[inside]], p[inside],
                                  lambda members: seg.is_object_sized(pts[idx[members]], cfg))
+        if MAX_REGIONS and region.max() + 1 > MAX_REGIONS:
+            continue
         for r in range(1, region.max() + 1):
             labels[idx[region == r]] = nxt
             nxt += 1

@@ -18,7 +18,7 @@ import numpy as np
 
 from real2sim.perception.container_floor import is_wide_floor
 from real2sim.perception.creases import graph_components
-from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features
+from real2sim.perception.part_pairs import FEATURE_NAMES, PartView, pair_features, part_stats
 from real2sim.perception.support import LOW_PERCENTILE, container_kind
 
 COLOUR_LINKS = 5  # colour-only grid edges that make two components border each other
@@ -46,19 +46,20 @@ def colour_split_pairs(labels: np.ndarray, colour_edges: np.ndarray) -> np.ndarr
 def learned_colour_judge(judge, refuse=None):
     """The joins a CreaseJudge (weights trained on colour-split pairs) allows:
     callable(PartView, pairs (P, 2)) -> (P,) bool. refuse: optional further guard,
-    callable(view, pairs (Q, 2), their features (Q, F)) -> (Q,) bool of the pairs never to
-    join (perception/depth_joins.py)."""
+    callable(pairs (Q, 2), their features (Q, F), the parts' summaries (part_pairs.part_stats))
+    -> (Q,) bool of the pairs never to join (perception/depth_joins.py)."""
     def allowed(view: PartView, pairs: np.ndarray) -> np.ndarray:
         container = {int(k): is_container_part(view, int(k)) for k in np.unique(pairs)}
         free = np.array([not (container[int(p)] or container[int(q)]) for p, q in pairs],
                         bool)
         join = np.zeros(len(pairs), bool)
         if free.any():
-            features = pair_features(view, pairs[free])
+            stats = part_stats(view, pairs[free])
+            features = pair_features(view, pairs[free], stats)
             join[free] = (judge.probabilities(features) >= judge.threshold) \
                 & (features[:, _CHROMA] <= CHROMA_JOIN_MAX)
             if refuse is not None:
-                join[free] &= ~refuse(view, pairs[free], features)
+                join[free] &= ~refuse(pairs[free], features, stats)
         return join
     return allowed
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from real2sim.perception.colour_joins import (colour_split_pairs, join_colour_splits,
                                               learned_colour_judge)
-from real2sim.perception.part_pairs import FEATURE_NAMES, PartView
+from real2sim.perception.part_pairs import FEATURE_NAMES
 
 _RESTS_SMALL = FEATURE_NAMES.index("small_rests_on_large")
 _RESTS_LARGE = FEATURE_NAMES.index("large_rests_on_small")
@@ -54,8 +54,8 @@ def learned_depth_judge(judge):
     """The joins a CreaseJudge (weights trained on depth-split pairs) allows:
     callable(PartView, pairs (P, 2)) -> (P,) bool; the colour joins' guards
     (colour_joins.learned_colour_judge), no join of two dark parts and none of a stack."""
-    def refuse(view: PartView, pairs: np.ndarray, features: np.ndarray) -> np.ndarray:
-        bright = {int(k): float(view.colors[view.parts == k].mean()) for k in np.unique(pairs)}
+    def refuse(pairs: np.ndarray, features: np.ndarray, stats: dict) -> np.ndarray:
+        bright = {k: float(s.rgb.mean()) for k, s in stats.items()}  # mean RGB of each part
         dark = np.array([max(bright[int(p)], bright[int(q)]) < DARK_RGB for p, q in pairs],
                         bool)
         return dark | stacked(features)

@@ -62,6 +62,18 @@ def strip_grid(widths):
     return labels, edges, labels[edges[:, 0]] != labels[edges[:, 1]]
 
 
+def side_by_side_view(rgb_a, rgb_b):
+    """A PartView of two 5 cm blocks side by side (300 points each, parts 0 and 1) of these
+    colours, for the judges' guards."""
+    from real2sim.perception.part_pairs import PartView
+    rng = np.random.default_rng(1)
+    points = np.concatenate([rng.uniform([x, -0.025, 0.0], [x + 0.05, 0.025, 0.05], (300, 3))
+                             for x in (-0.05, 0.0)])
+    return PartView(np.repeat([0, 1], 300), points, np.repeat([rgb_a, rgb_b], 300, axis=0),
+                    np.tile([0.0, 0.0, 1.0], (600, 1)), np.zeros((0, 2), np.int64),
+                    np.arange(600))
+
+
 class AlwaysOneJudge:
     """A CreaseJudge stand-in that finds every pair one object (to test the guards that
     overrule the judge)."""

@@ -3,7 +3,8 @@ judge's answers are applied, and that the segmentation asks the judge."""
 from __future__ import annotations
 
 import numpy as np
-from perception_scenes import AlwaysOneJudge, Box, Scene, render_scene, strip_grid
+from perception_scenes import (AlwaysOneJudge, Box, Scene, render_scene, side_by_side_view,
+                               strip_grid)
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.colour_joins import colour_split_pairs, join_colour_splits
@@ -74,17 +75,9 @@ def test_a_container_wall_joins_nothing_whatever_the_judge_says():
 
 def test_colours_beyond_any_one_object_pair_never_join():
     from real2sim.perception.colour_joins import learned_colour_judge
-    rng = np.random.default_rng(1)
-    blocks = [rng.uniform([x, -0.025, 0.0], [x + 0.05, 0.025, 0.05], (300, 3)) for x in
-              (-0.05, 0.0)]
-    points = np.concatenate(blocks)
-    parts = np.repeat([0, 1], 300)
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
 
     def allowed(second_rgb):
-        colours = np.repeat([[0.8, 0.1, 0.1], second_rgb], 300, axis=0)
-        view = PartView(parts, points, colours, normals, np.zeros((0, 2), np.int64),
-                        np.arange(len(points)))
+        view = side_by_side_view([0.8, 0.1, 0.1], second_rgb)
         return bool(learned_colour_judge(AlwaysOneJudge())(view, np.array([[0, 1]]))[0])
 
     assert allowed([0.4, 0.05, 0.05])  # the same red in shadow

@@ -4,7 +4,8 @@ asks the judge."""
 from __future__ import annotations
 
 import numpy as np
-from perception_scenes import AlwaysOneJudge, Box, Scene, render_scene, strip_grid
+from perception_scenes import (AlwaysOneJudge, Box, Scene, render_scene, side_by_side_view,
+                               strip_grid)
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.depth_joins import (DEPTH_STEP_MAX_M, depth_split_pairs,
@@ -41,14 +42,9 @@ def test_the_judge_decides():
 
 
 def _joins_side_by_side(rgb_a, rgb_b) -> bool:
-    """Whether the depth judge's guards let two 5 cm blocks side by side, of these colours,
-    join when the MLP itself would join anything."""
-    rng = np.random.default_rng(1)
-    points = np.concatenate([rng.uniform([x, -0.025, 0.0], [x + 0.05, 0.025, 0.05], (300, 3))
-                             for x in (-0.05, 0.0)])
-    view = PartView(np.repeat([0, 1], 300), points, np.repeat([rgb_a, rgb_b], 300, axis=0),
-                    np.tile([0.0, 0.0, 1.0], (600, 1)), np.zeros((0, 2), np.int64),
-                    np.arange(600))
+    """Whether the depth judge's guards let two blocks side by side, of these colours, join
+    when the MLP itself would join anything."""
+    view = side_by_side_view(rgb_a, rgb_b)
     return bool(learned_depth_judge(AlwaysOneJudge())(view, np.array([[0, 1]]))[0])
 
 

@@ -36,6 +36,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import real2sim.perception.segment as seg  # noqa: E402
+from real2sim.perception.crease_judge import CreaseJudge  # noqa: E402
 from real2sim.perception.creases import graph_components  # noqa: E402
 from real2sim.perception.part_pairs import PartView, pair_features  # noqa: E402
 
@@ -83,13 +84,11 @@ def edge_features(pts, cols, normals, pixels, shape, edges, cd, camera):
 
 
 def mlp_probability(weights, x):
-    x = (x - weights["mean"]) / weights["std"]
+    """(N,) probabilities of the MLP whose arrays (mean, std, w0, b0, ...) are `weights`:
+    the judges' own forward pass (perception/crease_judge.CreaseJudge)."""
     n = sum(1 for k in weights if k.startswith("w"))
-    for k in range(n):
-        x = x @ weights[f"w{k}"] + weights[f"b{k}"]
-        if k < n - 1:
-            x = np.maximum(x, 0.0)
-    return 1.0 / (1.0 + np.exp(-x[:, 0]))
+    layers = [(weights[f"w{k}"], weights[f"b{k}"]) for k in range(n)]
+    return CreaseJudge(weights["mean"], weights["std"], layers, 0.5).probabilities(x)
 
 
 def fit_mlp(x, y, hidden, steps, lr=3e-3, weight_decay=1e-5, batch=None, seed=0,

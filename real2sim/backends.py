@@ -20,10 +20,25 @@ def segmentation_cue(cfg: BuildConfig):
                           cfg.perception.segmentation, seed=cfg.seed)
 
 
-def perceive_geometric_completed(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+def hollowed(result: PerceptionResult, cfg: BuildConfig) -> PerceptionResult:
+    """The result with the inside of its open round containers emptied (perception/cavity.py),
+    when perception.hollow_containers is on; in place."""
+    if cfg.perception.hollow_containers:
+        from real2sim.perception.cavity import hollow_perception
+        hollow_perception(result, cfg.perception.completion_voxel_m)
+    return result
+
+
+def carve_scene(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    """Segmentation, boxes and the carving of each object, containers still filled (what the
+    completion net was trained on)."""
     from real2sim.perception.geometric import perceive_geometric
     return perceive_geometric(frame, cfg.perception, complete=True,
                               edge_keep=segmentation_cue(cfg))
+
+
+def perceive_geometric_completed(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
+    return hollowed(carve_scene(frame, cfg), cfg)
 
 
 def perceive_observed_only(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
@@ -54,5 +69,5 @@ def perceive_dreamup3d_completion(frame: RGBDFrame, cfg: BuildConfig) -> Percept
     """The geometric backend's result (its segmentation, boxes, carving), then the learned
     per-object completion and box refit."""
     from real2sim.model.completion_backend import complete_perception
-    return complete_perception(perceive_geometric_completed(frame, cfg), cfg.model,
-                               cfg.perception, cfg.mesh, seed=cfg.seed, frame=frame)
+    return hollowed(complete_perception(carve_scene(frame, cfg), cfg.model, cfg.perception,
+                                        cfg.mesh, seed=cfg.seed, frame=frame), cfg)

@@ -49,6 +49,9 @@ class PerceptionConfig:
     border_margin_px: int = 3  # objects touching the image border within this are flagged
     completion_voxel_m: float = 0.004  # voxel edge of each object's occupancy grid
     mirror_symmetry: bool = False  # also fill the mirror image about the box's vertical planes
+    # empty the inside of open round containers (bowls, cups, plates) after completion, both
+    # backends (perception/cavity.py); a carved or learned grid fills what the photo hides
+    hollow_containers: bool = True
     seed: int = 0  # RANSAC and sampling seed
     # "geometric" | "learned" | "fused": the edge test of the segmentation graph
     # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)

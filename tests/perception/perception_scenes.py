@@ -39,6 +39,18 @@ class Cylinder:
 
 
 @dataclass
+class Cup:
+    """An upright open cup: a tube of wall thickness `wall` on a floor `base` thick."""
+
+    center_xy: tuple[float, float]
+    radius: float
+    height: float
+    wall: float
+    base: float
+    rgb: tuple[float, float, float]
+
+
+@dataclass
 class Scene:
     shapes: list = field(default_factory=list)
     table_half: tuple[float, float] = (0.4, 0.4)
@@ -116,6 +128,46 @@ def hit_cylinder(o: np.ndarray, d: np.ndarray, cyl: Cylinder) -> np.ndarray:
     return np.minimum(t_side, t_cap)
 
 
+def _cylinder_roots(o: np.ndarray, d: np.ndarray, center_xy, radius: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) entry and exit ray parameters of the infinite vertical cylinder (nan if missed)."""
+    ox, oy = o[:, 0] - center_xy[0], o[:, 1] - center_xy[1]
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2 * (ox * d[:, 0] + oy * d[:, 1])
+    c = ox ** 2 + oy ** 2 - radius ** 2
+    root = np.sqrt(b * b - 4 * a * c)
+    return (-b - root) / (2 * a), (-b + root) / (2 * a)
+
+
+def hit_cup(o: np.ndarray, d: np.ndarray, cup: Cup) -> np.ndarray:
+    """(P,) first hit with an open cup: its outer side, the rim's ring, and (for rays that
+    come in through the opening) the inner wall and the floor."""
+    inner = cup.radius - cup.wall
+    with np.errstate(invalid="ignore", divide="ignore"):
+        outer_in, _ = _cylinder_roots(o, d, cup.center_xy, cup.radius)
+        z = o[:, 2] + outer_in * d[:, 2]
+        hits = [np.where((outer_in > 0) & (z >= 0) & (z <= cup.height), outer_in, np.inf)]
+        t_top = (cup.height - o[:, 2]) / d[:, 2]
+        top = o + t_top[:, None] * d
+        rho = np.hypot(top[:, 0] - cup.center_xy[0], top[:, 1] - cup.center_xy[1])
+        hits.append(np.where((t_top > 0) & (rho >= inner) & (rho <= cup.radius), t_top, np.inf))
+        through = (t_top > 0) & (rho < inner)  # the ray enters the opening
+        _, inner_out = _cylinder_roots(o, d, cup.center_xy, inner)
+        z = o[:, 2] + inner_out * d[:, 2]
+        hits.append(np.where(through & (z >= cup.base) & (z <= cup.height), inner_out, np.inf))
+        t_floor = (cup.base - o[:, 2]) / d[:, 2]
+        floor = o + t_floor[:, None] * d
+        rho = np.hypot(floor[:, 0] - cup.center_xy[0], floor[:, 1] - cup.center_xy[1])
+        hits.append(np.where(through & (rho < inner), t_floor, np.inf))
+    return np.nan_to_num(np.min(np.stack(hits, axis=1), axis=1), nan=np.inf, posinf=np.inf)
+
+
+def hit_shape(o: np.ndarray, d: np.ndarray, shape) -> np.ndarray:
+    if isinstance(shape, Box):
+        return hit_box(o, d, shape)
+    return hit_cup(o, d, shape) if isinstance(shape, Cup) else hit_cylinder(o, d, shape)
+
+
 def render_scene(scene: Scene, noise_m: float = 0.0, seed: int = 0
                  ) -> tuple[RGBDFrame, np.ndarray, np.ndarray]:
     """Returns (frame without extrinsics, gt labels (H, W) int: 0 table/none, k+1 shape k,
@@ -145,7 +197,7 @@ def render_scene(scene: Scene, noise_m: float = 0.0, seed: int = 0
         hits.append(np.where(t_wall > 0, t_wall, np.inf))
         rgbs.append((0.8, 0.8, 0.75))
     for shape in scene.shapes:
-        hits.append(hit_box(o, d, shape) if isinstance(shape, Box) else hit_cylinder(o, d, shape))
+        hits.append(hit_shape(o, d, shape))
         rgbs.append(shape.rgb)
     hits = np.stack(hits, axis=1)
     first = np.argmin(hits, axis=1)

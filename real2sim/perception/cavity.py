@@ -1,0 +1,254 @@
+"""The inside of an open container (a bowl, a cup, a mug, a pan, a plate), emptied.
+
+Carving and the completion net both fill whatever the photo hides, so a bowl seen from the side
+becomes a solid dome: its hidden inside is filled behind the near rim. Here an object whose top
+is a round rim with observed points inside it and clearly below it is taken as a container that
+is (close to) a surface of revolution about the rim's vertical axis: the inner radius at each
+height is read from the inner surface the camera saw (mostly the far wall and the floor), and
+every voxel inside that radius, above the lowest seen inner point, is emptied. The wall the
+camera saw stays; the hidden near side of the inside is emptied by the symmetry.
+
+Why: the truth of a bowl or a cup is a 2-6 mm shell; a filled one has a tenth of the volume IoU
+of a shell (docs/results.md, "Session 14"), holds nothing a robot puts in it and weighs 3-10x
+too much. Containers that are not round (a rectangular tray) are left as they are.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult
+
+RIM_BAND_M = 0.004  # points this close to the object's top seed the rim
+TOP_QUANTILE = 0.995  # the top: a high quantile of the heights, not one stray point
+PLANE_TRIALS = 200  # random triples tried for the rim's plane (seeded: deterministic)
+RIM_WINDOW = 0.3  # rim candidates: the highest point of each sector within this share of R
+RIM_SECTORS = 36  # 10 deg sectors around the seed circle's centre ...
+MIN_RIM_SECTORS = 15  # ... of which the rim must cover 150 deg (clutter hides the rest)
+RIM_PLANE_M = 0.003  # rim points lie this close to the rim's plane
+RIM_SPREAD = 0.1  # and within this share of the radius of its circle
+MAX_TILT_DEG = 30.0
+MIN_RADIUS_M, MAX_RADIUS_M = 0.02, 0.20
+MIN_DEPTH_M = 0.008  # the inside reaches this far below the rim (3-4x the depth noise)
+MIN_INSIDE_POINTS = 40  # observed inner points that deep
+FLOOR_SEEN = 0.5  # inner points this close to the axis near the floor: the floor was seen
+BASE_M = 0.004  # an unseen floor is put this far above the object's bottom
+OPENING = 0.85  # a ray through the opening crosses the rim plane inside this share of R
+RADIUS_QUANTILE = 0.8  # the wall's radius near an unseen floor: this quantile of its points
+DEPTH_QUANTILE = 0.5  # how deep the inside reaches at a radius: this quantile of its points
+WALL_VOXELS = 1.0  # voxels kept inside the seen inner surface (a 2-4 mm shell is under a voxel)
+TAPER = np.tan(np.radians(10.0))  # an unseen lower inside narrows this much per metre down
+FLAG = "hollow"
+
+
+@dataclass
+class Cavity:
+    """The empty inside of a container, table frame.
+
+    rim_center: (3,) the rim circle's centre, metres; axis: (3,) unit, the rim plane's normal
+    (up); rim_radius_m: the rim circle. The inside seen: radii_m (B,) radial bin centres
+    (increasing) and depths_m (B,) how far below the rim plane the inside reaches at each
+    (never deeper outwards: a container narrows downwards). An unseen floor, carried down
+    (find_cavity's bottom_depth_m): the inside keeps inside wall_radius_m, narrowing by TAPER
+    below wall_depth_m, down to bottom_depth_m (0, 0, 0 when the floor was seen).
+    """
+
+    rim_center: np.ndarray
+    axis: np.ndarray
+    rim_radius_m: float
+    radii_m: np.ndarray
+    depths_m: np.ndarray
+    wall_depth_m: float = 0.0
+    wall_radius_m: float = 0.0
+    bottom_depth_m: float = 0.0
+
+    def axial_radial(self, points_table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(depth below the rim plane (N,), distance from the axis (N,)) of (N, 3) points."""
+        rel = points_table - self.rim_center
+        height = rel @ self.axis
+        return -height, np.linalg.norm(rel - height[:, None] * self.axis, axis=1)
+
+    def contains(self, points_table: np.ndarray, margin_m: float) -> np.ndarray:
+        """(N,) bool: the (N, 3) table-frame points lie inside the cavity, at least margin_m
+        from the inner surface (above the rim: over the seen inside)."""
+        depth, rho = self.axial_radial(points_table)
+        reach = np.interp(rho, self.radii_m, self.depths_m)
+        seen = (rho < self.radii_m[-1] - margin_m) & (depth < reach - margin_m)
+        below = np.maximum(depth - self.wall_depth_m, 0.0)
+        carried = ((depth < self.bottom_depth_m - margin_m)
+                   & (rho < self.wall_radius_m - TAPER * below - margin_m))
+        return seen | carried
+
+
+def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares circle (Kasa's algebraic fit) through (N, 2) points: (centre (2,), radius)."""
+    a = np.column_stack([2.0 * xy, np.ones(len(xy))])
+    b = (xy ** 2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+    centre = sol[:2]
+    return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+
+
+def sector_of(offsets: np.ndarray) -> np.ndarray:
+    """(N,) int in [0, RIM_SECTORS): the angular sector of (N, 2) offsets from a centre."""
+    angle = np.arctan2(offsets[:, 1], offsets[:, 0])
+    return np.minimum(((angle + np.pi) / (2 * np.pi) * RIM_SECTORS).astype(int),
+                      RIM_SECTORS - 1)
+
+
+def rim_candidates(points_table: np.ndarray) -> np.ndarray | None:
+    """(S, 3) the highest point of each sector near the circle through the object's top
+    points (a rim tilted by up to MAX_TILT_DEG shows only an arc in the top band), or None."""
+    top_z = float(np.quantile(points_table[:, 2], TOP_QUANTILE))
+    top = points_table[np.abs(points_table[:, 2] - top_z) <= RIM_BAND_M, :2]
+    if len(top) < 5:
+        return None
+    centre, radius = fit_circle(top)
+    if not MIN_RADIUS_M <= radius <= MAX_RADIUS_M:
+        return None
+    offsets = points_table[:, :2] - centre
+    rho = np.linalg.norm(offsets, axis=1)
+    near = np.abs(rho - radius) < RIM_WINDOW * radius
+    sectors = sector_of(offsets[near])
+    z = points_table[near, 2]
+    best = np.full(RIM_SECTORS, -1)
+    for k in np.unique(sectors):
+        members = np.flatnonzero(sectors == k)
+        best[k] = members[np.argmax(z[members])]
+    picked = best[best >= 0]
+    return points_table[near][picked] if len(picked) >= MIN_RIM_SECTORS else None
+
+
+def plane_inliers(points: np.ndarray) -> np.ndarray:
+    """(S,) bool: the points within RIM_PLANE_M of the plane through three of them that most
+    points lie near (RANSAC; the sectors where the rim is hidden give a lower point)."""
+    rng = np.random.default_rng(0)
+    best = np.zeros(len(points), bool)
+    for _ in range(PLANE_TRIALS):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        normal = np.cross(b - a, c - a)
+        norm = np.linalg.norm(normal)
+        if norm < 1e-9:
+            continue
+        inliers = np.abs((points - a) @ (normal / norm)) < RIM_PLANE_M
+        if inliers.sum() > best.sum():
+            best = inliers
+    return best
+
+
+def fit_rim(points_table: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(centre (3,), axis (3,) up, radius) of a round rim at the top of the (N, 3) points, or
+    None when the top is not a ring (a lid, a box's face, a dome's cap)."""
+    rim = rim_candidates(points_table)
+    if rim is None:
+        return None
+    rim = rim[plane_inliers(rim)]
+    if len(rim) < MIN_RIM_SECTORS:
+        return None
+    mean = rim.mean(axis=0)
+    axis = np.linalg.svd(rim - mean)[2][2]
+    axis = axis if axis[2] > 0 else -axis
+    if np.degrees(np.arccos(np.clip(axis[2], -1.0, 1.0))) > MAX_TILT_DEG:
+        return None
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    in_plane = np.column_stack([(rim - mean) @ u, (rim - mean) @ v])
+    centre_2d, radius = fit_circle(in_plane)
+    if not MIN_RADIUS_M <= radius <= MAX_RADIUS_M:
+        return None
+    rho = np.linalg.norm(in_plane - centre_2d, axis=1)
+    if np.quantile(np.abs(rho - radius), 0.9) > RIM_SPREAD * radius:
+        return None
+    if len(np.unique(sector_of(in_plane - centre_2d))) < MIN_RIM_SECTORS:
+        return None
+    return mean + centre_2d[0] * u + centre_2d[1] * v, axis, radius
+
+
+def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float,
+                bottom_depth_m: float | None = None) -> Cavity | None:
+    """The cavity of the object with these (N, 3) observed table-frame points seen from
+    camera_table (3,), or None when it is not an open round container; bin_m: depth bins.
+    bottom_depth_m: how far the object's bottom lies below its rim (its completed grid), to
+    carry an unseen floor down to it; None keeps the seen floor.
+
+    A point below the rim plane is on the inside when the camera sees it through the opening:
+    its ray to the camera crosses the rim plane inside the rim's circle (an outer wall point's
+    ray crosses it outside, or the container itself would hide it)."""
+    rim = fit_rim(points_table)
+    if rim is None:
+        return None
+    centre, axis, radius = rim
+    probe = Cavity(centre, axis, radius, np.zeros(1), np.zeros(1))
+    depth, rho = probe.axial_radial(points_table)
+    to_camera = camera_table - points_table
+    rise = to_camera @ axis  # > 0: the camera is above the rim plane along the ray
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = points_table + (depth / rise)[:, None] * to_camera
+    _, crossing_rho = probe.axial_radial(crossing)
+    inner = (depth > 0.0) & (rise > 0.0) & (crossing_rho < OPENING * radius) & (rho < radius)
+    if np.count_nonzero(inner & (depth > MIN_DEPTH_M)) < MIN_INSIDE_POINTS:
+        return None
+    depth, rho = depth[inner], rho[inner]
+    n_bins = max(int(np.ceil(rho.max() / bin_m)), 1)
+    which = np.minimum((rho / bin_m).astype(int), n_bins - 1)
+    radii, depths = [], []
+    for b in range(n_bins):
+        in_bin = depth[which == b]
+        if len(in_bin):
+            radii.append((b + 0.5) * bin_m)
+            depths.append(float(np.quantile(in_bin, DEPTH_QUANTILE)))
+    depths = np.maximum.accumulate(np.array(depths)[::-1])[::-1]
+    cavity = Cavity(rim_center=centre, axis=axis, rim_radius_m=radius,
+                    radii_m=np.array(radii), depths_m=depths)
+    deepest = float(np.quantile(depth, DEPTH_QUANTILE))
+    near_floor = depth > deepest - 2 * bin_m
+    if bottom_depth_m is not None and not np.any(near_floor & (rho < FLOOR_SEEN * radius)):
+        cavity.wall_depth_m = deepest
+        cavity.wall_radius_m = float(np.quantile(rho[near_floor], RADIUS_QUANTILE))
+        cavity.bottom_depth_m = bottom_depth_m - BASE_M
+    return cavity
+
+
+def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> OccupancyGrid:
+    """The grid (box frame) with the voxels whose centres lie in the cavity set to 0; half a
+    voxel of margin keeps the voxels the inner surface passes through."""
+    centers_table = grid.centers_box() @ box.rotation.T + box.center
+    empty = cavity.contains(centers_table, WALL_VOXELS * grid.voxel_size).reshape(grid.occupancy.shape)
+    return OccupancyGrid(np.where(empty, 0.0, grid.occupancy).astype(np.float32),
+                         grid.origin_box, grid.voxel_size)
+
+
+def bottom_depth(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> float:
+    """Depth below the cavity's rim plane of the lowest occupied voxel centre of the grid."""
+    centers_table = grid.centers_box()[grid.occupancy.reshape(-1) > 0.5] @ box.rotation.T \
+        + box.center
+    depth, _ = cavity.axial_radial(centers_table)
+    return float(depth.max()) if len(depth) else 0.0
+
+
+def hollow_containers(objects: list[ObjectEstimate], camera_table: np.ndarray,
+                      bin_m: float) -> None:
+    """Empty the inside of every object that is an open round container, in place: its grid
+    and the carving kept for the fallback (ObjectEstimate.carved); flag "hollow"."""
+    for obj in objects:
+        cavity = find_cavity(obj.points_table, camera_table, bin_m)
+        if cavity is None:
+            continue
+        cavity = find_cavity(obj.points_table, camera_table, bin_m,
+                             bottom_depth(obj.grid, obj.box, cavity))
+        obj.grid = hollow_grid(obj.grid, obj.box, cavity)
+        if obj.carved is not None:
+            carved_box, carved_grid = obj.carved
+            obj.carved = (carved_box, hollow_grid(carved_grid, carved_box, cavity))
+        obj.flags = sorted(set(obj.flags) | {FLAG})
+
+
+def hollow_perception(result: PerceptionResult, bin_m: float) -> PerceptionResult:
+    """hollow_containers on a backend's result, seen from its camera; timed as "hollow"."""
+    t0 = time.perf_counter()
+    hollow_containers(result.objects, result.table.table_from_cam[:3, 3], bin_m)
+    result.timings_s["hollow"] = time.perf_counter() - t0
+    return result

@@ -1,0 +1,93 @@
+"""Open round containers are emptied inside (perception/cavity.py); closed shapes are not."""
+import numpy as np
+import pytest
+
+from real2sim.config import PerceptionConfig
+from real2sim.perception.cavity import FLAG, find_cavity, hollow_perception
+from real2sim.perception.geometric import carve_object, perceive_geometric
+from real2sim.types import ObjectEstimate
+
+from perception_scenes import Box, Cup, Cylinder, Scene, render_scene
+
+CFG = PerceptionConfig()
+SIZE = dict(size=(320, 240), focal_px=300.0)
+
+
+def perceived(shape, noise_m: float = 0.0):
+    """The geometric perception of one rendered shape, as one carved object: all of the
+    shape's points (the segmentation may cut an untextured cup's inside from its outside,
+    which is not what these tests are about)."""
+    frame, _, _ = render_scene(Scene(shapes=[shape], **SIZE), noise_m=noise_m, seed=3)
+    result = perceive_geometric(frame, CFG, complete=True)
+    assert result.objects
+    parts = result.objects
+    points = np.vstack([o.points_table for o in parts])
+    box, grid = carve_object(points, result.table, frame, CFG)
+    result.objects = [ObjectEstimate(points_table=points,
+                                     colors=np.vstack([o.colors for o in parts]),
+                                     pixel_indices=np.concatenate([o.pixel_indices
+                                                                   for o in parts]),
+                                     box=box, grid=grid)]
+    return result
+
+
+def occupied_table(obj) -> np.ndarray:
+    """(N, 3) table-frame centres of the object's occupied voxels."""
+    grid = obj.grid
+    centres = grid.centers_box()[grid.occupancy.reshape(-1) > 0.5]
+    return centres @ obj.box.rotation.T + obj.box.center
+
+
+@pytest.mark.parametrize("noise_m", [0.0, 0.001])
+def test_an_open_cup_is_emptied_inside_and_keeps_its_wall_and_floor(noise_m):
+    cup = Cup(center_xy=(0.0, 0.02), radius=0.04, height=0.09, wall=0.004, base=0.006,
+              rgb=(0.8, 0.2, 0.2))
+    result = perceived(cup, noise_m)
+    before = occupied_table(result.objects[0])
+    hollow_perception(result, CFG.completion_voxel_m)
+    obj = result.objects[0]
+    after = occupied_table(obj)
+    assert FLAG in obj.flags
+    rho = lambda p: np.hypot(p[:, 0] - cup.center_xy[0], p[:, 1] - cup.center_xy[1])  # noqa: E731
+    # the carving fills the inside the near wall hides; hollowed, the inside is empty ...
+    inside = lambda p: (rho(p) < 0.025) & (p[:, 2] > 0.02) & (p[:, 2] < 0.08)  # noqa: E731
+    assert np.count_nonzero(inside(before)) > 200
+    assert np.count_nonzero(inside(after)) < 0.05 * np.count_nonzero(inside(before))
+    # ... while the wall all round (the hidden near side by the symmetry too) and the floor stay
+    wall = after[(rho(after) > 0.032) & (after[:, 2] > 0.02) & (after[:, 2] < 0.08)]
+    near = wall[wall[:, 1] < cup.center_xy[1] - 0.03]
+    far = wall[wall[:, 1] > cup.center_xy[1] + 0.03]
+    assert len(near) > 50 and len(far) > 50
+    assert np.count_nonzero((rho(after) < 0.02) & (after[:, 2] < 0.008)) > 20
+    assert len(after) < 0.75 * len(before)  # walls 2-3 voxels thick: a 4 mm shell is one voxel
+
+
+@pytest.mark.parametrize("shape", [
+    Cylinder(center_xy=(0.0, 0.02), radius=0.035, height=0.1, rgb=(0.2, 0.6, 0.3)),
+    Box(center_xy=(0.0, 0.02), extents=(0.08, 0.06, 0.05), yaw_deg=25.0, rgb=(0.3, 0.3, 0.8)),
+    # a shallow tray-like recess under MIN_DEPTH_M is not a container
+    Cup(center_xy=(0.0, 0.02), radius=0.04, height=0.05, wall=0.006, base=0.045,
+        rgb=(0.8, 0.6, 0.2)),
+], ids=["can", "box", "shallow_recess"])
+def test_closed_shapes_are_not_hollowed(shape):
+    result = perceived(shape, 0.001)
+    before = result.objects[0].grid.occupancy.copy()
+    hollow_perception(result, CFG.completion_voxel_m)
+    obj = result.objects[0]
+    assert FLAG not in obj.flags
+    np.testing.assert_array_equal(obj.grid.occupancy, before)
+
+
+def test_the_cavity_follows_the_rim_and_the_seen_floor():
+    cup = Cup(center_xy=(0.01, 0.0), radius=0.05, height=0.07, wall=0.005, base=0.008,
+              rgb=(0.9, 0.9, 0.9))
+    result = perceived(cup)
+    cavity = find_cavity(result.objects[0].points_table, result.table.table_from_cam[:3, 3],
+                         CFG.completion_voxel_m)
+    assert cavity is not None
+    np.testing.assert_allclose(cavity.rim_center[:2], cup.center_xy, atol=0.002)
+    assert cavity.rim_radius_m == pytest.approx(cup.radius, abs=0.003)
+    assert np.degrees(np.arccos(cavity.axis[2])) < 2.0
+    # the floor is seen from this camera: the inside reaches it, not deeper
+    assert cavity.depths_m[0] == pytest.approx(cup.height - cup.base, abs=0.004)
+    assert cavity.bottom_depth_m == 0.0

@@ -39,6 +39,7 @@ OPENING = 0.85  # a ray through the opening crosses the rim plane inside this sh
 RADIUS_QUANTILE = 0.8  # the wall's radius near an unseen floor: this quantile of its points
 DEPTH_QUANTILE = 0.5  # how deep the inside reaches at a radius: this quantile of its points
 WALL_VOXELS = 1.0  # voxels kept inside the seen inner surface (a 2-4 mm shell is under a voxel)
+SHELL_VOXELS = 1.5  # and this much of the grid's own outside wall and floor
 TAPER = np.tan(np.radians(10.0))  # an unseen lower inside narrows this much per metre down
 FLAG = "hollow"
 
@@ -212,12 +213,46 @@ def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float
     return cavity
 
 
+def cylindrical(cavity: Cavity, points_table: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(depth below the rim plane, distance from the axis, sector index) of (N, 3) points."""
+    depth, rho = cavity.axial_radial(points_table)
+    u = np.cross(cavity.axis, [1.0, 0.0, 0.0] if abs(cavity.axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(cavity.axis, u)
+    rel = points_table - cavity.rim_center
+    return depth, rho, sector_of(np.column_stack([rel @ u, rel @ v]))
+
+
+def kept_shell(occupied: np.ndarray, depth: np.ndarray, rho: np.ndarray, sector: np.ndarray,
+               voxel_m: float) -> np.ndarray:
+    """(N,) bool: voxels within SHELL_VOXELS of the grid's own outside, along the radius (in
+    each sector and depth bin) or along the axis (in each sector and radius bin). The cavity
+    never takes these: the rim's circle and the symmetry are estimates, and a hidden wall or
+    floor the completion put nearer the axis than the seen one must keep a skin."""
+    keep = np.zeros(len(depth), bool)
+    shell = SHELL_VOXELS * voxel_m
+    for along, across in ((rho, depth), (depth, rho)):
+        bins = np.floor(across / voxel_m).astype(np.int64)
+        bins -= bins.min()
+        key = sector * (bins.max() + 1) + bins
+        outer = np.full(key.max() + 1, -np.inf)
+        np.maximum.at(outer, key[occupied], along[occupied])
+        keep |= along > outer[key] - shell
+    return keep
+
+
 def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> OccupancyGrid:
-    """The grid (box frame) with the voxels whose centres lie in the cavity set to 0; half a
-    voxel of margin keeps the voxels the inner surface passes through."""
+    """The grid (box frame) with the voxels whose centres lie in the cavity set to 0:
+    WALL_VOXELS inside the seen inner surface, and never the shell along the grid's own
+    outside (kept_shell)."""
     centers_table = grid.centers_box() @ box.rotation.T + box.center
-    empty = cavity.contains(centers_table, WALL_VOXELS * grid.voxel_size).reshape(grid.occupancy.shape)
-    return OccupancyGrid(np.where(empty, 0.0, grid.occupancy).astype(np.float32),
+    occupied = grid.occupancy.reshape(-1) > 0.5
+    depth, rho, sector = cylindrical(cavity, centers_table)
+    empty = (cavity.contains(centers_table, WALL_VOXELS * grid.voxel_size)
+             & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
+    return OccupancyGrid(np.where(empty.reshape(grid.occupancy.shape), 0.0,
+                                  grid.occupancy).astype(np.float32),
                          grid.origin_box, grid.voxel_size)
 
 

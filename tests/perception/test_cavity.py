@@ -91,3 +91,22 @@ def test_the_cavity_follows_the_rim_and_the_seen_floor():
     # the floor is seen from this camera: the inside reaches it, not deeper
     assert cavity.depths_m[0] == pytest.approx(cup.height - cup.base, abs=0.004)
     assert cavity.bottom_depth_m == 0.0
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_both_backends_hollow_only_when_the_config_says_so(on):
+    from dataclasses import replace
+
+    from real2sim.backends import hollowed
+    from real2sim.config import BuildConfig
+    cup = Cup(center_xy=(0.0, 0.02), radius=0.04, height=0.09, wall=0.004, base=0.006,
+              rgb=(0.8, 0.2, 0.2))
+    result = perceived(cup)
+    carved = result.objects[0].grid.occupancy.copy()
+    result.objects[0].carved = (result.objects[0].box, result.objects[0].grid)  # a fallback
+    hollowed(result, BuildConfig(perception=replace(CFG, hollow_containers=on)))
+    obj = result.objects[0]
+    assert (FLAG in obj.flags) == on
+    assert (obj.grid.occupancy.sum() < 0.9 * carved.sum()) == on
+    # the carving kept for the build's fallback is emptied with it
+    np.testing.assert_array_equal(obj.carved[1].occupancy, obj.grid.occupancy)

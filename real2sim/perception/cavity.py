@@ -3,10 +3,11 @@
 Carving and the completion net both fill whatever the photo hides, so a bowl seen from the side
 becomes a solid dome: its hidden inside is filled behind the near rim. Here an object whose top
 is a round rim with observed points inside it and clearly below it is taken as a container that
-is (close to) a surface of revolution about the rim's vertical axis: the inner radius at each
-height is read from the inner surface the camera saw (mostly the far wall and the floor), and
-every voxel inside that radius, above the lowest seen inner point, is emptied. The wall the
-camera saw stays; the hidden near side of the inside is emptied by the symmetry.
+is (close to) a surface of revolution about the rim's axis: how deep the inside reaches at each
+radius is read from the inner surface the camera saw through the opening (mostly the far wall
+and the floor), and every voxel above that depth is emptied; a floor the camera did not see is
+carried down to just above the object's bottom. The wall the camera saw stays, and so does a
+skin along the completed grid's own outside; the hidden near side is emptied by the symmetry.
 
 Why: the truth of a bowl or a cup is a 2-6 mm shell; a filled one has a tenth of the volume IoU
 of a shell (docs/results.md, "Session 14"), holds nothing a robot puts in it and weighs 3-10x
@@ -169,11 +170,11 @@ def fit_rim(points_table: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | 
 
 
 def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float,
-                bottom_depth_m: float | None = None) -> Cavity | None:
+                solid: tuple[OccupancyGrid, OrientedBox] | None = None) -> Cavity | None:
     """The cavity of the object with these (N, 3) observed table-frame points seen from
-    camera_table (3,), or None when it is not an open round container; bin_m: depth bins.
-    bottom_depth_m: how far the object's bottom lies below its rim (its completed grid), to
-    carry an unseen floor down to it; None keeps the seen floor.
+    camera_table (3,), or None when it is not an open round container; bin_m: radius bins.
+    solid: the object's completed grid and its box, whose bottom an unseen floor is carried
+    down to; None keeps the seen floor.
 
     A point below the rim plane is on the inside when the camera sees it through the opening:
     its ray to the camera crosses the rim plane inside the rim's circle (an outer wall point's
@@ -206,10 +207,10 @@ def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float
                     radii_m=np.array(radii), depths_m=depths)
     deepest = float(np.quantile(depth, DEPTH_QUANTILE))
     near_floor = depth > deepest - 2 * bin_m
-    if bottom_depth_m is not None and not np.any(near_floor & (rho < FLOOR_SEEN * radius)):
+    if solid is not None and not np.any(near_floor & (rho < FLOOR_SEEN * radius)):
         cavity.wall_depth_m = deepest
         cavity.wall_radius_m = float(np.quantile(rho[near_floor], RADIUS_QUANTILE))
-        cavity.bottom_depth_m = bottom_depth_m - BASE_M
+        cavity.bottom_depth_m = bottom_depth(*solid, cavity) - BASE_M
     return cavity
 
 
@@ -269,11 +270,9 @@ def hollow_containers(objects: list[ObjectEstimate], camera_table: np.ndarray,
     """Empty the inside of every object that is an open round container, in place: its grid
     and the carving kept for the fallback (ObjectEstimate.carved); flag "hollow"."""
     for obj in objects:
-        cavity = find_cavity(obj.points_table, camera_table, bin_m)
+        cavity = find_cavity(obj.points_table, camera_table, bin_m, (obj.grid, obj.box))
         if cavity is None:
             continue
-        cavity = find_cavity(obj.points_table, camera_table, bin_m,
-                             bottom_depth(obj.grid, obj.box, cavity))
         obj.grid = hollow_grid(obj.grid, obj.box, cavity)
         if obj.carved is not None:
             carved_box, carved_grid = obj.carved

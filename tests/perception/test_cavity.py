@@ -110,3 +110,31 @@ def test_both_backends_hollow_only_when_the_config_says_so(on):
     assert (obj.grid.occupancy.sum() < 0.9 * carved.sum()) == on
     # the carving kept for the build's fallback is emptied with it
     np.testing.assert_array_equal(obj.carved[1].occupancy, obj.grid.occupancy)
+
+
+def test_the_cavity_never_takes_the_grids_own_outside_skin():
+    """A cavity wider and deeper than the solid (the symmetry's guess for a hidden wall) still
+    leaves a wall and a floor along the grid's outside."""
+    from real2sim.perception.cavity import Cavity, hollow_grid
+    from real2sim.types import OccupancyGrid, OrientedBox
+    voxel = 0.004
+    shape = (21, 21, 21)
+    origin = -np.array(shape, float) // 2 * voxel
+    grid = OccupancyGrid(np.zeros(shape, np.float32), origin, voxel)
+    centres = grid.centers_box()
+    rho = np.hypot(centres[:, 0], centres[:, 1])
+    solid = (rho < 0.03) & (np.abs(centres[:, 2]) < 0.03)
+    grid.occupancy[...] = solid.reshape(shape)
+    box = OrientedBox(center=np.array([0.0, 0.0, 0.03]), rotation=np.eye(3),
+                      extents=np.full(3, 0.06))
+    cavity = Cavity(rim_center=np.array([0.0, 0.0, 0.06]), axis=np.array([0.0, 0.0, 1.0]),
+                    rim_radius_m=0.05, radii_m=np.array([0.002, 0.05]),
+                    depths_m=np.array([0.07, 0.07]))  # reaches past the solid's side and bottom
+    hollowed = hollow_grid(grid, box, cavity).occupancy.reshape(-1) > 0.5
+    assert np.count_nonzero(hollowed) < 0.6 * np.count_nonzero(solid)
+    # every column of the solid keeps its bottom voxel, every ring its outermost voxels
+    bottom = solid & (centres[:, 2] < -0.03 + voxel)
+    assert np.all(hollowed[bottom])
+    outer = solid & (rho > 0.03 - voxel)
+    assert np.all(hollowed[outer])
+    assert not np.any(hollowed[solid & (rho < 0.015) & (centres[:, 2] > -0.015)])

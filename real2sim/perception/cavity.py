@@ -53,7 +53,7 @@ class Cavity:
     (up); rim_radius_m: the rim circle. The inside seen: radii_m (B,) radial bin centres
     (increasing) and depths_m (B,) how far below the rim plane the inside reaches at each
     (never deeper outwards: a container narrows downwards). An unseen floor, carried down
-    (find_cavity's bottom_depth_m): the inside keeps inside wall_radius_m, narrowing by TAPER
+    (find_cavity given the solid): the inside keeps inside wall_radius_m, narrowing by TAPER
     below wall_depth_m, down to bottom_depth_m (0, 0, 0 when the floor was seen).
     """
 
@@ -91,6 +91,13 @@ def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     sol, *_ = np.linalg.lstsq(a, b, rcond=None)
     centre = sol[:2]
     return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+
+
+def plane_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (3,) that span the plane normal to the unit axis (3,)."""
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    return u, np.cross(axis, u)
 
 
 def sector_of(offsets: np.ndarray) -> np.ndarray:
@@ -154,9 +161,7 @@ def fit_rim(points_table: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | 
     axis = axis if axis[2] > 0 else -axis
     if np.degrees(np.arccos(np.clip(axis[2], -1.0, 1.0))) > MAX_TILT_DEG:
         return None
-    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+    u, v = plane_basis(axis)
     in_plane = np.column_stack([(rim - mean) @ u, (rim - mean) @ v])
     centre_2d, radius = fit_circle(in_plane)
     if not MIN_RADIUS_M <= radius <= MAX_RADIUS_M:
@@ -218,9 +223,7 @@ def cylindrical(cavity: Cavity, points_table: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(depth below the rim plane, distance from the axis, sector index) of (N, 3) points."""
     depth, rho = cavity.axial_radial(points_table)
-    u = np.cross(cavity.axis, [1.0, 0.0, 0.0] if abs(cavity.axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(cavity.axis, u)
+    u, v = plane_basis(cavity.axis)
     rel = points_table - cavity.rim_center
     return depth, rho, sector_of(np.column_stack([rel @ u, rel @ v]))
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from real2sim.perception.completion import occupied_points_table
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult
 
 RIM_BAND_M = 0.004  # points this close to the object's top seed the rim
@@ -66,22 +67,29 @@ class Cavity:
     wall_radius_m: float = 0.0
     bottom_depth_m: float = 0.0
 
-    def axial_radial(self, points_table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(depth below the rim plane (N,), distance from the axis (N,)) of (N, 3) points."""
-        rel = points_table - self.rim_center
-        height = rel @ self.axis
-        return -height, np.linalg.norm(rel - height[:, None] * self.axis, axis=1)
-
     def contains(self, points_table: np.ndarray, margin_m: float) -> np.ndarray:
         """(N,) bool: the (N, 3) table-frame points lie inside the cavity, at least margin_m
         from the inner surface (above the rim: over the seen inside)."""
-        depth, rho = self.axial_radial(points_table)
+        return self.holds(*axial_radial(points_table, self.rim_center, self.axis), margin_m)
+
+    def holds(self, depth: np.ndarray, rho: np.ndarray, margin_m: float) -> np.ndarray:
+        """contains() of points given by their (N,) depth below the rim plane and (N,)
+        distance from the axis."""
         reach = np.interp(rho, self.radii_m, self.depths_m)
         seen = (rho < self.radii_m[-1] - margin_m) & (depth < reach - margin_m)
         below = np.maximum(depth - self.wall_depth_m, 0.0)
         carried = ((depth < self.bottom_depth_m - margin_m)
                    & (rho < self.wall_radius_m - TAPER * below - margin_m))
         return seen | carried
+
+
+def axial_radial(points_table: np.ndarray, centre: np.ndarray, axis: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(depth below the plane through centre (3,) normal to the unit axis (3,) (N,), distance
+    from the axis (N,)) of (N, 3) points."""
+    rel = points_table - centre
+    height = rel @ axis
+    return -height, np.linalg.norm(rel - height[:, None] * axis, axis=1)
 
 
 def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
@@ -188,13 +196,12 @@ def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float
     if rim is None:
         return None
     centre, axis, radius = rim
-    probe = Cavity(centre, axis, radius, np.zeros(1), np.zeros(1))
-    depth, rho = probe.axial_radial(points_table)
+    depth, rho = axial_radial(points_table, centre, axis)
     to_camera = camera_table - points_table
     rise = to_camera @ axis  # > 0: the camera is above the rim plane along the ray
     with np.errstate(divide="ignore", invalid="ignore"):
         crossing = points_table + (depth / rise)[:, None] * to_camera
-    _, crossing_rho = probe.axial_radial(crossing)
+    _, crossing_rho = axial_radial(crossing, centre, axis)
     inner = (depth > 0.0) & (rise > 0.0) & (crossing_rho < OPENING * radius) & (rho < radius)
     if np.count_nonzero(inner & (depth > MIN_DEPTH_M)) < MIN_INSIDE_POINTS:
         return None
@@ -222,7 +229,7 @@ def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float
 def cylindrical(cavity: Cavity, points_table: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(depth below the rim plane, distance from the axis, sector index) of (N, 3) points."""
-    depth, rho = cavity.axial_radial(points_table)
+    depth, rho = axial_radial(points_table, cavity.rim_center, cavity.axis)
     u, v = plane_basis(cavity.axis)
     rel = points_table - cavity.rim_center
     return depth, rho, sector_of(np.column_stack([rel @ u, rel @ v]))
@@ -253,7 +260,7 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> Occupa
     centers_table = grid.centers_box() @ box.rotation.T + box.center
     occupied = grid.occupancy.reshape(-1) > 0.5
     depth, rho, sector = cylindrical(cavity, centers_table)
-    empty = (cavity.contains(centers_table, WALL_VOXELS * grid.voxel_size)
+    empty = (cavity.holds(depth, rho, WALL_VOXELS * grid.voxel_size)
              & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
     return OccupancyGrid(np.where(empty.reshape(grid.occupancy.shape), 0.0,
                                   grid.occupancy).astype(np.float32),
@@ -262,9 +269,7 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> Occupa
 
 def bottom_depth(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> float:
     """Depth below the cavity's rim plane of the lowest occupied voxel centre of the grid."""
-    centers_table = grid.centers_box()[grid.occupancy.reshape(-1) > 0.5] @ box.rotation.T \
-        + box.center
-    depth, _ = cavity.axial_radial(centers_table)
+    depth, _ = axial_radial(occupied_points_table(grid, box), cavity.rim_center, cavity.axis)
     return float(depth.max()) if len(depth) else 0.0
 
 

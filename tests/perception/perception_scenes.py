@@ -111,16 +111,10 @@ def hit_box(o: np.ndarray, d: np.ndarray, box: Box) -> np.ndarray:
 
 def hit_cylinder(o: np.ndarray, d: np.ndarray, cyl: Cylinder) -> np.ndarray:
     """(P,) first hit with an upright closed cylinder standing on z = 0 (inf when missed)."""
-    ox, oy = o[:, 0] - cyl.center_xy[0], o[:, 1] - cyl.center_xy[1]
-    a = d[:, 0] ** 2 + d[:, 1] ** 2
-    b = 2 * (ox * d[:, 0] + oy * d[:, 1])
-    c = ox ** 2 + oy ** 2 - cyl.radius ** 2
-    disc = b * b - 4 * a * c
     with np.errstate(invalid="ignore", divide="ignore"):
-        t_side = (-b - np.sqrt(disc)) / (2 * a)
+        t_side, _ = _cylinder_roots(o, d, cyl.center_xy, cyl.radius)
         z_side = o[:, 2] + t_side * d[:, 2]
-        t_side = np.where((disc >= 0) & (t_side > 0) & (z_side >= 0) & (z_side <= cyl.height),
-                          t_side, np.inf)
+        t_side = np.where((t_side > 0) & (z_side >= 0) & (z_side <= cyl.height), t_side, np.inf)
         t_cap = (cyl.height - o[:, 2]) / d[:, 2]
     cap = o + t_cap[:, None] * d
     inside = (cap[:, 0] - cyl.center_xy[0]) ** 2 + (cap[:, 1] - cyl.center_xy[1]) ** 2

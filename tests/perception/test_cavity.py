@@ -4,6 +4,7 @@ import pytest
 
 from real2sim.config import PerceptionConfig
 from real2sim.perception.cavity import FLAG, find_cavity, hollow_perception
+from real2sim.perception.completion import occupied_points_table
 from real2sim.perception.geometric import carve_object, perceive_geometric
 from real2sim.types import ObjectEstimate
 
@@ -31,22 +32,15 @@ def perceived(shape, noise_m: float = 0.0):
     return result
 
 
-def occupied_table(obj) -> np.ndarray:
-    """(N, 3) table-frame centres of the object's occupied voxels."""
-    grid = obj.grid
-    centres = grid.centers_box()[grid.occupancy.reshape(-1) > 0.5]
-    return centres @ obj.box.rotation.T + obj.box.center
-
-
 @pytest.mark.parametrize("noise_m", [0.0, 0.001])
 def test_an_open_cup_is_emptied_inside_and_keeps_its_wall_and_floor(noise_m):
     cup = Cup(center_xy=(0.0, 0.02), radius=0.04, height=0.09, wall=0.004, base=0.006,
               rgb=(0.8, 0.2, 0.2))
     result = perceived(cup, noise_m)
-    before = occupied_table(result.objects[0])
+    before = occupied_points_table(result.objects[0].grid, result.objects[0].box)
     hollow_perception(result, CFG.completion_voxel_m)
     obj = result.objects[0]
-    after = occupied_table(obj)
+    after = occupied_points_table(obj.grid, obj.box)
     assert FLAG in obj.flags
     rho = lambda p: np.hypot(p[:, 0] - cup.center_xy[0], p[:, 1] - cup.center_xy[1])  # noqa: E731
     # the carving fills the inside the near wall hides; hollowed, the inside is empty ...

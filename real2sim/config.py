@@ -148,6 +148,13 @@ class CollisionConfig:
     # the 24 objects it changes gain 0.02-0.06 volume IoU on average; 2.0 adds 8 more that
     # lose 0.05-0.13 (docs/results.md, "Session 16").
     noise_scale: float = 1.5
+    # A container perception hollowed (perception.hollow_containers) is written as "shell":
+    # convex wedges of its wall and floor cut about its axis (geometry/shell.py), at most
+    # shell_max_parts; or "coacd" as any other object. Shell on 40 dev containers: 0.92
+    # volume IoU with the visual mesh against CoACD's 0.88, 13 % of the inside filled against
+    # 22 %, half the time (docs/results.md, "Session 28").
+    container_parts: str = "shell"
+    shell_max_parts: int = 48
 
 
 @dataclass(frozen=True)

@@ -316,6 +316,15 @@ def _pushed_names(objects: list, estimates: list, names: list[str], cfg: BuildCo
     return out
 
 
+def _shell_axis(obj) -> tuple[np.ndarray, np.ndarray] | None:
+    """A hollowed container's axis (point, direction) in its box frame, else None."""
+    if obj.hollow_axis is None:
+        return None
+    box_from_table = np.linalg.inv(obj.box.table_from_box())
+    point, axis = obj.hollow_axis
+    return (transform_points(box_from_table, point[None])[0], box_from_table[:3, :3] @ axis)
+
+
 def _to_hulls(obj):
     """A copy of an ObjectEstimate whose geometry is written as hulls, never a primitive."""
     return dataclasses.replace(obj, flags=sorted(set(obj.flags) | {PRIMITIVE_FALLBACK}))
@@ -356,7 +365,7 @@ def _scene_objects(perception, cfg: BuildConfig, timer: _Timer, memo: dict | Non
             [transform_points(np.linalg.inv(perception.objects[i].box.table_from_box()),
                               perception.objects[i].points_table) for i in todo],
             [PRIMITIVE_FALLBACK not in perception.objects[i].flags for i in todo],
-            perception.table.noise_m)
+            perception.table.noise_m, [_shell_axis(perception.objects[i]) for i in todo])
     for i, geometry in zip(todo, built):  # the estimate is kept so its id is not reused
         memo[keys[i]] = (perception.objects[i], geometry)
     geometries = [memo[key][1] for key in keys]

@@ -126,6 +126,8 @@ class ObjectEstimate:
     flags: documented strings, e.g. "cut_by_border", "small", "hull_fallback".
     carved: the geometric (box, grid) a learned completion replaced, kept so that the build
     can fall back to it for an object whose learned shape does not stand; else None.
+    hollow_axis: (a point on the axis (3,), the unit axis out of the opening (3,)), table
+    frame, of an open container whose inside perception emptied (perception/cavity.py).
     """
 
     points_table: np.ndarray
@@ -136,6 +138,7 @@ class ObjectEstimate:
     latent: np.ndarray | None = None
     flags: list[str] = field(default_factory=list)
     carved: tuple[OrientedBox, OccupancyGrid] | None = None
+    hollow_axis: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def mean_color(self) -> np.ndarray:

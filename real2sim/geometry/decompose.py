@@ -353,6 +353,11 @@ class DecompositionBatch:
         else:
             self._items.append((mesh, name, None, self._submit(mesh), path))
 
+    def add_parts(self, mesh: trimesh.Trimesh, name: str, parts: list[trimesh.Trimesh],
+                  flags: list[str]) -> None:
+        """Parts made without CoACD (geometry/shell.py), given back in turn by results()."""
+        self._items.append((mesh, name, (parts, flags), None, None))
+
     def _submit(self, mesh: trimesh.Trimesh):
         if self.cfg.workers <= 1:
             return _thread_pool().submit(_coacd_raw, np.asarray(mesh.vertices),

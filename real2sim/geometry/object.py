@@ -4,6 +4,7 @@ and mass properties.
 Flags an ObjectGeometry can carry:
   "visual_hull_fallback": no watertight mesh could be made; visual is the convex hull.
   "hull_fallback": CoACD failed; the single collision part is the convex hull.
+  "shell_parts": a hollow container's parts are wedges of its shell (geometry/shell.py).
 """
 from __future__ import annotations
 
@@ -11,13 +12,16 @@ import numpy as np
 import trimesh
 
 from real2sim.config import CollisionConfig, DecompositionConfig, MeshConfig
-from real2sim.geometry.decompose import DecompositionBatch
+from real2sim.geometry.decompose import DecompositionBatch, single_hull
 from real2sim.geometry.marching import extract_mesh
 from real2sim.geometry.mass import compute_mass_properties, hulls_mass_properties
 from real2sim.geometry.primitives import fit_primitive, primitive_mass_properties, primitive_mesh
 from real2sim.geometry.repair import make_watertight
+from real2sim.geometry.shell import shell_parts
 from real2sim.errors import GeometryError
 from real2sim.types import ObjectGeometry, OccupancyGrid
+
+SHELL_PARTS = "shell_parts"
 
 
 def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
@@ -27,12 +31,26 @@ def build_visual_mesh(grid: OccupancyGrid, cfg: MeshConfig,
     return mesh, list(mesh.metadata.get("flags", []))
 
 
+def add_hulls(batch: DecompositionBatch, visual: trimesh.Trimesh, grid: OccupancyGrid, name: str,
+              axis: tuple[np.ndarray, np.ndarray] | None, cfg: CollisionConfig) -> None:
+    """Queue the object's convex parts: a hollow container's shell wedges (axis given, shell
+    on and the mesh not one hull already), else CoACD's parts."""
+    if axis is not None and cfg.container_parts == "shell" and single_hull(visual, batch.cfg) is None:
+        parts = shell_parts(visual, grid, axis[0], axis[1], cfg.shell_max_parts,
+                            batch.cfg.max_ch_vertex)
+        if parts:
+            batch.add_parts(visual, name, parts, [SHELL_PARTS])
+            return
+    batch.add(visual, name)
+
+
 def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cfg: MeshConfig,
                            dec_cfg: DecompositionConfig, densities: float | list[float],
                            collision_cfg: CollisionConfig | None = None,
                            observed_body: list[np.ndarray] | None = None,
                            primitive_allowed: list[bool] | None = None,
-                           depth_noise_m: tuple[float, float] = (0.0, 0.0)
+                           depth_noise_m: tuple[float, float] = (0.0, 0.0),
+                           shell_axes: list[tuple[np.ndarray, np.ndarray] | None] | None = None
                            ) -> list[ObjectGeometry]:
     """Geometry of each object: watertight visual mesh, collision geometry and mass at its
     density (kg/m^3; one value for all, or one per grid); results in input order.
@@ -45,7 +63,9 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
     (a primitive must fit them too); primitive_allowed: per grid, False writes hulls even
     where a primitive fits (the pipeline's fallback for a primitive that did not stand);
     depth_noise_m: the support plane's residual, which raises the observed-point bars
-    (primitives.fit_primitive).
+    (primitives.fit_primitive); shell_axes: per grid, (a point on the axis (3,), the unit axis
+    out of the opening (3,)), box frame, of a container perception hollowed, else None: its
+    hulls are wedges of its shell (collision.container_parts = "shell").
     Raises GeometryError naming the object when its grid holds no solid.
     """
     collision_cfg = CollisionConfig() if collision_cfg is None else collision_cfg
@@ -56,10 +76,11 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
         densities = [densities] * len(grids)
     observed_body = observed_body or [None] * len(grids)
     allowed = primitive_allowed or [True] * len(grids)
+    axes = shell_axes or [None] * len(grids)
     visuals, flags, fits, chosen = [], [], [], []
     batch = DecompositionBatch(dec_cfg)  # CoACD runs on one object while the next is meshed
     try:
-        for grid, name, points, ok in zip(grids, names, observed_body, allowed):
+        for grid, name, points, ok, axis in zip(grids, names, observed_body, allowed, axes):
             visual, repair_flags = build_visual_mesh(grid, mesh_cfg, name)
             fit = fit_primitive(visual, collision_cfg, points, depth_noise_m)
             use = fit is not None and ok and (fit.accepted or collision_cfg.mode == "primitive")
@@ -68,7 +89,7 @@ def build_objects_geometry(grids: list[OccupancyGrid], names: list[str], mesh_cf
             fits.append(fit)
             chosen.append(fit if use else None)
             if not use:
-                batch.add(visual, name)
+                add_hulls(batch, visual, grid, name, axis, collision_cfg)
     except BaseException:
         batch.cancel()
         raise

@@ -33,6 +33,7 @@ if TYPE_CHECKING:
 
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
+CONTAINER_PARTS = ("shell", "coacd")  # collision.container_parts
 SHRINK_SCALES = np.linspace(0.9, 1.0, 11)  # sizes tried, as fractions of the bounds' size
 _SIZE_PARAMS = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # free MuJoCo sizes
 REFINE_POINTS = 256  # mesh surface samples and observed points each, in the refinement
@@ -283,6 +284,14 @@ def check_collision_config(cfg: CollisionConfig) -> None:
     tolerances = {name: getattr(cfg, name) for name in (
         "max_rms_m", "max_observed_median_m", "max_observed_p90_m", "max_volume_rtol")}
     bad = [f"collision.{name} = {value}" for name, value in tolerances.items() if not value > 0]
+    if cfg.container_parts not in CONTAINER_PARTS:
+        raise ConfigError(f"collision.container_parts = {cfg.container_parts!r}; valid: "
+                          f"{', '.join(CONTAINER_PARTS)}")
+    from real2sim.geometry.shell import SECTORS
+    if cfg.shell_max_parts < SECTORS:
+        raise ConfigError(f"collision.shell_max_parts = {cfg.shell_max_parts} must be >= "
+                          f"{SECTORS} (the first cut makes that many wedges; default "
+                          f"{CollisionConfig().shell_max_parts})")
     if not cfg.noise_scale >= 0:
         raise ConfigError(f"collision.noise_scale = {cfg.noise_scale} must be >= 0 (default "
                           f"{CollisionConfig().noise_scale}; 0 keeps the observed bars fixed)")

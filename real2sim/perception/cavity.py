@@ -276,7 +276,8 @@ def bottom_depth(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> float
 def hollow_containers(objects: list[ObjectEstimate], camera_table: np.ndarray,
                       bin_m: float) -> None:
     """Empty the inside of every object that is an open round container, in place: its grid
-    and the carving kept for the fallback (ObjectEstimate.carved); flag "hollow"."""
+    and the carving kept for the fallback (ObjectEstimate.carved); flag "hollow", and the
+    rim's centre and axis as ObjectEstimate.hollow_axis (its collision parts follow them)."""
     for obj in objects:
         cavity = find_cavity(obj.points_table, camera_table, bin_m, (obj.grid, obj.box))
         if cavity is None:
@@ -286,6 +287,7 @@ def hollow_containers(objects: list[ObjectEstimate], camera_table: np.ndarray,
             carved_box, carved_grid = obj.carved
             obj.carved = (carved_box, hollow_grid(carved_grid, carved_box, cavity))
         obj.flags = sorted(set(obj.flags) | {FLAG})
+        obj.hollow_axis = (cavity.rim_center, cavity.axis)
 
 
 def hollow_perception(result: PerceptionResult, bin_m: float) -> PerceptionResult:

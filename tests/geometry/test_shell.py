@@ -133,3 +133,12 @@ def test_a_built_cup_holds_a_ball_dropped_into_it(tmp_path):
     assert height < 0.04, height
     offset = data.body("ball").xpos - data.body(hollow[0].name).xpos
     assert np.linalg.norm(offset - (offset @ up) * up) < cup.radius
+
+
+@pytest.mark.parametrize("change, key", [({"container_parts": "wedges"}, "container_parts"),
+                                         ({"shell_max_parts": 4}, "shell_max_parts")])
+def test_bad_shell_settings_are_refused_by_name(change, key):
+    from real2sim.errors import ConfigError
+    from real2sim.geometry.primitives import check_collision_config
+    with pytest.raises(ConfigError, match=f"collision.{key}"):
+        check_collision_config(dataclasses.replace(CollisionConfig(), **change))

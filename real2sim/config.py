@@ -150,9 +150,9 @@ class CollisionConfig:
     noise_scale: float = 1.5
     # A container perception hollowed (perception.hollow_containers) is written as "shell":
     # convex wedges of its wall and floor cut about its axis (geometry/shell.py), at most
-    # shell_max_parts; or "coacd" as any other object. Shell on 40 dev containers: 0.92
-    # volume IoU with the visual mesh against CoACD's 0.88, 13 % of the inside filled against
-    # 22 %, half the time (docs/results.md, "Session 28").
+    # shell_max_parts; or "coacd" as any other object. On 40 hollowed dev objects: volume
+    # IoU with the visual mesh 0.92 against CoACD's 0.88, 15 % of the inside filled against
+    # 22 %, 0.96 s against 2.57 s (docs/results.md, "Session 28").
     container_parts: str = "shell"
     shell_max_parts: int = 48
 

@@ -12,8 +12,8 @@ edges) within MARGIN_VOXELS of the cell, so that neighbours meet without a gap, 
 centres inside the visual mesh, so that no cut leaves a wall's inside uncovered.
 
 Measured on 40 hollowed objects of dev builds (docs/results.md, "Session 28"): closer to the
-visual mesh than CoACD on 39 of them and less of the inside filled, in about half of CoACD's
-time.
+visual mesh than CoACD on 39 of them, 15 % of the inside filled against 22 %, in 40 % of
+CoACD's time.
 """
 from __future__ import annotations
 

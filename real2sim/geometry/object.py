@@ -35,12 +35,12 @@ def add_hulls(batch: DecompositionBatch, visual: trimesh.Trimesh, grid: Occupanc
               axis: tuple[np.ndarray, np.ndarray] | None, cfg: CollisionConfig) -> None:
     """Queue the object's convex parts: a hollow container's shell wedges (axis given, shell
     on and the mesh not one hull already), else CoACD's parts."""
-    shell = axis is not None and cfg.container_parts == "shell"
-    if shell and single_hull(visual, batch.cfg) is None:
-        parts = shell_parts(visual, grid, axis[0], axis[1], cfg.shell_max_parts,
-                            batch.cfg.max_ch_vertex)
+    if axis is not None and cfg.container_parts == "shell":
+        single = single_hull(visual, batch.cfg)
+        parts = single or shell_parts(visual, grid, axis[0], axis[1], cfg.shell_max_parts,
+                                      batch.cfg.max_ch_vertex)
         if parts:
-            batch.add_parts(visual, name, parts, [SHELL_PARTS])
+            batch.add_parts(visual, name, parts, [] if single else [SHELL_PARTS])
             return
     batch.add(visual, name)
 

@@ -34,6 +34,9 @@ if TYPE_CHECKING:
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere", "capsule")
 COLLISION_MODES = ("auto", "primitive", "mesh")
 CONTAINER_PARTS = ("shell", "coacd")  # collision.container_parts
+# geometry/shell.py's first cut makes this many wedges, so collision.shell_max_parts is at
+# least this; here, not there, so checking a config does not import trimesh and scipy
+SHELL_SECTORS = 12
 SHRINK_SCALES = np.linspace(0.9, 1.0, 11)  # sizes tried, as fractions of the bounds' size
 _SIZE_PARAMS = {"box": 3, "sphere": 1, "cylinder": 2, "capsule": 2}  # free MuJoCo sizes
 REFINE_POINTS = 256  # mesh surface samples and observed points each, in the refinement
@@ -287,10 +290,9 @@ def check_collision_config(cfg: CollisionConfig) -> None:
     if cfg.container_parts not in CONTAINER_PARTS:
         raise ConfigError(f"collision.container_parts = {cfg.container_parts!r}; valid: "
                           f"{', '.join(CONTAINER_PARTS)}")
-    from real2sim.geometry.shell import SECTORS
-    if cfg.shell_max_parts < SECTORS:
+    if cfg.shell_max_parts < SHELL_SECTORS:
         raise ConfigError(f"collision.shell_max_parts = {cfg.shell_max_parts} must be >= "
-                          f"{SECTORS} (the first cut makes that many wedges; default "
+                          f"{SHELL_SECTORS} (the first cut makes that many wedges; default "
                           f"{CollisionConfig().shell_max_parts})")
     if not cfg.noise_scale >= 0:
         raise ConfigError(f"collision.noise_scale = {cfg.noise_scale} must be >= 0 (default "

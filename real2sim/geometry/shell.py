@@ -25,9 +25,11 @@ import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from real2sim.geometry.decompose import sort_parts, to_valid_hull
+from real2sim.geometry.primitives import SHELL_SECTORS
+from real2sim.perception.cavity import axial_radial, plane_basis
 from real2sim.types import OccupancyGrid
 
-SECTORS = 12  # the first cut: 30 deg wedges (8 or 16 measured worse on dev containers)
+SECTORS = SHELL_SECTORS  # the first cut: 30 deg wedges (8 or 16 measured worse on dev data)
 MARGIN_VOXELS = 0.25  # a cell takes the surface this far past its bounds, so neighbours meet
 MAX_CONCAVITY_VOXELS = 1.0  # a cell whose hull reaches no farther from the solid is one part
 MIN_WEDGE = np.radians(10.0)  # narrower wedges are cut across the axis only
@@ -171,12 +173,10 @@ def cylindrical_frame(points: np.ndarray, centre: np.ndarray, axis: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(depth below the plane through centre normal to axis (N,), in-plane offsets (N, 2),
     distance from the axis (N,)) of (N, 3) points; axis unit, pointing out of the opening."""
-    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+    depth, rho = axial_radial(points, centre, axis)
+    u, v = plane_basis(axis)
     rel = points - centre
-    flat = np.column_stack([rel @ u, rel @ v])
-    return -(rel @ axis), flat, np.linalg.norm(flat, axis=1)
+    return depth, np.column_stack([rel @ u, rel @ v]), rho
 
 
 def wedge_distance(flat: np.ndarray, start: float, width: float) -> np.ndarray:

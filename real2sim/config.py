@@ -93,6 +93,9 @@ class MeshConfig:
     iso_level: float = 0.5  # occupancy threshold phi_T for marching cubes
     occupancy_blur_voxels: float = 1.0  # Gaussian sigma on the grid before marching cubes;
     # removes carving noise so CoACD needs ~10x fewer cuts (docs/decomposition.md); 0 = off
+    # thin sheets (a plate's floor) the blur erases are put back when their patch covers this
+    # many m^2 (about a 5.5 cm disc); smaller patches are noise on solids. 0 = never
+    sheet_min_area_m2: float = 0.003
     smooth_iterations: int = 2  # Taubin shrink+inflate pairs after marching cubes; more dents flat faces
     max_faces: int = 2000  # visual mesh face budget after simplification; 0 or less: none
     min_volume_m3: float = 1e-7  # meshes smaller than this are rejected (a flake, not an object)
@@ -305,6 +308,7 @@ _RANGE_FIELDS = (
     ("perception", "plane_distance_m", True, None),
     ("perception", "cluster_distance_m", True, None),
     ("perception", "normal_break_deg", True, 180.0),
+    ("mesh", "sheet_min_area_m2", False, None),
     ("validation", "max_translation_m", True, None),
     ("validation", "max_rotation_deg", True, None),
     ("validation", "repair_seconds", True, None),

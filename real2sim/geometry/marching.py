@@ -59,13 +59,53 @@ def blur_keeping_volume(occ: np.ndarray, iso_level: float, sigma_voxels: float
     return blurred, level
 
 
+_RUNS = (np.ones((3, 1, 1), bool), np.ones((1, 3, 1), bool), np.ones((1, 1, 3), bool))
+
+
+def restore_sheets(occ: np.ndarray, blurred: np.ndarray, iso_level: float, level: float,
+                   min_voxels: int) -> np.ndarray:
+    """`blurred` with the sheets the blur erased put back about one voxel thick.
+
+    A plate's floor or a bowl's wall is often one or two voxels of a learned grid at 0.5-0.65;
+    the blur spreads it below the volume-keeping level and the mesh loses it (7 of 27 dev
+    containers had no floor). Put back: solid voxels of a run at most two long along some
+    axis that fell below `level`, in 26-connected patches of at least `min_voxels` (smaller
+    patches are noise on solid objects, docs/results.md "Session 29"). A put-back voxel gets
+    2 * level - blurred, so the iso-surface crosses about half a voxel either side of it.
+    """
+    solid = occ > iso_level
+    thin = np.zeros_like(solid)
+    for run in _RUNS:
+        thin |= solid & ~ndimage.binary_opening(solid, run)
+    lost = thin & (blurred <= level)
+    labels, count = ndimage.label(lost, np.ones((3, 3, 3), bool))
+    if count == 0:
+        return blurred
+    keep = np.bincount(labels.ravel()) >= min_voxels
+    keep[0] = False
+    put_back = keep[labels]
+    if not put_back.any():
+        return blurred
+    out = blurred.copy()
+    out[put_back] = np.maximum(out[put_back], 2 * level - out[put_back])
+    return out
+
+
+def sheet_min_voxels(cfg: MeshConfig, voxel_size: float) -> int:
+    """cfg.sheet_min_area_m2 as a count of voxels one voxel thick (0: never restore)."""
+    if cfg.sheet_min_area_m2 <= 0:
+        return 0
+    return max(1, int(np.ceil(cfg.sheet_min_area_m2 / voxel_size ** 2)))
+
+
 def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> trimesh.Trimesh:
     """Iso-surface of `grid` at cfg.iso_level as a closed mesh in the box frame, metres.
 
     The grid is padded with one empty voxel on every side, so an object touching the grid's
     border is still closed there (flat cap on the border) instead of leaving a hole.
     The padded grid is blurred (Gaussian, cfg.occupancy_blur_voxels) so carving noise does
-    not become surface detail that convex decomposition must follow. Vertex index coordinates
+    not become surface detail that convex decomposition must follow; thin sheets the blur
+    erases are put back (restore_sheets, cfg.sheet_min_area_m2). Vertex index coordinates
     i map to box coordinates origin_box + (i - pad) * voxel_size.
 
     Components: every connected component whose volume exceeds cfg.min_volume_m3 is kept
@@ -88,9 +128,13 @@ def extract_mesh(grid: OccupancyGrid, cfg: MeshConfig, name: str = "object") -> 
     pad = 1 + int(np.ceil(3 * cfg.occupancy_blur_voxels))  # room for the blur to fade to 0
     padded = np.pad(occ, pad, mode="constant", constant_values=0.0)
     level = cfg.iso_level
-    if cfg.occupancy_blur_voxels > 0:
-        padded, level = blur_keeping_volume(padded, cfg.iso_level, cfg.occupancy_blur_voxels)
     vs = float(grid.voxel_size)
+    if cfg.occupancy_blur_voxels > 0:
+        blurred, level = blur_keeping_volume(padded, cfg.iso_level, cfg.occupancy_blur_voxels)
+        min_voxels = sheet_min_voxels(cfg, vs)
+        if min_voxels and blurred is not padded:
+            blurred = restore_sheets(padded, blurred, cfg.iso_level, level, min_voxels)
+        padded = blurred
     verts_idx, faces, _, _ = marching_cubes(padded, level=level, allow_degenerate=False)
     verts_box = np.asarray(grid.origin_box, float) + (verts_idx - pad) * vs  # (V, 3) metres
     mesh = trimesh.Trimesh(verts_box, faces, process=True)

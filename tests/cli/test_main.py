@@ -88,6 +88,7 @@ def test_bad_config_key_names_valid_keys(tmp_path):
     ((), "[perception]\ncompletion_voxel_m = 0\n", "perception.completion_voxel_m"),
     ((), "[perception]\nnormal_break_deg = 200\n", "perception.normal_break_deg"),
     ((), "[validation]\nmax_translation_m = -1\n", "validation.max_translation_m"),
+    ((), "[mesh]\nsheet_min_area_m2 = -0.001\n", "mesh.sheet_min_area_m2"),
 ])
 def test_a_physical_number_out_of_range_is_refused_before_any_work(tmp_path, monkeypatch,
                                                                    option, config, fragment):

@@ -74,3 +74,51 @@ def test_empty_grid_raises_naming_the_object(grids):
 def test_bad_iso_level_raises(grids):
     with pytest.raises(GeometryError, match="iso_level"):
         extract_mesh(grids.sphere(10, 3.0), MeshConfig(iso_level=1.5))
+
+
+def dish(floor_occupancy: float = 0.6) -> OccupancyGrid:
+    """A square dish: walls three voxels thick at 1.0 round a floor one voxel thick at
+    `floor_occupancy`, like a learned plate (4 mm voxels, floor 8.8 cm wide)."""
+    occ = np.zeros((32, 32, 12), np.float32)
+    occ[2:30, 2:30, 3:10] = 1.0
+    occ[5:27, 5:27, 3:10] = 0.0
+    occ[2:30, 2:30, 2] = floor_occupancy
+    return OccupancyGrid(occ, np.zeros(3), 0.004)
+
+
+def floor_hits(mesh) -> int:
+    """Surfaces a ray straight down the dish's middle crosses below the rim (2: a floor)."""
+    centre = mesh.bounds.mean(axis=0)
+    origin = np.array([centre[0], centre[1], mesh.bounds[1, 2] + 0.01])
+    return len(mesh.ray.intersects_location([origin], [[0.0, 0.0, -1.0]])[0])
+
+
+def test_a_one_voxel_floor_survives_the_blur():
+    """The blur used to erase a learned plate's one-voxel floor (7 of 27 dev containers had
+    none); restore_sheets puts it back about one voxel thick."""
+    grid = dish()
+    kept = extract_mesh(grid, MeshConfig())
+    erased = extract_mesh(grid, MeshConfig(sheet_min_area_m2=0.0))
+    assert floor_hits(erased) == 0
+    assert floor_hits(kept) == 2
+    assert kept.is_watertight
+    floor_z = kept.vertices[:, 2][np.abs(kept.vertices[:, :2] - 0.062).max(axis=1) < 0.02]
+    assert floor_z.max() - floor_z.min() == pytest.approx(0.004, abs=0.0025)  # ~one voxel
+
+
+def test_small_thin_patches_and_solids_are_left_to_the_blur(grids):
+    """Only patches of at least sheet_min_area_m2 come back: a solid box and a box with a
+    thin 3 x 3 voxel fin mesh exactly as without restore_sheets."""
+    occ = grids.box((16, 14, 12)).occupancy.copy()
+    solid = extract_mesh(OccupancyGrid(occ, np.zeros(3), 0.004), MeshConfig())
+    np.testing.assert_array_equal(
+        solid.vertices,
+        extract_mesh(OccupancyGrid(occ, np.zeros(3), 0.004),
+                     MeshConfig(sheet_min_area_m2=0.0)).vertices)
+    occ[8:11, 7, :] = np.maximum(occ[8:11, 7, :], 0.6)  # a fin one voxel thick
+    fin = OccupancyGrid(occ, np.zeros(3), 0.004)
+    np.testing.assert_array_equal(extract_mesh(fin, MeshConfig()).vertices,
+                                  extract_mesh(fin, MeshConfig(sheet_min_area_m2=0.0)).vertices)
+    assert extract_mesh(OccupancyGrid(dish().occupancy, np.zeros(3), 0.004),
+                        MeshConfig(sheet_min_area_m2=1.0)).volume == pytest.approx(
+        extract_mesh(dish(), MeshConfig(sheet_min_area_m2=0.0)).volume)

@@ -59,6 +59,19 @@ def load_open3d() -> ModuleType:
     return open3d
 
 
+def raycasting_scene(meshes, nthreads: int = 0):
+    """open3d RaycastingScene of the triangles of `meshes` (trimesh-like: .vertices, .faces),
+    float32 coordinates (~0.1 um at 1 m); the one place our ray casts and occupancy tests
+    build their scene. nthreads 0: open3d's choice (1 in synth's worker processes)."""
+    import numpy as np
+    o3d = load_open3d()
+    scene = o3d.t.geometry.RaycastingScene(nthreads=nthreads)
+    for mesh in meshes:
+        scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
+                            o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
+    return scene
+
+
 def load_coacd(with_open3d: bool = True) -> ModuleType:
     """The coacd module, with open3d loaded before it (see the module docstring).
 

@@ -57,14 +57,8 @@ def _raycasting_scene(parts: list[trimesh.Trimesh]):
     open3d is imported here, not at module level, to keep `import real2sim.eval` light; the
     runner imports it before any build so that coacd is never imported first (that order
     breaks open3d)."""
-    from real2sim.native import load_open3d
-    o3d = load_open3d()
-
-    scene = o3d.t.geometry.RaycastingScene()
-    for part in parts:
-        scene.add_triangles(o3d.core.Tensor(np.asarray(part.vertices, np.float32)),
-                            o3d.core.Tensor(np.asarray(part.faces, np.uint32)))
-    return scene
+    from real2sim.native import raycasting_scene
+    return raycasting_scene(parts)
 
 
 def distance_to_surface(points: np.ndarray, mesh_or_parts) -> np.ndarray:

@@ -161,12 +161,9 @@ def inside_visual(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """(N,) bool: the (N, 3) points lie inside the watertight mesh (open3d's ray parity:
     the voxel centres above the grid's level are not the solid the blurred, smoothed and
     repaired visual mesh encloses)."""
-    from real2sim.native import load_open3d
-    o3d = load_open3d()
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                        o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
-    return scene.compute_occupancy(o3d.core.Tensor(points.astype(np.float32))).numpy() > 0.5
+    from real2sim.native import load_open3d, raycasting_scene
+    query = load_open3d().core.Tensor(points.astype(np.float32))
+    return raycasting_scene([mesh]).compute_occupancy(query).numpy() > 0.5
 
 
 def cylindrical_frame(points: np.ndarray, centre: np.ndarray, axis: np.ndarray

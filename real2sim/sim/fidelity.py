@@ -67,15 +67,12 @@ def distance_to_parts(points_scene: np.ndarray, parts: list[trimesh.Trimesh]) ->
     points_scene = np.asarray(points_scene, dtype=float).reshape(-1, 3)
     if not len(points_scene) or not parts:
         return np.zeros(0) if not len(points_scene) else np.full(len(points_scene), np.inf)
-    from real2sim.native import load_open3d
-    o3d = load_open3d()  # ray-casting distances: ~100x faster than trimesh's proximity
-
-    query = o3d.core.Tensor(points_scene.astype(np.float32))
+    from real2sim.native import load_open3d, raycasting_scene
+    # ray-casting distances: ~100x faster than trimesh's proximity
+    query = load_open3d().core.Tensor(points_scene.astype(np.float32))
     signed = []
     for part in parts:
-        scene = o3d.t.geometry.RaycastingScene()
-        scene.add_triangles(o3d.core.Tensor(np.asarray(part.vertices, np.float32)),
-                            o3d.core.Tensor(np.asarray(part.faces, np.uint32)))
+        scene = raycasting_scene([part])
         signed.append(-scene.compute_signed_distance(query).numpy())  # open3d: negative inside
     signed = np.stack(signed).astype(float)  # (P, N), positive inside
     inside = signed.max(axis=0)  # > 0 inside some part

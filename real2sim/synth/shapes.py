@@ -218,13 +218,11 @@ def repair_mesh(mesh: trimesh.Trimesh, what: str = "mesh",
 
 
 def _remesh_signed_distance(mesh: trimesh.Trimesh, pitch_m: float) -> trimesh.Trimesh:
-    from real2sim.native import load_open3d
+    from real2sim.native import load_open3d, raycasting_scene
     o3d = load_open3d()
     from skimage import measure
 
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
-                        o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    scene = raycasting_scene([mesh])
     # an irrational-ish offset keeps flat faces off the grid planes (sdf == 0 exactly at grid
     # points makes marching cubes emit degenerate, non-manifold triangles)
     lo = mesh.bounds[0] - 3.3819 * pitch_m

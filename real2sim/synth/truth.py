@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from real2sim.native import load_open3d
+from real2sim.native import load_open3d, raycasting_scene
 
 o3d = load_open3d()  # open3d without its visualisation stack (real2sim/native.py)
 
@@ -52,10 +52,7 @@ def touching_pairs(meshes_table: list[trimesh.Trimesh],
 def _min_distance(points: np.ndarray, target: int, meshes: list[trimesh.Trimesh],
                   scenes: dict) -> float:
     if target not in scenes:
-        scene = o3d.t.geometry.RaycastingScene(nthreads=1)
-        scene.add_triangles(o3d.core.Tensor(np.asarray(meshes[target].vertices, np.float32)),
-                            o3d.core.Tensor(np.asarray(meshes[target].faces, np.uint32)))
-        scenes[target] = scene
+        scenes[target] = raycasting_scene([meshes[target]], nthreads=1)
     distance = scenes[target].compute_distance(o3d.core.Tensor(points), nthreads=1).numpy()
     return float(distance.min())
 

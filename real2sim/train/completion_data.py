@@ -27,7 +27,7 @@ import numpy as np
 from real2sim.config import PerceptionConfig
 from real2sim.errors import ConfigError, DataError, PerceptionError
 from real2sim.model.completion import CompletionConfig
-from real2sim.native import load_open3d
+from real2sim.native import load_open3d, raycasting_scene
 from real2sim.model.completion_io import carving_in_cube, cube_edge
 from real2sim.perception.backproject import backproject_depth
 from real2sim.perception.denoise import remove_outliers
@@ -109,9 +109,7 @@ def label_queries(mesh_table, box: OrientedBox, cfg: CompletionConfig, labels: L
     surface = surface + rng.normal(0.0, noise, surface.shape)
     near = (surface - box.center) @ box.rotation / (size / 2)  # table -> canonical
     queries = np.vstack([uniform, near])
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh_table.vertices, np.float32)),
-                        o3d.core.Tensor(np.asarray(mesh_table.faces, np.uint32)))
+    scene = raycasting_scene([mesh_table])
     table = queries * (size / 2) @ box.rotation.T + box.center
     inside = scene.compute_occupancy(o3d.core.Tensor(table.astype(np.float32))).numpy()
     return queries.astype(np.float16), inside > 0.5

@@ -74,11 +74,18 @@ def restore_sheets(occ: np.ndarray, blurred: np.ndarray, iso_level: float, level
     2 * level - blurred, so the iso-surface crosses about half a voxel either side of it.
     """
     solid = occ > iso_level
-    thin = np.zeros_like(solid)
+    candidates = solid & (blurred <= level)
+    if int(candidates.sum()) < min_voxels:
+        return blurred
+    # the runs only need the solid around the candidates: work in their bounds plus 2 voxels
+    lo = np.maximum(np.argwhere(candidates).min(axis=0) - 2, 0)
+    hi = np.argwhere(candidates).max(axis=0) + 3
+    window = tuple(slice(a, b) for a, b in zip(lo, hi))
+    solid_w = solid[window]
+    thin = np.zeros_like(solid_w)
     for run in _RUNS:
-        thin |= solid & ~ndimage.binary_opening(solid, run)
-    lost = thin & (blurred <= level)
-    labels, count = ndimage.label(lost, np.ones((3, 3, 3), bool))
+        thin |= solid_w & ~ndimage.binary_opening(solid_w, run, border_value=0)
+    labels, count = ndimage.label(thin & candidates[window], np.ones((3, 3, 3), bool))
     if count == 0:
         return blurred
     keep = np.bincount(labels.ravel()) >= min_voxels
@@ -87,7 +94,8 @@ def restore_sheets(occ: np.ndarray, blurred: np.ndarray, iso_level: float, level
     if not put_back.any():
         return blurred
     out = blurred.copy()
-    out[put_back] = np.maximum(out[put_back], 2 * level - out[put_back])
+    part = out[window]
+    part[put_back] = np.maximum(part[put_back], 2 * level - part[put_back])
     return out
 
 

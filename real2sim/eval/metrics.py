@@ -13,6 +13,9 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from real2sim.errors import Real2SimError
+# open3d loads on first use (native.load_open3d), keeping `import real2sim.eval` light; the
+# runner imports it before any build so that coacd is never imported first (that breaks open3d)
+from real2sim.native import load_open3d, raycasting_scene
 
 # Cost standing in for "impossible" pairs: linear_sum_assignment rejects inf entries.
 _BLOCKED_COST = 1e12
@@ -51,25 +54,12 @@ def sample_surface_points(mesh_or_parts, count: int, seed: int) -> np.ndarray:
     return np.asarray(points, float)
 
 
-def _raycasting_scene(parts: list[trimesh.Trimesh]):
-    """open3d RaycastingScene of the parts' triangles (float32 coordinates: ~0.1 um at 1 m).
-
-    open3d is imported here, not at module level, to keep `import real2sim.eval` light; the
-    runner imports it before any build so that coacd is never imported first (that order
-    breaks open3d)."""
-    from real2sim.native import raycasting_scene
-    return raycasting_scene(parts)
-
-
 def distance_to_surface(points: np.ndarray, mesh_or_parts) -> np.ndarray:
     """(N,) exact distance, metres, of each point (N, 3) to the nearest triangle of a mesh or
     of any part (open3d RaycastingScene.compute_distance; memory O(N + F))."""
-    from real2sim.native import load_open3d
-    o3d = load_open3d()
-
     points = _as_points(points, "distance_to_surface points")
-    scene = _raycasting_scene(_as_mesh_list(mesh_or_parts, "distance_to_surface mesh"))
-    query = o3d.core.Tensor(points.astype(np.float32))
+    scene = raycasting_scene(_as_mesh_list(mesh_or_parts, "distance_to_surface mesh"))
+    query = load_open3d().core.Tensor(points.astype(np.float32))
     return scene.compute_distance(query).numpy().astype(float)
 
 
@@ -120,7 +110,6 @@ def inside_mesh(points: np.ndarray, mesh_or_parts, convex_parts: bool | None = N
     occupancy (3 ray directions, majority vote); trimesh's own ray test needs gigabytes of
     memory on a 16k-triangle scan.
     """
-    from real2sim.native import load_open3d
     o3d = load_open3d()
 
     points = np.asarray(points, float)
@@ -138,7 +127,7 @@ def inside_mesh(points: np.ndarray, mesh_or_parts, convex_parts: bool | None = N
                 "inside_mesh: a non-convex mesh is not watertight, so inside is undefined; "
                 "repair it (trimesh.repair.fill_holes) or pass convex_parts=True")
         query = o3d.core.Tensor(points[todo].astype(np.float32))
-        occupancy = _raycasting_scene([part]).compute_occupancy(query, nsamples=3).numpy()
+        occupancy = raycasting_scene([part]).compute_occupancy(query, nsamples=3).numpy()
         inside[todo] = occupancy > 0.5
     return inside
 

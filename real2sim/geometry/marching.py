@@ -78,16 +78,14 @@ def restore_sheets(occ: np.ndarray, blurred: np.ndarray, iso_level: float, level
     if int(candidates.sum()) < min_voxels:
         return blurred
     # the runs only need the solid around the candidates: work in their bounds plus 2 voxels
-    lo = np.maximum(np.argwhere(candidates).min(axis=0) - 2, 0)
-    hi = np.argwhere(candidates).max(axis=0) + 3
+    where = np.argwhere(candidates)
+    lo, hi = np.maximum(where.min(axis=0) - 2, 0), where.max(axis=0) + 3
     window = tuple(slice(a, b) for a, b in zip(lo, hi))
     solid_w = solid[window]
     thin = np.zeros_like(solid_w)
     for run in _RUNS:
         thin |= solid_w & ~ndimage.binary_opening(solid_w, run, border_value=0)
-    labels, count = ndimage.label(thin & candidates[window], np.ones((3, 3, 3), bool))
-    if count == 0:
-        return blurred
+    labels, _ = ndimage.label(thin & candidates[window], np.ones((3, 3, 3), bool))
     keep = np.bincount(labels.ravel()) >= min_voxels
     keep[0] = False
     put_back = keep[labels]

@@ -107,8 +107,9 @@ def test_a_one_voxel_floor_survives_the_blur():
 
 
 def test_small_thin_patches_and_solids_are_left_to_the_blur(grids):
-    """Only patches of at least sheet_min_area_m2 come back: a solid box and a box with a
-    thin 3 x 3 voxel fin mesh exactly as without restore_sheets."""
+    """Only patches of at least sheet_min_area_m2 come back: a solid box, a box with a fin
+    one voxel thick (3 x 2 voxels either side) and the dish under a bar above its floor's
+    area mesh exactly as without restore_sheets."""
     occ = grids.box((16, 14, 12)).occupancy.copy()
     solid = extract_mesh(OccupancyGrid(occ, np.zeros(3), 0.004), MeshConfig())
     np.testing.assert_array_equal(
@@ -119,6 +120,5 @@ def test_small_thin_patches_and_solids_are_left_to_the_blur(grids):
     fin = OccupancyGrid(occ, np.zeros(3), 0.004)
     np.testing.assert_array_equal(extract_mesh(fin, MeshConfig()).vertices,
                                   extract_mesh(fin, MeshConfig(sheet_min_area_m2=0.0)).vertices)
-    assert extract_mesh(OccupancyGrid(dish().occupancy, np.zeros(3), 0.004),
-                        MeshConfig(sheet_min_area_m2=1.0)).volume == pytest.approx(
+    assert extract_mesh(dish(), MeshConfig(sheet_min_area_m2=1.0)).volume == pytest.approx(
         extract_mesh(dish(), MeshConfig(sheet_min_area_m2=0.0)).volume)

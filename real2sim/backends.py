@@ -25,7 +25,8 @@ def hollowed(result: PerceptionResult, cfg: BuildConfig) -> PerceptionResult:
     when perception.hollow_containers is on; in place."""
     if cfg.perception.hollow_containers:
         from real2sim.perception.cavity import hollow_perception
-        hollow_perception(result, cfg.perception.completion_voxel_m)
+        hollow_perception(result, cfg.perception.completion_voxel_m,
+                          cfg.perception.container_wall_voxels)
     return result
 
 

@@ -52,6 +52,9 @@ class PerceptionConfig:
     # empty the inside of open round containers (bowls, cups, plates) after completion, both
     # backends (perception/cavity.py); a carved or learned grid fills what the photo hides
     hollow_containers: bool = True
+    # a hollowed container keeps its material within this many voxels of its air (a 2-4 mm
+    # shell is under a voxel); its foot under the floor stays. 0 keeps the completed wall
+    container_wall_voxels: float = 2.5
     seed: int = 0  # RANSAC and sampling seed
     # "geometric" | "learned" | "fused": the edge test of the segmentation graph
     # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)
@@ -308,6 +311,7 @@ _RANGE_FIELDS = (
     ("perception", "plane_distance_m", True, None),
     ("perception", "cluster_distance_m", True, None),
     ("perception", "normal_break_deg", True, 180.0),
+    ("perception", "container_wall_voxels", False, None),
     ("mesh", "sheet_min_area_m2", False, None),
     ("validation", "max_translation_m", True, None),
     ("validation", "max_rotation_deg", True, None),

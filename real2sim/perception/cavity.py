@@ -8,6 +8,9 @@ radius is read from the inner surface the camera saw through the opening (mostly
 and the floor), and every voxel above that depth is emptied; a floor the camera did not see is
 carried down to just above the object's bottom. The wall the camera saw stays, and so does a
 skin along the completed grid's own outside; the hidden near side is emptied by the symmetry.
+Then, where the seen walls lie near the emptied inside, the walls are thinned: what lies
+farther from the inside than a few voxels goes (a bowl's carving or completion fills under
+its wall down to the table), except the foot under the floor it stands on.
 
 Why: the truth of a bowl or a cup is a 2-6 mm shell; a filled one has a tenth of the volume IoU
 of a shell (docs/results.md, "Session 14"), holds nothing a robot puts in it and weighs 3-10x
@@ -19,6 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from real2sim.perception.completion import occupied_points_table
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult
@@ -42,6 +46,11 @@ RADIUS_QUANTILE = 0.8  # the wall's radius near an unseen floor: this quantile o
 DEPTH_QUANTILE = 0.5  # how deep the inside reaches at a radius: this quantile of its points
 WALL_VOXELS = 1.0  # voxels kept inside the seen inner surface (a 2-4 mm shell is under a voxel)
 SHELL_VOXELS = 1.5  # and this much of the grid's own outside wall and floor
+FAR_VOXELS = 3.0  # seen points farther than this from the air are far from a thin wall
+# (on dev objects found hollow, 0.00-0.09 of a container's seen points, 0.14-0.82 of a disk
+# part's, a can's, a thick bowl's: docs/results.md "Session 30")
+MAX_FAR_SHARE = 0.1  # walls are thinned only when at most this share of them is far
+BASE_VOXELS = 2.0  # seen points this low are the foot's
 TAPER = np.tan(np.radians(10.0))  # an unseen lower inside narrows this much per metre down
 FLAG = "hollow"
 
@@ -253,18 +262,61 @@ def kept_shell(occupied: np.ndarray, depth: np.ndarray, rho: np.ndarray, sector:
     return keep
 
 
-def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> OccupancyGrid:
+def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity,
+                points_table: np.ndarray | None = None, wall_voxels: float = 0.0
+                ) -> OccupancyGrid:
     """The grid (box frame) with the voxels whose centres lie in the cavity set to 0:
     WALL_VOXELS inside the seen inner surface, and never the shell along the grid's own
-    outside (kept_shell)."""
+    outside (kept_shell). With wall_voxels > 0 and the object's observed (N, 3) table-frame
+    points_table, a container whose seen walls lie near its air (far_share) also loses what
+    lies farther than wall_voxels from the air, except its foot (foot_radius)."""
     centers_table = grid.centers_box() @ box.rotation.T + box.center
     occupied = grid.occupancy.reshape(-1) > 0.5
     depth, rho, sector = cylindrical(cavity, centers_table)
     empty = (cavity.holds(depth, rho, WALL_VOXELS * grid.voxel_size)
              & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
+    if wall_voxels > 0 and points_table is not None:
+        air = cavity.holds(depth, rho, 0.0) & (empty | ~occupied)
+        distance = distance_to_air(air.reshape(grid.occupancy.shape))
+        if far_share(distance, grid, box, points_table) <= MAX_FAR_SHARE:
+            beyond = distance.reshape(-1) > wall_voxels
+            empty |= beyond & (rho > foot_radius(cavity, grid.voxel_size))
     return OccupancyGrid(np.where(empty.reshape(grid.occupancy.shape), 0.0,
                                   grid.occupancy).astype(np.float32),
                          grid.origin_box, grid.voxel_size)
+
+
+def distance_to_air(air: np.ndarray) -> np.ndarray:
+    """(X, Y, Z) float: each voxel's distance (voxels, centre to centre) to the nearest voxel of
+    the container's air (X, Y, Z) bool; infinite when there is none."""
+    if not air.any():
+        return np.full(air.shape, np.inf)
+    return ndimage.distance_transform_edt(~air)
+
+
+def far_share(distance: np.ndarray, grid: OccupancyGrid, box: OrientedBox,
+              points_table: np.ndarray) -> float:
+    """Share of the observed (N, 3) table-frame points, less those within BASE_VOXELS of the
+    table (the foot keeps its material anyway), in voxels farther than FAR_VOXELS from the
+    air: a container's seen walls lie near it, a solid with a recess (a disk part, a can's
+    lid) shows faces far from it."""
+    points_table = points_table[points_table[:, 2] >= BASE_VOXELS * grid.voxel_size]
+    if len(points_table) == 0:
+        return 1.0
+    local = (points_table - box.center) @ box.rotation
+    index = np.rint((local - grid.origin_box) / grid.voxel_size).astype(int)
+    index = np.clip(index, 0, np.array(distance.shape) - 1)
+    return float(np.mean(distance[tuple(index.T)] > FAR_VOXELS))
+
+
+def foot_radius(cavity: Cavity, voxel_m: float) -> float:
+    """Radius about the axis of what the container stands on: under its floor, the inside's
+    deepest part (the foot of a bowl or a plate is under its floor)."""
+    if cavity.bottom_depth_m > 0.0:
+        below = cavity.bottom_depth_m - cavity.wall_depth_m
+        return max(cavity.wall_radius_m - TAPER * below, voxel_m)
+    deep = cavity.depths_m >= cavity.depths_m.max() - voxel_m
+    return float(cavity.radii_m[deep].max()) + 0.5 * voxel_m
 
 
 def bottom_depth(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> float:
@@ -274,25 +326,28 @@ def bottom_depth(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity) -> float
 
 
 def hollow_containers(objects: list[ObjectEstimate], camera_table: np.ndarray,
-                      bin_m: float) -> None:
+                      bin_m: float, wall_voxels: float = 0.0) -> None:
     """Empty the inside of every object that is an open round container, in place: its grid
-    and the carving kept for the fallback (ObjectEstimate.carved); flag "hollow", and the
-    rim's centre and axis as ObjectEstimate.hollow_axis (its collision parts follow them)."""
+    and the carving kept for the fallback (ObjectEstimate.carved), their walls thinned to
+    wall_voxels (hollow_grid); flag "hollow", and the rim's centre and axis as
+    ObjectEstimate.hollow_axis (its collision parts follow them)."""
     for obj in objects:
         cavity = find_cavity(obj.points_table, camera_table, bin_m, (obj.grid, obj.box))
         if cavity is None:
             continue
-        obj.grid = hollow_grid(obj.grid, obj.box, cavity)
+        obj.grid = hollow_grid(obj.grid, obj.box, cavity, obj.points_table, wall_voxels)
         if obj.carved is not None:
             carved_box, carved_grid = obj.carved
-            obj.carved = (carved_box, hollow_grid(carved_grid, carved_box, cavity))
+            obj.carved = (carved_box, hollow_grid(carved_grid, carved_box, cavity,
+                                                  obj.points_table, wall_voxels))
         obj.flags = sorted(set(obj.flags) | {FLAG})
         obj.hollow_axis = (cavity.rim_center, cavity.axis)
 
 
-def hollow_perception(result: PerceptionResult, bin_m: float) -> PerceptionResult:
+def hollow_perception(result: PerceptionResult, bin_m: float, wall_voxels: float = 0.0
+                      ) -> PerceptionResult:
     """hollow_containers on a backend's result, seen from its camera; timed as "hollow"."""
     t0 = time.perf_counter()
-    hollow_containers(result.objects, result.table.table_from_cam[:3, 3], bin_m)
+    hollow_containers(result.objects, result.table.table_from_cam[:3, 3], bin_m, wall_voxels)
     result.timings_s["hollow"] = time.perf_counter() - t0
     return result

@@ -89,6 +89,7 @@ def test_bad_config_key_names_valid_keys(tmp_path):
     ((), "[perception]\nnormal_break_deg = 200\n", "perception.normal_break_deg"),
     ((), "[validation]\nmax_translation_m = -1\n", "validation.max_translation_m"),
     ((), "[mesh]\nsheet_min_area_m2 = -0.001\n", "mesh.sheet_min_area_m2"),
+    ((), "[perception]\ncontainer_wall_voxels = -1\n", "perception.container_wall_voxels"),
 ])
 def test_a_physical_number_out_of_range_is_refused_before_any_work(tmp_path, monkeypatch,
                                                                    option, config, fragment):

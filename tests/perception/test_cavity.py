@@ -132,3 +132,65 @@ def test_the_cavity_never_takes_the_grids_own_outside_skin():
     outer = solid & (rho > 0.03 - voxel)
     assert np.all(hollowed[outer])
     assert not np.any(hollowed[solid & (rho < 0.015) & (centres[:, 2] > -0.015)])
+
+
+def test_thin_walls_keep_a_cup_a_shell_that_stands():
+    """Thinned, a carved cup loses material away from its air, while its wall all round and
+    its floor stay next to the air and its bottom still reaches the table."""
+    cup = Cup(center_xy=(0.01, 0.0), radius=0.05, height=0.07, wall=0.005, base=0.008,
+              rgb=(0.9, 0.9, 0.9))
+    kept = {}
+    for wall_voxels in (0.0, 1.75):
+        result = perceived(cup, 0.001)
+        hollow_perception(result, CFG.completion_voxel_m, wall_voxels)
+        kept[wall_voxels] = occupied_points_table(result.objects[0].grid, result.objects[0].box)
+    thick, thin = kept[0.0], kept[1.75]
+    assert len(thin) < 0.8 * len(thick)
+    offset = thin[:, :2] - cup.center_xy
+    rho = np.hypot(*offset.T)
+    angle = np.degrees(np.arctan2(offset[:, 1], offset[:, 0]))
+    wall = rho > cup.radius - 0.012
+    for lo in range(-180, 180, 30):  # every 30 deg of the wall at every height keeps voxels
+        for z in (0.02, 0.04, 0.06):
+            assert np.any(wall & (angle >= lo) & (angle < lo + 30)
+                          & (np.abs(thin[:, 2] - z) < 0.01)), (lo, z)
+    assert np.count_nonzero((rho < 0.02) & (thin[:, 2] < cup.base + 0.004)) > 20  # the floor
+    assert thin[:, 2].min() < CFG.completion_voxel_m  # it stands on the table
+    assert np.percentile(rho[thin[:, 2] > 0.02], 5) > cup.radius - 0.02  # no thick wall
+
+
+@pytest.mark.parametrize("seen", ["rim", "faces"])
+def test_only_walls_seen_near_the_air_are_thinned(seen):
+    """A solid cylinder with a round recess: seen only round the recess (a container's view)
+    its material away from the recess goes, except under the recess's floor (its foot); with
+    its top and side faces seen far from the recess (a disk part, a can's lid) it all stays."""
+    from real2sim.perception.cavity import Cavity, hollow_grid
+    from real2sim.types import OccupancyGrid, OrientedBox
+    voxel = 0.004
+    shape = (31, 31, 16)
+    origin = -(np.array(shape, float) // 2) * voxel
+    grid = OccupancyGrid(np.zeros(shape, np.float32), origin, voxel)
+    box = OrientedBox(center=np.array([0.0, 0.0, 0.03]), rotation=np.eye(3),
+                      extents=np.array([0.124, 0.124, 0.064]))
+    centres = grid.centers_box() @ box.rotation.T + box.center  # table frame
+    rho = np.hypot(centres[:, 0], centres[:, 1])
+    solid = (rho < 0.06) & (centres[:, 2] > 0.0) & (centres[:, 2] < 0.06)
+    grid.occupancy[...] = solid.reshape(shape)
+    cavity = Cavity(rim_center=np.array([0.0, 0.0, 0.06]), axis=np.array([0.0, 0.0, 1.0]),
+                    rim_radius_m=0.03, radii_m=np.array([0.002, 0.026]),
+                    depths_m=np.array([0.03, 0.03]))
+    angle = np.linspace(0, 2 * np.pi, 90, endpoint=False)
+    ring = lambda r, z: np.column_stack([r * np.cos(angle), r * np.sin(angle),  # noqa: E731
+                                         np.full(len(angle), z)])
+    points = np.vstack([ring(0.028, 0.045), ring(0.01, 0.031), ring(0.031, 0.06)])
+    if seen == "faces":
+        points = np.vstack([points, ring(0.05, 0.06), ring(0.06, 0.03), ring(0.06, 0.015)])
+    after = hollow_grid(grid, box, cavity, points, 1.75).occupancy.reshape(-1) > 0.5
+    recess = solid & (rho < 0.02) & (centres[:, 2] > 0.04)
+    assert not np.any(after[recess])
+    outer = solid & (rho > 0.05) & (centres[:, 2] > 0.02)
+    if seen == "faces":
+        assert np.all(after[outer])
+    else:
+        assert not np.any(after[outer])
+        assert np.all(after[solid & (rho < 0.02) & (centres[:, 2] < 0.02)])  # the foot

@@ -8,6 +8,8 @@ Exact: strings, booleans, null, key sets, list lengths and object names (so flag
     *_m, position, box_extents |a - b| <= pos_tol (metres)
     *_kg, *_m3                |a - b| <= mass_rtol |b|
     quaternion_wxyz           rotation between the two <= rot_tol
+    latent                    |a - b| <= rtol |b| as vectors (a code's near-zero entries
+                              carry no relative precision of their own)
     anything else             |a - b| <= rtol |b| + 1e-9 (counts, colours, seconds)
 
 Only COMPARED_SECTIONS are compared: config and package versions change without the scene
@@ -76,6 +78,12 @@ def _compare(a, b, path: str, key: str, tol: dict, out: list[str]) -> None:
             angle = _quaternion_angle_deg(a, b)
             if angle > tol["rot_tol"]:
                 out.append(f"{path}: rotated {angle:.3g} deg > rot_tol {tol['rot_tol']:g}")
+        elif key == "latent" and all(map(_is_number, a + b)):
+            gap = math.dist(a, b)
+            size = math.hypot(*b)
+            if gap > tol["rtol"] * size + 1e-9:
+                out.append(f"{path}: A and B {gap:.3g} apart, over rtol {tol['rtol']:g} of "
+                           f"|B| = {size:.3g}")
         else:
             for i, (x, y) in enumerate(zip(a, b)):
                 _compare(x, y, f"{path}[{i}]", key, tol, out)

@@ -17,6 +17,7 @@ SCENE = {
         {"name": "object_00", "position": [0.1, 0.0, 0.02], "quaternion_wxyz": [1.0, 0, 0, 0],
          "box_extents": [0.05, 0.05, 0.04], "mass_kg": 0.08, "volume_m3": 0.00016,
          "observed_points": 2900, "convex_parts": 1, "flags": [],
+         "latent": [0.5, -0.3, 0.0003, 0.2],
          "stability": {"translation_m": 0.0005, "rotation_deg": 0.09}},
         {"name": "object_01", "position": [-0.1, 0.0, 0.03], "quaternion_wxyz": [0.7, 0, 0, 0.7],
          "box_extents": [0.06, 0.06, 0.06], "mass_kg": 0.1, "volume_m3": 0.0002,
@@ -97,3 +98,18 @@ def test_assert_scenes_close_compares_scene_json(tmp_path):
     with pytest.raises(AssertionError, match="scene.json: only in B"):
         assert_scenes_close(write_scene(tmp_path / "bare", None), golden)
     assert_scenes_close(tmp_path / "bare", tmp_path / "bare")  # neither has one: MJCF only
+
+
+def test_a_latent_code_is_compared_as_one_vector():
+    """A near-zero entry may move by more than its own rtol (0.0003 -> 0.00027, 10 %) when the
+    code as a whole stays put; a code that moves by more than rtol of its length is reported."""
+    def nudge(scale):
+        def edit(scene):
+            latent = scene["objects"][0]["latent"]
+            latent[2] *= 0.9
+            latent[0] += scale
+        return edit
+    assert diff_scene_json(edited(nudge(0.0)), SCENE) == []
+    assert diff_scene_json(edited(nudge(0.005)), SCENE) == []
+    (only,) = diff_scene_json(edited(nudge(0.05)), SCENE)
+    assert only.startswith("objects.object_00.latent:")

@@ -51,7 +51,9 @@ FAR_VOXELS = 3.0  # seen points farther than this from the air are far from a th
 # part's, a can's, a thick bowl's: docs/results.md "Session 30")
 MAX_FAR_SHARE = 0.1  # walls are thinned only when at most this share of them is far
 BASE_VOXELS = 2.0  # seen points this low are the foot's
-TAPER = np.tan(np.radians(10.0))  # an unseen lower inside narrows this much per metre down
+# an unseen lower inside narrows this much per metre down; 10 deg made straight cups' insides
+# too narrow to thin their walls (dev: docs/results.md "Session 30"), so it keeps the radius
+TAPER = np.tan(np.radians(0.0))
 FLAG = "hollow"
 
 

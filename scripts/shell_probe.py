@@ -14,14 +14,13 @@ import time
 import mujoco
 import numpy as np
 
-from real2sim.backends import perceive_dreamup3d_completion
 from real2sim.config import BuildConfig
 from real2sim.eval.metrics import inside_mesh, volumetric_iou
 from real2sim.geometry.decompose import decompose_uncached
 from real2sim.geometry.object import build_visual_mesh
 from real2sim.geometry.shell import shell_parts
-from real2sim.synth.dataset import load_dataset
-from real2sim.types import RGBDFrame
+
+from probe_scenes import learned_scenes
 
 BALL_M = 0.012
 
@@ -57,14 +56,8 @@ def drop(parts, centre, axis, height_m: float) -> tuple[float, float]:
 
 def probe(data: str, lo: int, hi: int) -> list[dict]:
     cfg = BuildConfig()
-    dataset = load_dataset(data)
     rows = []
-    for index in range(lo, min(hi, len(dataset))):
-        scene = dataset.load_scene(index)
-        view = scene.views[0]
-        frame = RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics)
-        result = perceive_dreamup3d_completion(frame, cfg)
-        table_from_world = result.table.table_from_cam @ np.linalg.inv(view.world_from_cam)
+    for index, scene, view, result, table_from_world in learned_scenes(data, lo, hi, cfg):
         masks = view.masks.reshape(-1)
         for obj in result.objects:
             if obj.hollow_axis is None:

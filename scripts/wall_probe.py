@@ -14,13 +14,12 @@ import sys
 
 import numpy as np
 
-from real2sim.backends import perceive_dreamup3d_completion
 from real2sim.config import BuildConfig
 from real2sim.eval.metrics import volumetric_iou
 from real2sim.geometry.object import build_visual_mesh
 from real2sim.perception import cavity
-from real2sim.synth.dataset import load_dataset
-from real2sim.types import RGBDFrame
+
+from probe_scenes import learned_scenes
 
 
 def seen_far_share(obj, found) -> float:
@@ -40,15 +39,9 @@ def probe(data: str, lo: int, hi: int, walls: list[float]) -> list[dict]:
     cfg = BuildConfig()
     cfg = dataclasses.replace(cfg, perception=dataclasses.replace(cfg.perception,
                                                                   hollow_containers=False))
-    dataset = load_dataset(data)
     rows = []
-    for index in range(lo, min(hi, len(dataset))):
-        scene = dataset.load_scene(index)
-        view = scene.views[0]
-        frame = RGBDFrame(color=view.color, depth_m=view.depth_m, intrinsics=view.intrinsics)
-        result = perceive_dreamup3d_completion(frame, cfg)
+    for index, scene, view, result, table_from_world in learned_scenes(data, lo, hi, cfg):
         camera = result.table.table_from_cam[:3, 3]
-        table_from_world = result.table.table_from_cam @ np.linalg.inv(view.world_from_cam)
         masks = view.masks.reshape(-1)
         for obj in result.objects:
             found = cavity.find_cavity(obj.points_table, camera, cfg.perception.completion_voxel_m,

@@ -31,7 +31,7 @@ def seen_far_share(obj, found) -> float:
     empty = (found.holds(depth, rho, cavity.WALL_VOXELS * grid.voxel_size)
              & ~cavity.kept_shell(occupied, depth, rho, sector, grid.voxel_size))
     air = found.holds(depth, rho, 0.0) & (empty | ~occupied)
-    distance = cavity.distance_to(air.reshape(grid.occupancy.shape))
+    distance = cavity.distance_to_air(air.reshape(grid.occupancy.shape))
     return cavity.far_share(distance, grid, box, obj.points_table)
 
 

@@ -51,7 +51,6 @@ FAR_VOXELS = 3.0  # seen points farther than this from the air are far from a th
 # part's, a can's, a thick bowl's: docs/results.md "Session 30")
 MAX_FAR_SHARE = 0.1  # walls are thinned only when at most this share of them is far
 BASE_VOXELS = 2.0  # seen points this low are the foot's
-SEEN_VOXELS = 1.5  # thinning keeps what lies this close to a seen point (a handle, a lip)
 # an unseen lower inside narrows this much per metre down; 10 deg made straight cups' insides
 # too narrow to thin their walls (dev: docs/results.md "Session 30"), so it keeps the radius
 TAPER = np.tan(np.radians(0.0))
@@ -272,8 +271,7 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity,
     WALL_VOXELS inside the seen inner surface, and never the shell along the grid's own
     outside (kept_shell). With wall_voxels > 0 and the object's observed (N, 3) table-frame
     points_table, a container whose seen walls lie near its air (far_share) also loses what
-    lies farther than wall_voxels from the air, except its foot (foot_radius) and what lies
-    within SEEN_VOXELS of a seen point."""
+    lies farther than wall_voxels from the air, except its foot (foot_radius)."""
     centers_table = grid.centers_box() @ box.rotation.T + box.center
     occupied = grid.occupancy.reshape(-1) > 0.5
     depth, rho, sector = cylindrical(cavity, centers_table)
@@ -281,30 +279,21 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity,
              & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
     if wall_voxels > 0 and points_table is not None:
         air = cavity.holds(depth, rho, 0.0) & (empty | ~occupied)
-        distance = distance_to(air.reshape(grid.occupancy.shape))
+        distance = distance_to_air(air.reshape(grid.occupancy.shape))
         if far_share(distance, grid, box, points_table) <= MAX_FAR_SHARE:
-            seen = np.zeros(grid.occupancy.shape, bool)
-            seen[tuple(voxel_index(grid, box, points_table).T)] = True
-            beyond = (distance > wall_voxels) & (distance_to(seen) > SEEN_VOXELS)
-            empty |= beyond.reshape(-1) & (rho > foot_radius(cavity, grid.voxel_size))
+            beyond = distance.reshape(-1) > wall_voxels
+            empty |= beyond & (rho > foot_radius(cavity, grid.voxel_size))
     return OccupancyGrid(np.where(empty.reshape(grid.occupancy.shape), 0.0,
                                   grid.occupancy).astype(np.float32),
                          grid.origin_box, grid.voxel_size)
 
 
-def distance_to(mask: np.ndarray) -> np.ndarray:
+def distance_to_air(air: np.ndarray) -> np.ndarray:
     """(X, Y, Z) float: each voxel's distance (voxels, centre to centre) to the nearest voxel of
-    mask (X, Y, Z) bool; infinite when there is none."""
-    if not mask.any():
-        return np.full(mask.shape, np.inf)
-    return ndimage.distance_transform_edt(~mask)
-
-
-def voxel_index(grid: OccupancyGrid, box: OrientedBox, points_table: np.ndarray) -> np.ndarray:
-    """(N, 3) int: the grid voxel each (N, 3) table-frame point falls in (clipped to the grid)."""
-    local = (points_table - box.center) @ box.rotation
-    index = np.rint((local - grid.origin_box) / grid.voxel_size).astype(int)
-    return np.clip(index, 0, np.array(grid.occupancy.shape) - 1)
+    the container's air (X, Y, Z) bool; infinite when there is none."""
+    if not air.any():
+        return np.full(air.shape, np.inf)
+    return ndimage.distance_transform_edt(~air)
 
 
 def far_share(distance: np.ndarray, grid: OccupancyGrid, box: OrientedBox,
@@ -316,7 +305,9 @@ def far_share(distance: np.ndarray, grid: OccupancyGrid, box: OrientedBox,
     points_table = points_table[points_table[:, 2] >= BASE_VOXELS * grid.voxel_size]
     if len(points_table) == 0:
         return 1.0
-    index = voxel_index(grid, box, points_table)
+    local = (points_table - box.center) @ box.rotation
+    index = np.rint((local - grid.origin_box) / grid.voxel_size).astype(int)
+    index = np.clip(index, 0, np.array(distance.shape) - 1)
     return float(np.mean(distance[tuple(index.T)] > FAR_VOXELS))
 
 

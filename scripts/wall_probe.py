@@ -24,15 +24,9 @@ from probe_scenes import learned_scenes
 
 def seen_far_share(obj, found) -> float:
     """cavity.far_share of the object's seen points against the air hollow_grid leaves."""
-    grid, box = obj.grid, obj.box
-    centres = grid.centers_box() @ box.rotation.T + box.center
-    depth, rho, sector = cavity.cylindrical(found, centres)
-    occupied = grid.occupancy.reshape(-1) > 0.5
-    empty = (found.holds(depth, rho, cavity.WALL_VOXELS * grid.voxel_size)
-             & ~cavity.kept_shell(occupied, depth, rho, sector, grid.voxel_size))
-    air = found.holds(depth, rho, 0.0) & (empty | ~occupied)
-    distance = cavity.distance_to_air(air.reshape(grid.occupancy.shape))
-    return cavity.far_share(distance, grid, box, obj.points_table)
+    _, _, air = cavity.cavity_voxels(obj.grid, obj.box, found)
+    distance = cavity.distance_to_air(air.reshape(obj.grid.occupancy.shape))
+    return cavity.far_share(distance, obj.grid, obj.box, obj.points_table)
 
 
 def probe(data: str, lo: int, hi: int, walls: list[float]) -> list[dict]:

@@ -51,9 +51,6 @@ FAR_VOXELS = 3.0  # seen points farther than this from the air are far from a th
 # part's, a can's, a thick bowl's: docs/results.md "Session 30")
 MAX_FAR_SHARE = 0.1  # walls are thinned only when at most this share of them is far
 BASE_VOXELS = 2.0  # seen points this low are the foot's
-# an unseen lower inside narrows this much per metre down; 10 deg made straight cups' insides
-# too narrow to thin their walls (dev: docs/results.md "Session 30"), so it keeps the radius
-TAPER = np.tan(np.radians(0.0))
 FLAG = "hollow"
 
 
@@ -65,8 +62,9 @@ class Cavity:
     (up); rim_radius_m: the rim circle. The inside seen: radii_m (B,) radial bin centres
     (increasing) and depths_m (B,) how far below the rim plane the inside reaches at each
     (never deeper outwards: a container narrows downwards). An unseen floor, carried down
-    (find_cavity given the solid): the inside keeps inside wall_radius_m, narrowing by TAPER
-    below wall_depth_m, down to bottom_depth_m (0, 0, 0 when the floor was seen).
+    (find_cavity given the solid): the inside keeps inside wall_radius_m, the deepest seen
+    wall's, down to bottom_depth_m (0, 0 when the floor was seen; a 10 deg narrowing made
+    straight cups' insides too narrow to thin their walls: docs/results.md "Session 30").
     """
 
     rim_center: np.ndarray
@@ -74,7 +72,6 @@ class Cavity:
     rim_radius_m: float
     radii_m: np.ndarray
     depths_m: np.ndarray
-    wall_depth_m: float = 0.0
     wall_radius_m: float = 0.0
     bottom_depth_m: float = 0.0
 
@@ -88,9 +85,8 @@ class Cavity:
         distance from the axis."""
         reach = np.interp(rho, self.radii_m, self.depths_m)
         seen = (rho < self.radii_m[-1] - margin_m) & (depth < reach - margin_m)
-        below = np.maximum(depth - self.wall_depth_m, 0.0)
         carried = ((depth < self.bottom_depth_m - margin_m)
-                   & (rho < self.wall_radius_m - TAPER * below - margin_m))
+                   & (rho < self.wall_radius_m - margin_m))
         return seen | carried
 
 
@@ -231,7 +227,6 @@ def find_cavity(points_table: np.ndarray, camera_table: np.ndarray, bin_m: float
     deepest = float(np.quantile(depth, DEPTH_QUANTILE))
     near_floor = depth > deepest - 2 * bin_m
     if solid is not None and not np.any(near_floor & (rho < FLOOR_SEEN * radius)):
-        cavity.wall_depth_m = deepest
         cavity.wall_radius_m = float(np.quantile(rho[near_floor], RADIUS_QUANTILE))
         cavity.bottom_depth_m = bottom_depth(*solid, cavity) - BASE_M
     return cavity
@@ -272,13 +267,8 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity,
     outside (kept_shell). With wall_voxels > 0 and the object's observed (N, 3) table-frame
     points_table, a container whose seen walls lie near its air (far_share) also loses what
     lies farther than wall_voxels from the air, except its foot (foot_radius)."""
-    centers_table = grid.centers_box() @ box.rotation.T + box.center
-    occupied = grid.occupancy.reshape(-1) > 0.5
-    depth, rho, sector = cylindrical(cavity, centers_table)
-    empty = (cavity.holds(depth, rho, WALL_VOXELS * grid.voxel_size)
-             & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
+    rho, empty, air = cavity_voxels(grid, box, cavity)
     if wall_voxels > 0 and points_table is not None:
-        air = cavity.holds(depth, rho, 0.0) & (empty | ~occupied)
         distance = distance_to_air(air.reshape(grid.occupancy.shape))
         if far_share(distance, grid, box, points_table) <= MAX_FAR_SHARE:
             beyond = distance.reshape(-1) > wall_voxels
@@ -286,6 +276,19 @@ def hollow_grid(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity,
     return OccupancyGrid(np.where(empty.reshape(grid.occupancy.shape), 0.0,
                                   grid.occupancy).astype(np.float32),
                          grid.origin_box, grid.voxel_size)
+
+
+def cavity_voxels(grid: OccupancyGrid, box: OrientedBox, cavity: Cavity
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per voxel of the grid (box frame), flat: (distance from the cavity's axis, emptied by
+    the cavity (WALL_VOXELS inside the seen inner surface, never the kept_shell), the
+    container's air: the emptied voxels and the free ones inside the cavity)."""
+    centers_table = grid.centers_box() @ box.rotation.T + box.center
+    occupied = grid.occupancy.reshape(-1) > 0.5
+    depth, rho, sector = cylindrical(cavity, centers_table)
+    empty = (cavity.holds(depth, rho, WALL_VOXELS * grid.voxel_size)
+             & ~kept_shell(occupied, depth, rho, sector, grid.voxel_size))
+    return rho, empty, cavity.holds(depth, rho, 0.0) & (empty | ~occupied)
 
 
 def distance_to_air(air: np.ndarray) -> np.ndarray:
@@ -315,8 +318,7 @@ def foot_radius(cavity: Cavity, voxel_m: float) -> float:
     """Radius about the axis of what the container stands on: under its floor, the inside's
     deepest part (the foot of a bowl or a plate is under its floor)."""
     if cavity.bottom_depth_m > 0.0:
-        below = cavity.bottom_depth_m - cavity.wall_depth_m
-        return max(cavity.wall_radius_m - TAPER * below, voxel_m)
+        return max(cavity.wall_radius_m, voxel_m)
     deep = cavity.depths_m >= cavity.depths_m.max() - voxel_m
     return float(cavity.radii_m[deep].max()) + 0.5 * voxel_m
 

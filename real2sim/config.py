@@ -55,6 +55,9 @@ class PerceptionConfig:
     # a hollowed container keeps its material within this many voxels of its air (a 2-4 mm
     # shell is under a voxel); its foot under the floor stays. 0 keeps the completed wall
     container_wall_voxels: float = 2.5
+    # fill the depth a dark or shiny object dropped from its own scattered returns that stand
+    # above the support (perception/dropout.py)
+    fill_dropout: bool = True
     seed: int = 0  # RANSAC and sampling seed
     # "geometric" | "learned" | "fused": the edge test of the segmentation graph
     # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)

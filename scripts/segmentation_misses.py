@@ -18,10 +18,11 @@ from real2sim.perception.geometric import perceive_geometric
 from real2sim.types import RGBDFrame
 from scipy.optimize import linear_sum_assignment
 
-def match_masks(gt, pred, valid):
-    """(gt ids of 50+ valid pixels, predicted ids, their mask IoU matrix, {gt row: pred column}
-    matched one-to-one with IoU > 0.3)."""
-    gids = [g for g in np.unique(gt[valid]) if g > 0 and (gt[valid] == g).sum() >= 50]
+def match_masks(gt, pred, valid, sensed):
+    """(gt ids of 50+ sensed pixels (the input's valid depth), predicted ids, their mask IoU
+    matrix over valid pixels (those perception labelled: sensed, or filled by
+    perception/dropout.py), {gt row: pred column} matched one-to-one with IoU > 0.3)."""
+    gids = [g for g in np.unique(gt[sensed]) if g > 0 and (gt[sensed] == g).sum() >= 50]
     pids = [p for p in np.unique(pred) if p > 0]
     iou = np.zeros((len(gids), len(pids)))
     for a, g in enumerate(gids):
@@ -49,8 +50,8 @@ def main():
             pred = r.labels.reshape(-1)
         except Exception as e:
             print(i, 'ERR', e); continue
-        gt = v.masks.reshape(-1); valid = v.depth_m.reshape(-1) > 0
-        gids, pids, iou, matched = match_masks(gt, pred, valid)
+        gt = v.masks.reshape(-1); valid = pred >= 0
+        gids, pids, iou, matched = match_masks(gt, pred, valid, v.depth_m.reshape(-1) > 0)
         for a, g in enumerate(gids):
             gm = (gt == g) & valid
             obj = sc.objects[g - 1] if g - 1 < len(sc.objects) else None

@@ -18,6 +18,7 @@ from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.perception.completion import (complete_geometric, complete_observed_only,
                                             occupied_points_table)
 from real2sim.perception.denoise import remove_outliers
+from real2sim.perception.dropout import fill_dropout, with_filled_points
 from real2sim.perception.plane import fit_support_plane
 from real2sim.perception.segment import segment_scene
 from real2sim.perception.support import raise_box, stand_on_base
@@ -92,8 +93,13 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     points_cam, colors, pixel_indices, _ = remove_outliers(points_cam, colors, pixel_indices, cfg)
     lap("denoise")
     table = fit_support_plane(points_cam, colors, frame, cfg)
-    points_table = transform_points(table.table_from_cam, points_cam)
     lap("plane")
+    if cfg.fill_dropout:
+        frame, filled = fill_dropout(frame, table)
+        points_cam, colors, pixel_indices = with_filled_points(frame, filled, points_cam,
+                                                               colors, pixel_indices)
+        lap("dropout")
+    points_table = transform_points(table.table_from_cam, points_cam)
     seg = segment_scene(points_table, colors, pixel_indices, table, frame, cfg, edge_keep,
                         crease_judge, colour_judge, depth_judge)
     lap("segment")

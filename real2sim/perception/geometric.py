@@ -1,9 +1,10 @@
 """The training-free perception backend (ObPose-style geometric baseline).
 
-backproject -> denoise -> table plane -> table-frame points -> segment -> per object: box,
-completion, box refit over completed + observed points (the paper's refinement), grid in the
-refined box -> flags. Flags: "cut_by_border" (object pixels within border_margin_px of the image
-border), "small" (largest box extent < SMALL_OBJECT_M).
+backproject -> denoise -> table plane -> dropped depth filled (perception/dropout.py) ->
+table-frame points -> segment -> per object: box, completion, box refit over completed +
+observed points (the paper's refinement), grid in the refined box -> flags. Flags:
+"cut_by_border" (object pixels within border_margin_px of the image border), "small" (largest
+box extent < SMALL_OBJECT_M).
 """
 from __future__ import annotations
 

@@ -58,6 +58,9 @@ class PerceptionConfig:
     # fill the depth a dark or shiny object dropped from its own scattered returns that stand
     # above the support (perception/dropout.py)
     fill_dropout: bool = True
+    # join the arcs of a thin ring lying on the support (a lid open side up) that the edge test
+    # cuts apart where the wall is seen edge-on (perception/rings.py)
+    ring_arcs: bool = True
     seed: int = 0  # RANSAC and sampling seed
     # "geometric" | "learned" | "fused": the edge test of the segmentation graph
     # (perception/segment.py; learned and fused add the head of model/seghead.py, docs/model.md)

@@ -73,6 +73,7 @@ from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          merge_grounded_parts)
 from real2sim.perception.part_pairs import PartView
 from real2sim.perception.regions import STRICT_COLOUR_FACTOR, join_regions, split_leaks
+from real2sim.perception.rings import join_ring_arcs
 from real2sim.perception.standing import sharp_rim, stands_alone, steps_up_from_support
 from real2sim.perception.support import (CONTACT_M, LOW_PERCENTILE, STACK_GAP_M, hull_xy,
                                          classify_clusters, excluded_record,
@@ -506,6 +507,8 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
                                                     edge_keep, crease_judge, colour_judge,
                                                     ~(frame.depth_m.reshape(-1) > 0),
                                                     depth_judge)
+    if cfg.ring_arcs:
+        labels = join_ring_arcs(labels, pts)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -8,7 +8,8 @@ missing depth that stands free on the support (the valid ring around it is mostl
 and whose inside holds returns clearly above that support (the object's own surface, not the
 table seen through a hole) has the missing pixels that look like those returns (colour)
 filled from the plane through their nearest returns; the filled surface then segments, carves
-and completes like any other. A hole on the table (its returns lie on the table), a stereo
+and completes like any other, and what segments inside one filled region is one object
+(join_within_regions). A hole on the table (its returns lie on the table), a stereo
 shadow beside an object (it shows the table's colour), lines of missing depth along edges
 (no core) and the background beyond the table (too large, or cut by the image border) are
 left as they are.
@@ -42,15 +43,18 @@ SUPPORT_QUANTILE = 0.25  # ... at this quantile of their heights (a taller neigh
 MAX_RAISED_RING = 0.3
 
 
-def fill_dropout(frame: RGBDFrame, table: TablePlane) -> tuple[RGBDFrame, np.ndarray]:
+def fill_dropout(frame: RGBDFrame, table: TablePlane
+                 ) -> tuple[RGBDFrame, np.ndarray, np.ndarray]:
     """(the frame with the dropped depth of objects filled, (M,) int64 flat indices of the
-    filled pixels, ascending). The frame is returned as it is when nothing is filled."""
+    filled pixels, ascending, (H * W,) int32 the filled region of each pixel, its returns
+    included, 1.. (0: none)). The frame is returned as it is when nothing is filled."""
     depth = np.asarray(frame.depth_m)
     valid = np.isfinite(depth) & (depth > 0)
     regions, n_regions = ndimage.label(
         ndimage.binary_closing(~valid, iterations=CLOSE_PX))
+    none = np.zeros(depth.size, np.int32)
     if n_regions == 0:
-        return frame, np.zeros(0, np.int64)
+        return frame, np.zeros(0, np.int64), none
     flat = regions.reshape(-1)
     missing_px = np.bincount(flat[~valid.reshape(-1)], minlength=n_regions + 1)
     core = ndimage.binary_erosion(~valid, iterations=CORE_PX, border_value=1).reshape(-1)
@@ -60,13 +64,14 @@ def fill_dropout(frame: RGBDFrame, table: TablePlane) -> tuple[RGBDFrame, np.nda
     border = np.unique(np.concatenate([regions[0], regions[-1], regions[:, 0], regions[:, -1]]))
     candidates = np.setdiff1d(candidates, np.append(border, 0))
     if len(candidates) == 0:
-        return frame, np.zeros(0, np.int64)
+        return frame, np.zeros(0, np.int64), none
     points_cam, pixels = backproject_pixels(depth, frame.intrinsics)
     height = np.full(depth.size, np.nan)
     height[pixels] = transform_points(table.table_from_cam, points_cam)[:, 2]
     height = height.reshape(depth.shape)
     slices = ndimage.find_objects(regions)
     out = depth.astype(np.float32).copy()
+    filled_regions = np.zeros(depth.shape, np.int32)
     filled = []
     for region in candidates:
         window = _padded(slices[region - 1], RING_PX, depth.shape)
@@ -80,12 +85,16 @@ def fill_dropout(frame: RGBDFrame, table: TablePlane) -> tuple[RGBDFrame, np.nda
         values = _nearest_depth(sources, depth[window][tuple(sources.T)], targets)
         keep = np.isfinite(values)
         rows, cols = targets[keep].T
+        if len(rows) == 0:
+            continue
         out[window][rows, cols] = values[keep]
+        filled_regions[window][mask] = len(filled) + 1
         filled.append((rows + window[0].start) * depth.shape[1] + cols + window[1].start)
-    if not filled or not sum(len(f) for f in filled):
-        return frame, np.zeros(0, np.int64)
+    if not filled:
+        return frame, np.zeros(0, np.int64), none
     return (RGBDFrame(frame.color, out, frame.intrinsics, frame.scene_from_cam,
-                      frame.downsample_factor), np.sort(np.concatenate(filled)).astype(np.int64))
+                      frame.downsample_factor), np.sort(np.concatenate(filled)).astype(np.int64),
+            filled_regions.reshape(-1))
 
 
 def _padded(window: tuple[slice, slice], pad: int, shape: tuple[int, int]
@@ -167,3 +176,21 @@ def with_filled_points(frame: RGBDFrame, filled_px: np.ndarray, points_cam: np.n
     order = np.argsort(pixels, kind="stable")
     return (np.vstack([points_cam, new_points])[order], np.vstack([colors, new_colors])[order],
             pixels[order])
+
+
+def join_within_regions(labels: np.ndarray, pixel_indices: np.ndarray,
+                        regions: np.ndarray | None) -> np.ndarray:
+    """(N,) labels of the points at (N,) pixel indices, with the components that lie mostly
+    in one filled region of fill_dropout's (H * W,) regions joined: the region stands free on
+    the support, so it is one object, which a gap in the fill or a step between the planes of
+    two groups of returns had cut (a black marker came out in two pieces)."""
+    if regions is None or not regions.any():
+        return labels
+    region_of = regions[pixel_indices]
+    out = labels.copy()
+    for region in np.unique(region_of[region_of > 0]):
+        inside = [k for k in np.unique(labels[region_of == region])
+                  if np.mean(region_of[labels == k] == region) >= 0.5]
+        if len(inside) > 1:
+            out[np.isin(labels, inside)] = min(inside)
+    return out

@@ -95,14 +95,15 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     lap("denoise")
     table = fit_support_plane(points_cam, colors, frame, cfg)
     lap("plane")
+    filled_regions = None
     if cfg.fill_dropout:
-        frame, filled = fill_dropout(frame, table)
+        frame, filled, filled_regions = fill_dropout(frame, table)
         points_cam, colors, pixel_indices = with_filled_points(frame, filled, points_cam,
                                                                colors, pixel_indices)
         lap("dropout")
     points_table = transform_points(table.table_from_cam, points_cam)
     seg = segment_scene(points_table, colors, pixel_indices, table, frame, cfg, edge_keep,
-                        crease_judge, colour_judge, depth_judge)
+                        crease_judge, colour_judge, depth_judge, filled_regions)
     lap("segment")
     objects = []
     for idx, seg_flags in zip(seg.objects, seg.object_flags):

@@ -66,6 +66,7 @@ from real2sim.perception.container_floor import (clear_around, floor_extent, is_
                                                  is_wide_floor, objects_on_floor)
 from real2sim.perception.crease_judge import load_crease_judge
 from real2sim.perception.denoise import count_voxels
+from real2sim.perception.dropout import join_within_regions
 from real2sim.perception.holes import bridge_depth_holes
 from real2sim.perception.creases import (attach_crease_points, build_grid_edges,
                                          crease_points, graph_components,
@@ -489,13 +490,14 @@ def _touch_matrix(comps: list[np.ndarray], labels_of: np.ndarray, pts: np.ndarra
 
 def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: np.ndarray,
                   table: TablePlane, frame: RGBDFrame, cfg: PerceptionConfig,
-                  edge_keep=None, crease_judge=None, colour_judge=None, depth_judge=None
-                  ) -> Segmentation:
+                  edge_keep=None, crease_judge=None, colour_judge=None, depth_judge=None,
+                  filled_regions=None) -> Segmentation:
     """Instance segmentation of the points above the support and their classification.
 
     points_table: (N, 3) float, table frame (table z = 0), metres; colors (N, 3) in [0, 1];
     pixel_indices (N,) flat indices into the (H, W) image. edge_keep, crease_judge,
-    colour_judge, depth_judge: see component_labels.
+    colour_judge, depth_judge: see component_labels. filled_regions: (H * W,) the regions of
+    dropped depth perception/dropout.py filled, each one object (join_within_regions).
     """
     shape = frame.depth_m.shape
     selected = select_above_table(points_table, table, cfg, pixel_indices, shape)
@@ -509,6 +511,7 @@ def segment_scene(points_table: np.ndarray, colors: np.ndarray, pixel_indices: n
                                                     depth_judge)
     if cfg.ring_arcs:
         labels = join_ring_arcs(labels, pts)
+    labels = join_within_regions(labels, pixels, filled_regions)
     on_support = np.abs(points_table[:, 2]) < cfg.plane_distance_m
     if table.support_mask is not None:
         on_support &= table.support_mask.reshape(-1)[pixel_indices]

@@ -7,7 +7,7 @@ from scipy import ndimage
 from perception_scenes import Box, Cylinder, Scene, render_scene
 from real2sim.config import PerceptionConfig
 from real2sim.perception.backproject import backproject_depth
-from real2sim.perception.dropout import fill_dropout
+from real2sim.perception.dropout import fill_dropout, join_within_regions
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.plane import fit_support_plane
 
@@ -53,10 +53,11 @@ def test_a_black_can_that_kept_a_tenth_of_its_depth_is_found_at_its_size():
 def test_filled_depth_lies_on_the_surface_it_replaces():
     frame, gt = _frame(keep=0.1)
     truth, _, _ = render_scene(SCENE)
-    filled_frame, filled = fill_dropout(frame, _table(frame))
+    filled_frame, filled, regions = fill_dropout(frame, _table(frame))
     missing = (frame.depth_m.reshape(-1) == 0) & (gt.reshape(-1) == 1)
     assert np.isin(filled, np.flatnonzero(missing)).mean() > 0.95  # the can's own pixels
     assert np.isin(np.flatnonzero(missing), filled).mean() > 0.9
+    assert (gt.reshape(-1)[regions > 0] == 1).mean() > 0.9  # the region is the can's
     error = filled_frame.depth_m.reshape(-1)[filled] - truth.depth_m.reshape(-1)[filled]
     assert np.median(np.abs(error)) < 0.005
 
@@ -71,5 +72,14 @@ def test_a_hole_in_the_table_and_lines_along_edges_are_left_empty():
     edges = ndimage.binary_dilation(gt > 0) & ~ndimage.binary_erosion(gt > 0)
     depth[edges] = 0.0  # 1-2 px lines of no depth around both objects
     frame = dataclasses.replace(frame, depth_m=depth)
-    _, filled = fill_dropout(frame, _table(frame))
-    assert len(filled) == 0
+    _, filled, regions = fill_dropout(frame, _table(frame))
+    assert len(filled) == 0 and not regions.any()
+
+
+def test_pieces_inside_one_filled_region_are_one_object_and_others_stay_apart():
+    labels = np.array([0, 0, 1, 1, 1, 2, 2, 3])
+    pixels = np.arange(8)
+    regions = np.array([1, 1, 1, 1, 0, 0, 2, 2])  # piece 1 mostly in region 1, 2 half in 2
+    joined = join_within_regions(labels, pixels, regions)
+    assert list(joined) == [0, 0, 0, 0, 0, 2, 2, 2]
+    assert list(join_within_regions(labels, pixels, np.zeros(8, np.int32))) == list(labels)

@@ -99,6 +99,7 @@ def fill_dropout(frame: RGBDFrame, table: TablePlane
 
 def _padded(window: tuple[slice, slice], pad: int, shape: tuple[int, int]
             ) -> tuple[slice, slice]:
+    """The (rows, cols) slices grown by pad pixels on every side, within the image shape."""
     return tuple(slice(max(s.start - pad, 0), min(s.stop + pad, n))
                  for s, n in zip(window, shape))
 

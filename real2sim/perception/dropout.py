@@ -43,11 +43,13 @@ SUPPORT_QUANTILE = 0.25  # ... at this quantile of their heights (a taller neigh
 MAX_RAISED_RING = 0.3
 
 
-def fill_dropout(frame: RGBDFrame, table: TablePlane
-                 ) -> tuple[RGBDFrame, np.ndarray, np.ndarray]:
+def fill_dropout(frame: RGBDFrame, table: TablePlane, points_cam: np.ndarray,
+                 pixel_indices: np.ndarray) -> tuple[RGBDFrame, np.ndarray, np.ndarray]:
     """(the frame with the dropped depth of objects filled, (M,) int64 flat indices of the
     filled pixels, ascending, (H * W,) int32 the filled region of each pixel, its returns
-    included, 1.. (0: none)). The frame is returned as it is when nothing is filled."""
+    included, 1.. (0: none)). points_cam (N, 3), pixel_indices (N,): the frame's every return
+    as backproject_depth gives them (before denoising: a scattered return is what a noise
+    filter drops). The frame is returned as it is when nothing is filled."""
     depth = np.asarray(frame.depth_m)
     valid = np.isfinite(depth) & (depth > 0)
     regions, n_regions = ndimage.label(
@@ -65,9 +67,8 @@ def fill_dropout(frame: RGBDFrame, table: TablePlane
     candidates = np.setdiff1d(candidates, np.append(border, 0))
     if len(candidates) == 0:
         return frame, np.zeros(0, np.int64), none
-    points_cam, pixels = backproject_pixels(depth, frame.intrinsics)
     height = np.full(depth.size, np.nan)
-    height[pixels] = transform_points(table.table_from_cam, points_cam)[:, 2]
+    height[pixel_indices] = transform_points(table.table_from_cam, points_cam)[:, 2]
     height = height.reshape(depth.shape)
     slices = ndimage.find_objects(regions)
     out = depth.astype(np.float32).copy()

@@ -90,6 +90,7 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
         clock = now
 
     points_cam, colors, pixel_indices = backproject_depth(frame)
+    returns = (points_cam, pixel_indices)  # before denoising, for the dropout fill
     lap("backproject")
     points_cam, colors, pixel_indices, _ = remove_outliers(points_cam, colors, pixel_indices, cfg)
     lap("denoise")
@@ -97,7 +98,7 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     lap("plane")
     filled_regions = None
     if cfg.fill_dropout:
-        frame, filled, filled_regions = fill_dropout(frame, table)
+        frame, filled, filled_regions = fill_dropout(frame, table, *returns)
         points_cam, colors, pixel_indices = with_filled_points(frame, filled, points_cam,
                                                                colors, pixel_indices)
         lap("dropout")

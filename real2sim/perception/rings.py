@@ -13,56 +13,43 @@ bar and the other noise rules then judge the ring as a whole.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from real2sim.perception.cavity import fit_circle
+from real2sim.perception.cavity import fit_circle, sector_of
+from real2sim.perception.creases import graph_components, label_members
 
 MIN_ARC_POINTS = 10  # pieces smaller than this are specks, not arcs
 MAX_RING_HEIGHT_M = 0.03  # a ring is low: 90 % of its points under this
 ARC_GAP_M = 0.05  # arcs of one ring come this close (the wall seen edge-on between them is lost)
 MIN_RADIUS_M, MAX_RADIUS_M = 0.02, 0.15
 MAX_RESIDUAL_M = 0.003  # RMS distance of the joined points from their circle (in xy)
-SECTORS = 36
-MIN_SECTORS = 24  # 240 deg of the circle hold points: two arcs, not two pieces side by side
+MIN_SECTORS = 24  # of sector_of's 36 10-deg sectors hold points: two arcs, not two pieces
 
 
 def join_ring_arcs(labels: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(N,) labels with the arcs of each ring (module docstring) relabelled to the lowest label
     among them; points (N, 3) table frame."""
-    arcs = _arc_candidates(labels, points)
+    members_of = label_members(labels, int(labels.max()) + 1) if len(labels) else []
+    arcs = [k for k, members in enumerate(members_of) if len(members) >= MIN_ARC_POINTS
+            and np.percentile(points[members, 2], 90) < MAX_RING_HEIGHT_M]
     if len(arcs) < 2:
         return labels
-    members = {k: np.flatnonzero(labels == k) for k in arcs}
-    trees = {k: cKDTree(points[members[k], :2]) for k in arcs}
-    rows, cols = [], []
-    for a_index, a in enumerate(arcs):
-        for b in arcs[a_index + 1:]:
-            gap, _ = trees[b].query(points[members[a], :2], k=1, distance_upper_bound=ARC_GAP_M)
-            if np.isfinite(gap).any():
-                rows.append(a_index)
-                cols.append(arcs.index(b))
-    if not rows:
+    trees = [cKDTree(points[members_of[k], :2]) for k in arcs]
+    pairs = [(i, j) for i in range(len(arcs)) for j in range(i + 1, len(arcs))
+             if np.isfinite(trees[j].query(points[members_of[arcs[i]], :2], k=1,
+                                           distance_upper_bound=ARC_GAP_M)[0]).any()]
+    if not pairs:
         return labels
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(arcs), len(arcs)))
-    _, group = connected_components(graph, directed=False)
+    group = graph_components(np.array(pairs), len(arcs))
     out = labels.copy()
     for g in np.unique(group):
         together = [arcs[i] for i in np.flatnonzero(group == g)]
         if len(together) < 2:
             continue
-        union = np.concatenate([members[k] for k in together])
+        union = np.concatenate([members_of[k] for k in together])
         if traces_a_circle(points[union, :2]):
             out[union] = min(together)
     return out
-
-
-def _arc_candidates(labels: np.ndarray, points: np.ndarray) -> list[int]:
-    """Labels of the low components with MIN_ARC_POINTS or more points."""
-    sizes = np.bincount(labels)
-    return [int(k) for k in np.flatnonzero(sizes >= MIN_ARC_POINTS)
-            if np.percentile(points[labels == k, 2], 90) < MAX_RING_HEIGHT_M]
 
 
 def traces_a_circle(xy: np.ndarray) -> bool:
@@ -74,6 +61,4 @@ def traces_a_circle(xy: np.ndarray) -> bool:
     residual = np.linalg.norm(offsets, axis=1) - radius
     if np.sqrt(np.mean(residual ** 2)) > MAX_RESIDUAL_M:
         return False
-    angle = np.arctan2(offsets[:, 1], offsets[:, 0])
-    sectors = np.minimum(((angle + np.pi) / (2 * np.pi) * SECTORS).astype(int), SECTORS - 1)
-    return len(np.unique(sectors)) >= MIN_SECTORS
+    return len(np.unique(sector_of(offsets))) >= MIN_SECTORS

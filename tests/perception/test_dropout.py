@@ -33,10 +33,11 @@ def _frame(keep: float):
     return dataclasses.replace(frame, depth_m=depth), gt
 
 
-def _table(frame):
-    cfg = PerceptionConfig()
-    points, colors, _ = backproject_depth(frame)
-    return fit_support_plane(points, colors, frame, cfg)
+def _fill(frame):
+    """fill_dropout on the frame with its support plane, as perceive_geometric calls it."""
+    points, colors, pixels = backproject_depth(frame)
+    table = fit_support_plane(points, colors, frame, PerceptionConfig())
+    return fill_dropout(frame, table, points, pixels)
 
 
 def test_a_black_can_that_kept_a_tenth_of_its_depth_is_found_at_its_size():
@@ -53,7 +54,7 @@ def test_a_black_can_that_kept_a_tenth_of_its_depth_is_found_at_its_size():
 def test_filled_depth_lies_on_the_surface_it_replaces():
     frame, gt = _frame(keep=0.1)
     truth, _, _ = render_scene(SCENE)
-    filled_frame, filled, regions = fill_dropout(frame, _table(frame))
+    filled_frame, filled, regions = _fill(frame)
     missing = (frame.depth_m.reshape(-1) == 0) & (gt.reshape(-1) == 1)
     assert np.isin(filled, np.flatnonzero(missing)).mean() > 0.95  # the can's own pixels
     assert np.isin(np.flatnonzero(missing), filled).mean() > 0.9
@@ -72,7 +73,7 @@ def test_a_hole_in_the_table_and_lines_along_edges_are_left_empty():
     edges = ndimage.binary_dilation(gt > 0) & ~ndimage.binary_erosion(gt > 0)
     depth[edges] = 0.0  # 1-2 px lines of no depth around both objects
     frame = dataclasses.replace(frame, depth_m=depth)
-    _, filled, regions = fill_dropout(frame, _table(frame))
+    _, filled, regions = _fill(frame)
     assert len(filled) == 0 and not regions.any()
 
 

@@ -237,9 +237,13 @@ def test_an_object_behind_another_at_the_image_border_is_kept():
     reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
                                        np.vstack([front, behind]), touching, [False, True], None)
     assert reasons == [None, None] and flags[1] == ["contact_hidden"]
-    alone = np.zeros((2, 2), bool)  # nothing in front: rising in from the border, an arm
+    alone = np.zeros((2, 2), bool)  # nothing in front, 4 cm up: its own bulge hides its base
+    reasons, flags = classify_clusters([np.arange(300), np.arange(300, 600)],
+                                       np.vstack([front, behind]), alone, [False, True], None)
+    assert reasons == [None, None] and flags[1] == ["contact_hidden"]
+    arm = _slab(-0.05, 0.0, 0.1, 0.05, 0.15, 0.3, seed=1)  # 15 cm up: an arm reaching in
     reasons, _ = classify_clusters([np.arange(300), np.arange(300, 600)],
-                                   np.vstack([front, behind]), alone, [False, True], None)
+                                   np.vstack([front, arm]), alone, [False, True], None)
     assert reasons == [None, "held_from_border"]
 
 

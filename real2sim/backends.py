@@ -22,11 +22,14 @@ def segmentation_cue(cfg: BuildConfig):
 
 def hollowed(result: PerceptionResult, cfg: BuildConfig) -> PerceptionResult:
     """The result with the inside of its open round containers emptied (perception/cavity.py),
-    when perception.hollow_containers is on; in place."""
+    when perception.hollow_containers is on, and its boxes' tops lowered off the top faces'
+    noise (perception/box_top.py); in place."""
     if cfg.perception.hollow_containers:
         from real2sim.perception.cavity import hollow_perception
         hollow_perception(result, cfg.perception.completion_voxel_m,
                           cfg.perception.container_wall_voxels)
+    from real2sim.perception.box_top import lower_box_tops
+    lower_box_tops(result.objects, cfg.perception.box_top_quantile)
     return result
 
 

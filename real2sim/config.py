@@ -55,6 +55,10 @@ class PerceptionConfig:
     # a hollowed container keeps its material within this many voxels of its air (a 2-4 mm
     # shell is under a voxel); its foot under the floor stays. 0 keeps the completed wall
     container_wall_voxels: float = 2.5
+    # an upright box's top at this percentile of its object's observed heights, not at the
+    # top face's highest noisy return (perception/box_top.py); 100 (default) keeps the fitted
+    # box: 99 took held-out centres 5.7 -> 5.5 mm but reverted 31 learned shapes, not 17
+    box_top_quantile: float = 100.0
     # fill the depth a dark or shiny object dropped from its own scattered returns that stand
     # above the support (perception/dropout.py)
     fill_dropout: bool = True
@@ -318,6 +322,7 @@ _RANGE_FIELDS = (
     ("perception", "cluster_distance_m", True, None),
     ("perception", "normal_break_deg", True, 180.0),
     ("perception", "container_wall_voxels", False, None),
+    ("perception", "box_top_quantile", True, 100.0),
     ("mesh", "sheet_min_area_m2", False, None),
     ("validation", "max_translation_m", True, None),
     ("validation", "max_rotation_deg", True, None),

@@ -20,10 +20,10 @@ def segmentation_cue(cfg: BuildConfig):
                           cfg.perception.segmentation, seed=cfg.seed)
 
 
-def hollowed(result: PerceptionResult, cfg: BuildConfig) -> PerceptionResult:
-    """The result with the inside of its open round containers emptied (perception/cavity.py),
-    when perception.hollow_containers is on, and its boxes' tops lowered off the top faces'
-    noise (perception/box_top.py); in place."""
+def finished(result: PerceptionResult, cfg: BuildConfig) -> PerceptionResult:
+    """The completed result with the inside of its open round containers emptied
+    (perception/cavity.py, when perception.hollow_containers is on) and its boxes' tops
+    lowered off the top faces' noise (perception/box_top.py); in place."""
     if cfg.perception.hollow_containers:
         from real2sim.perception.cavity import hollow_perception
         hollow_perception(result, cfg.perception.completion_voxel_m,
@@ -42,7 +42,7 @@ def carve_scene(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
 
 
 def perceive_geometric_completed(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
-    return hollowed(carve_scene(frame, cfg), cfg)
+    return finished(carve_scene(frame, cfg), cfg)
 
 
 def perceive_observed_only(frame: RGBDFrame, cfg: BuildConfig) -> PerceptionResult:
@@ -73,5 +73,5 @@ def perceive_dreamup3d_completion(frame: RGBDFrame, cfg: BuildConfig) -> Percept
     """The geometric backend's result (its segmentation, boxes, carving), then the learned
     per-object completion and box refit."""
     from real2sim.model.completion_backend import complete_perception
-    return hollowed(complete_perception(carve_scene(frame, cfg), cfg.model, cfg.perception,
+    return finished(complete_perception(carve_scene(frame, cfg), cfg.model, cfg.perception,
                                         cfg.mesh, seed=cfg.seed, frame=frame), cfg)

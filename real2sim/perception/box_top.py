@@ -20,8 +20,6 @@ the marginal validations is not yet known (docs/results.md, "Session 32").
 """
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox
@@ -34,8 +32,9 @@ MIN_HEIGHT_SHARE = 0.5  # the lowered box keeps at least this share of its heigh
 def lowered_top(box: OrientedBox, grid: OccupancyGrid, heights: np.ndarray,
                 top_quantile: float) -> tuple[OrientedBox, OccupancyGrid]:
     """(box, grid) with the box's top at the top_quantile percentile of heights (the observed
-    points' table z), the grid moved to stay put in the table frame; both unchanged when the
-    box is not upright, its top was not set by the points, or it would drop below it."""
+    points' table z), lowered by at most MIN_HEIGHT_SHARE of its height, the grid moved to stay
+    put in the table frame; both unchanged when the box is not upright, its top was not set by
+    the points, or the percentile is not below it."""
     rotation = np.asarray(box.rotation, float)
     axis = int(np.argmax(np.abs(rotation[2])))
     extents = np.asarray(box.extents, float)

@@ -91,14 +91,14 @@ def test_the_cavity_follows_the_rim_and_the_seen_floor():
 def test_both_backends_hollow_only_when_the_config_says_so(on):
     from dataclasses import replace
 
-    from real2sim.backends import hollowed
+    from real2sim.backends import finished
     from real2sim.config import BuildConfig
     cup = Cup(center_xy=(0.0, 0.02), radius=0.04, height=0.09, wall=0.004, base=0.006,
               rgb=(0.8, 0.2, 0.2))
     result = perceived(cup)
     carved = result.objects[0].grid.occupancy.copy()
     result.objects[0].carved = (result.objects[0].box, result.objects[0].grid)  # a fallback
-    hollowed(result, BuildConfig(perception=replace(CFG, hollow_containers=on)))
+    finished(result, BuildConfig(perception=replace(CFG, hollow_containers=on)))
     obj = result.objects[0]
     assert (FLAG in obj.flags) == on
     assert (obj.grid.occupancy.sum() < 0.9 * carved.sum()) == on

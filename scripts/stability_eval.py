@@ -9,8 +9,8 @@ capture through `build_scene` with that backend, and prints
 one markdown row per layout: scenes, share passing validation, worst drift in the settle check,
 largest repair displacement from the photographed pose, scenes repaired, median matched-centre
 error, median yaw error of matched asymmetric objects with a non-square footprint (and how many
-are within issue 13's 5 deg), and the primitive-choice rate and collision volume IoU of the
-gt boxes and cylinders.
+are within issue 13's 5 deg), the primitive-choice rate and collision volume IoU of the
+gt boxes and cylinders, and how many scenes also stand under MuJoCo's default options.
 Works on any checkout (fields a checkout does not write are shown as "-"), so the same script
 measures before and after.
 """
@@ -41,6 +41,8 @@ def _scene_stats(scene: dict) -> dict:
                           for o in scene["objects"]},
             "fit": {o["name"]: o.get("collision", {}).get("fit") for o in scene["objects"]},
             "flags": {o["name"]: o.get("flags", []) for o in scene["objects"] if o.get("flags")},
+            # None when the check did not run (validation.default_options off)
+            "default_options": val.get("default_options", {}).get("passed"),
             "depth_noise_m": scene["table"].get("depth_noise_m")}
 
 
@@ -163,8 +165,8 @@ def _fmt(values: list[float], scale: float, fmt: str = "{:.1f}") -> str:
 def table(rows: list[dict]) -> str:
     lines = ["| group | scenes | pass | worst drift mm / deg | worst repair mm / deg | repaired "
              "| centre err median mm | yaw err median deg (within 5) | primitive (box+cyl) "
-             "| vol IoU of those | primitive on other shapes |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| vol IoU of those | primitive on other shapes | stands under MuJoCo's defaults |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     groups = sorted({r["layout"] for r in rows}, key=lambda g: (g.startswith("real"), g))
     for group in groups + ["all synthetic"]:
         sel = [r for r in rows if r["layout"] == group or
@@ -180,12 +182,14 @@ def table(rows: list[dict]) -> str:
         iou = f"{statistics.mean(ious):.2f}" if ious else "-"
         others = [p for r in sel for p in r.get("other_gt", [])]
         wrong = sum(p[0] not in ("mesh", "missed") for p in others)
+        checked = [r["default_options"] for r in sel if r.get("default_options") is not None]
+        defaults = f"{sum(checked)}/{len(checked)}" if checked else "-"
         lines.append(
             f"| {group} | {len(sel)} | {sum(r['passed'] for r in sel)}/{len(sel)} | "
             f"{_fmt([r['drift_m'] for r in sel], 1000)} / {_fmt([r['drift_deg'] for r in sel], 1)} | "
             f"{_fmt([r['repair_m'] for r in sel], 1000)} / {_fmt([r['repair_deg'] for r in sel], 1)} | "
             f"{sum(r['repaired'] for r in sel)} | {centre} | {yaw} | {len(chosen)}/{len(prim)} | {iou} "
-            f"| {wrong}/{len(others)} |")
+            f"| {wrong}/{len(others)} | {defaults} |")
     return "\n".join(lines)
 
 

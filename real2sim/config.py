@@ -56,9 +56,12 @@ class PerceptionConfig:
     # shell is under a voxel); its foot under the floor stays. 0 keeps the completed wall
     container_wall_voxels: float = 2.5
     # an upright box's top at this percentile of its object's observed heights, not at the
-    # top face's highest noisy return (perception/box_top.py); 100 (default) keeps the fitted
-    # box: 99 took held-out centres 5.7 -> 5.5 mm but reverted 31 learned shapes, not 17
-    box_top_quantile: float = 100.0
+    # top face's highest noisy return (perception/box_top.py); 100 keeps the fitted box. 99:
+    # held-out centres 5.7 -> 5.5 mm, scenes standing under MuJoCo's default options too
+    # 96 -> 98 of 99 (dev 95 -> 98), scenes repaired 4 -> 1; the carving fallback then finds
+    # more all-carving scenes that stand, so 31 learned shapes revert instead of 17 (dev 31
+    # instead of 41; docs/results.md, "Session 33")
+    box_top_quantile: float = 99.0
     # fill the depth a dark or shiny object dropped from its own scattered returns that stand
     # above the support (perception/dropout.py)
     fill_dropout: bool = True

@@ -44,46 +44,46 @@
     <camera name="input_camera" quat="0.95998 0.280067 -5.34768e-06 1.56015e-06" resolution="640 480" pos="-6.17047e-06 -0.353223 0.553841" sensorsize="0.0064 0.0048" focalpixel="615 615"/>
     <light name="key_light" pos="0 0 1.5" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <light name="fill_light" castshadow="false" pos="-1 -1 1" dir="0.57735 0.57735 -0.57735" diffuse="0.25 0.25 0.25" specular="0.1 0.1 0.1"/>
-    <body name="object_00" pos="-0.169852 0.108172 0.0237008" quat="0.999215 0 0 -0.0396163">
-      <inertial pos="-0.000191172 0.0046554 -0.00065952" quat="0.505613 0.505613 0.494324 0.494324" mass="0.0636189" diaginertia="4.45314e-05 4.45314e-05 1.45977e-05"/>
+    <body name="object_00" pos="-0.169852 0.108172 0.0231826" quat="0.999215 0 0 -0.0396163">
+      <inertial pos="-0.00018009 0.00463985 -0.000153346" quat="0.50569 0.50569 0.494244 0.494244" mass="0.063585" diaginertia="4.45368e-05 4.45368e-05 1.45755e-05"/>
       <joint name="object_00_free" type="free"/>
       <geom name="object_00_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.7588 0.6066 0.1494 1" mesh="object_00_visual"/>
-      <geom name="object_00_collision" class="collision" size="0.0222432 0.0261012" pos="-0.000191172 0.0046554 -0.00065952" quat="0.505613 0.505613 0.494324 0.494324" type="capsule"/>
+      <geom name="object_00_collision" class="collision" size="0.0222313 0.0261311" pos="-0.00018009 0.00463985 -0.000153346" quat="0.50569 0.50569 0.494244 0.494244" type="capsule"/>
       <geom name="object_00_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_00_base"/>
     </body>
-    <body name="object_01" pos="-0.0886483 -0.0384557 0.0373984" quat="0.96039 0 0 0.278659">
-      <inertial pos="0.00178749 0.00891545 -0.00876312" quat="0.630544 -0.256357 0.25315 0.687466" mass="0.0941485" diaginertia="6.17925e-05 5.67865e-05 4.50002e-05"/>
+    <body name="object_01" pos="-0.0886483 -0.0384557 0.0361695" quat="0.96039 0 0 0.278659">
+      <inertial pos="0.00178755 0.00891537 -0.00753371" quat="0.630558 -0.25635 0.253151 0.687456" mass="0.094148" diaginertia="6.17925e-05 5.67866e-05 4.49997e-05"/>
       <joint name="object_01_free" type="free"/>
       <geom name="object_01_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.8027 0.3963 0.0738 1" mesh="object_01_visual"/>
       <geom name="object_01_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_00"/>
       <geom name="object_01_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_01"/>
-      <geom name="object_01_collision_02" class="collision" pos="-1.77809e-17 -1.11022e-16 2.70617e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
-      <geom name="object_01_collision_03" class="collision" pos="-3.16587e-17 1.63064e-16 2.42861e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
+      <geom name="object_01_collision_02" class="collision" pos="-1.86483e-17 -1.16226e-16 2.74086e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_02"/>
+      <geom name="object_01_collision_03" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_03"/>
       <geom name="object_01_collision_04" class="collision" quat="1 0 0 0" type="mesh" mesh="object_01_collision_04"/>
-      <geom name="object_01_collision_05" class="collision" pos="-1.45283e-17 1.70003e-16 2.91434e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
+      <geom name="object_01_collision_05" class="collision" pos="-1.17094e-17 1.38778e-16 2.28983e-16" quat="1 0 0 0" type="mesh" mesh="object_01_collision_05"/>
       <geom name="object_01_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_01_base"/>
     </body>
-    <body name="object_02" pos="-0.0381424 0.00990814 0.0389128" quat="0.910873 0 0 -0.412687">
-      <inertial pos="0.00983592 0.00149395 -0.0101456" quat="-0.0125869 0.619405 -0.0153149 0.784821" mass="0.206502" diaginertia="0.000408274 0.000400954 0.000114624"/>
+    <body name="object_02" pos="-0.0381424 0.00990814 0.0386685" quat="0.910873 0 0 -0.412687">
+      <inertial pos="0.00983513 0.0014931 -0.00990184" quat="-0.0125849 0.619401 -0.015302 0.784825" mass="0.20649" diaginertia="0.000408256 0.000400936 0.000114618"/>
       <joint name="object_02_free" type="free"/>
       <geom name="object_02_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.4691 0.505 0.4809 1" mesh="object_02_visual"/>
       <geom name="object_02_collision_00" class="collision" quat="1 0 0 0" type="mesh" mesh="object_02_collision_00"/>
-      <geom name="object_02_collision_01" class="collision" pos="-2.84495e-16 -9.54098e-18 -1.11022e-16" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
+      <geom name="object_02_collision_01" class="collision" quat="1 0 0 0" type="mesh" mesh="object_02_collision_01"/>
       <geom name="object_02_base" class="collision" pos="-4.11997e-18 6.17995e-18 3.19189e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_02_base"/>
     </body>
-    <body name="object_03" pos="0.0514181 0.0934242 0.0255423" quat="0.999851 0 0 0.017279">
-      <inertial pos="7.931e-05 0.00440467 -0.00102349" mass="0.0333125" diaginertia="8.49058e-06 8.49058e-06 8.307e-06"/>
+    <body name="object_03" pos="0.0514181 0.0934242 0.0253363" quat="0.999851 0 0 0.017279">
+      <inertial pos="8.9105e-05 0.00437209 -0.000821401" mass="0.0333019" diaginertia="8.48576e-06 8.48576e-06 8.30317e-06"/>
       <joint name="object_03_free" type="free"/>
       <geom name="object_03_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.0838 0.1585 0.1581 1" mesh="object_03_visual"/>
-      <geom name="object_03_collision" class="collision" size="0.0248642 0.0005756" pos="7.93095e-05 0.00440467 -0.00102349" quat="0.99988 0 0 0.0154816" type="capsule"/>
+      <geom name="object_03_collision" class="collision" size="0.0248629 0.0005728" pos="8.91045e-05 0.00437209 -0.000821401" quat="0.996672 0 0 -0.081521" type="capsule"/>
       <geom name="object_03_base" class="collision" quat="1 0 0 0" type="mesh" density="0" mesh="object_03_base"/>
     </body>
-    <body name="object_04" pos="0.129019 -0.0749525 0.0448565" quat="0.998954 0 0 -0.0457311">
-      <inertial pos="0.00207644 0.00765169 0.000376327" mass="0.178276" diaginertia="0.000137989 0.000137989 0.000137988"/>
+    <body name="object_04" pos="0.129019 -0.0749525 0.0445876" quat="0.998954 0 0 -0.0457311">
+      <inertial pos="0.00207644 0.00765169 0.000645235" mass="0.178276" diaginertia="0.000137988 0.000137988 0.000137988"/>
       <joint name="object_04_free" type="free"/>
       <geom name="object_04_visual" class="visual" quat="1 0 0 0" type="mesh" rgba="0.5688 0.1628 0.1421 1" mesh="object_04_visual"/>
-      <geom name="object_04_collision" class="collision" size="0.043989 2e-07" pos="0.00207644 0.00765169 0.000376327" quat="0.999942 0 0 -0.0108001" type="capsule"/>
-      <geom name="object_04_base" class="collision" pos="-1.12757e-17 -4.0766e-17 2.28983e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
+      <geom name="object_04_collision" class="collision" size="0.043989 1e-07" pos="0.00207644 0.00765169 0.000645235" quat="0.999195 0 0 0.0401193" type="capsule"/>
+      <geom name="object_04_base" class="collision" pos="-6.50521e-18 -4.0766e-17 2.28983e-16" quat="1 0 0 0" type="mesh" density="0" mesh="object_04_base"/>
     </body>
   </worldbody>
 </mujoco>

@@ -62,3 +62,29 @@ def test_boxes_left_alone():
     assert obj.box is box and obj.carved[0] is box
     lower_box_tops([obj], 99.0)
     assert obj.box.extents[2] < box.extents[2] and obj.carved[0].extents[2] < box.extents[2]
+
+
+def test_a_build_lowers_a_rendered_boxs_top_by_default():
+    import dataclasses
+
+    from perception_scenes import Box, Scene, render_scene
+
+    from real2sim.backends import perceive_geometric_completed
+    from real2sim.config import BuildConfig
+
+    frame, _, _ = render_scene(Scene(shapes=[Box((0.0, 0.0), (0.10, 0.06, 0.04), 20.0,
+                                                 (0.2, 0.4, 0.8))]), noise_m=0.0015, seed=1)
+    cfg = BuildConfig()
+    fitted = dataclasses.replace(cfg, perception=dataclasses.replace(cfg.perception,
+                                                                      box_top_quantile=100.0))
+
+    def top_and_bottom(build_cfg):
+        (obj,) = perceive_geometric_completed(frame, build_cfg).objects
+        return (obj.box.center[2] + obj.box.extents[2] / 2,
+                obj.box.center[2] - obj.box.extents[2] / 2)
+
+    top, bottom = top_and_bottom(cfg)
+    fitted_top, fitted_bottom = top_and_bottom(fitted)
+    assert fitted_top - 0.04 > 0.002  # the enclosing box rides the top face's noise
+    assert 0.04 < top < fitted_top - 0.0005  # lowered towards the true top, not into the box
+    assert abs(bottom - fitted_bottom) < 1e-9

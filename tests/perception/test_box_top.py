@@ -1,5 +1,10 @@
-import numpy as np
+import dataclasses
 
+import numpy as np
+from perception_scenes import Box, Scene, render_scene
+
+from real2sim.backends import perceive_geometric_completed
+from real2sim.config import BuildConfig
 from real2sim.perception.box_top import lower_box_tops, lowered_top
 from real2sim.perception.boxes import fit_min_volume_box
 from real2sim.types import ObjectEstimate, OccupancyGrid, OrientedBox
@@ -65,13 +70,6 @@ def test_boxes_left_alone():
 
 
 def test_a_build_lowers_a_rendered_boxs_top_by_default():
-    import dataclasses
-
-    from perception_scenes import Box, Scene, render_scene
-
-    from real2sim.backends import perceive_geometric_completed
-    from real2sim.config import BuildConfig
-
     frame, _, _ = render_scene(Scene(shapes=[Box((0.0, 0.0), (0.10, 0.06, 0.04), 20.0,
                                                  (0.2, 0.4, 0.8))]), noise_m=0.0015, seed=1)
     cfg = BuildConfig()

@@ -96,6 +96,13 @@ class OrientedBox:
     def volume(self) -> float:
         return float(np.prod(self.extents))
 
+    def up_axis(self, min_cos: float) -> int | None:
+        """Index of the box axis along the table normal when it is within arccos(min_cos) of
+        it (an upright box), else None."""
+        rotation = np.asarray(self.rotation, float)
+        axis = int(np.argmax(np.abs(rotation[2])))
+        return axis if abs(rotation[2, axis]) >= min_cos else None
+
 
 @dataclass
 class OccupancyGrid:

@@ -151,8 +151,8 @@ def _long_horizontal_axis(box: OrientedBox) -> tuple[np.ndarray, float] | None:
     """(the longer horizontal axis (2,), long / short footprint edge) of an upright box; None
     when no box axis is within 1 deg of the table normal."""
     rotation, extents = np.asarray(box.rotation, float), np.asarray(box.extents, float)
-    up = int(np.argmax(np.abs(rotation[2])))
-    if abs(rotation[2, up]) < UPRIGHT_COS:
+    up = box.up_axis(UPRIGHT_COS)
+    if up is None:
         return None
     a, b = (i for i in range(3) if i != up)
     long_, short = (a, b) if extents[a] >= extents[b] else (b, a)

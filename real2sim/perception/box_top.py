@@ -10,13 +10,13 @@ observed points set (the top within TOP_SET_BY_POINTS_M of their highest) has it
 the top_quantile percentile of their heights; the occupancy grid is re-expressed in the moved
 box, so the shape, and what is simulated, stay where they were.
 
-Off by default (perception.box_top_quantile = 100): at 99, whole builds of the 100 held-out
-scenes gained on the pose (matched centres 5.7 -> 5.5 mm, the geometric backend's 6.7 -> 5.9;
-scenes repaired 4 -> 1) but the carving fallback reverted 31 learned shapes instead of 17
-(DHD 7.36 -> 7.41 mm, volume IoU 0.4305 -> 0.4297), although the visual meshes stay put and
-the collision hulls within 0.1 mm in the world (CoACD, given the mesh in the moved frame, cuts
-hulls a face or two different): which of the two, the moved body origin or those hulls, flips
-the marginal validations is not yet known (docs/results.md, "Session 32").
+On by default since session 33 (perception.box_top_quantile = 99; 100 keeps the fitted box):
+over the 100 held-out scenes matched centres 5.7 -> 5.5 mm, scenes repaired 4 -> 1, and 98
+instead of 96 of 99 scenes also stand under MuJoCo's default options; the visual meshes stay
+put and the collision hulls within 0.1 mm in the world. The carving fallback reverts 31 learned
+shapes instead of 17 because its all-carving attempts now stand under MuJoCo's defaults where
+before none did and the learned scene was kept on the tie (docs/results.md, "Session 32" and
+"Session 33").
 """
 from __future__ import annotations
 
@@ -35,11 +35,11 @@ def lowered_top(box: OrientedBox, grid: OccupancyGrid, heights: np.ndarray,
     points' table z), lowered by at most MIN_HEIGHT_SHARE of its height, the grid moved to stay
     put in the table frame; both unchanged when the box is not upright, its top was not set by
     the points, or the percentile is not below it."""
-    rotation = np.asarray(box.rotation, float)
-    axis = int(np.argmax(np.abs(rotation[2])))
-    extents = np.asarray(box.extents, float)
-    if len(heights) == 0 or abs(rotation[2, axis]) < UPRIGHT_COS:
+    axis = box.up_axis(UPRIGHT_COS)
+    if len(heights) == 0 or axis is None:
         return box, grid
+    rotation = np.asarray(box.rotation, float)
+    extents = np.asarray(box.extents, float)
     top = float(box.center[2]) + 0.5 * extents[axis]
     drop = top - float(np.percentile(heights, top_quantile))
     if drop <= 0.0 or top - float(heights.max()) > TOP_SET_BY_POINTS_M:

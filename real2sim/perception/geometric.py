@@ -22,7 +22,7 @@ from real2sim.perception.denoise import remove_outliers
 from real2sim.perception.dropout import fill_dropout, with_filled_points
 from real2sim.perception.plane import fit_support_plane
 from real2sim.perception.segment import segment_scene
-from real2sim.perception.support import raise_box, stand_on_base
+from real2sim.perception.support import raise_box, stand_on_base, with_floor_under
 from real2sim.transforms import transform_points
 from real2sim.types import (ObjectEstimate, OccupancyGrid, OrientedBox, PerceptionResult,
                             RGBDFrame, TablePlane)
@@ -106,10 +106,12 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     seg = segment_scene(points_table, colors, pixel_indices, table, frame, cfg, edge_keep,
                         crease_judge, colour_judge, depth_judge, filled_regions)
     lap("segment")
-    objects = []
+    objects, statics = [], seg.statics
     for idx, seg_flags in zip(seg.objects, seg.object_flags):
         obj_points = points_table[idx]
         base_z, base_table, base_points = stand_on_base(table, obj_points, seg_flags)
+        if "on_container_floor" in seg_flags:
+            statics = with_floor_under(statics, obj_points, base_z)
         if complete:
             box, grid = carve_object(base_points, base_table, frame, cfg, lap)
         else:
@@ -129,4 +131,4 @@ def perceive_geometric(frame: RGBDFrame, cfg: PerceptionConfig, complete: bool =
     lap("labels")
     return PerceptionResult(table=table, objects=objects,
                             labels=labels.reshape(frame.depth_m.shape), timings_s=timings,
-                            excluded=seg.excluded, statics=seg.statics)
+                            excluded=seg.excluded, statics=statics)

@@ -313,33 +313,62 @@ def static_hulls(points_table: np.ndarray, normals_table: np.ndarray) -> list[np
     """Convex parts (each (V, 3) vertices, table frame) of one background cluster: its points
     grouped by normal direction (facing up, or one of 8 horizontal directions) and split into
     spatially connected pieces (PIECE_CELL_M voxels); each piece with copies moved
-    STATIC_THICKNESS_M against its mean normal, upright pieces also copies at z = 0 (walls
-    stand on the support). Upward pieces that are rings (a bin's rim) make no part."""
+    STATIC_THICKNESS_M against its mean normal, upright pieces whose plane is near-vertical
+    (walls) also copies at z = 0 (walls stand on the support); an upright piece whose plane
+    is not is a floor patch with noisy normals, thickened down its plane's normal. Pieces
+    that are rings (a bin's rim: in the xy footprint for upward pieces, in their own plane
+    for upright ones) make no part."""
     nz = normals_table[:, 2]
     upright = np.abs(nz) < UPRIGHT_NZ
     sector = np.floor((np.arctan2(normals_table[:, 1], normals_table[:, 0]) + np.pi)
                       / (np.pi / 4)).astype(np.int64) % 8
     group = np.where(upright, sector, 8)
-    hulls = []
+    slabs = []  # (points on their plane, thickening normal, is a wall)
     for g in range(9):
         for piece in (flat for p in _pieces(np.flatnonzero(group == g), points_table)
                       for flat in _flat_pieces(p, points_table)):
             pts = points_table[piece]
             if len(pts) < STATIC_MIN_POINTS or (g == 8 and footprint_fill(pts)[0] < RING_FILL):
                 continue
-            normal = normals_table[piece].mean(axis=0)
-            normal /= max(np.linalg.norm(normal), 1e-9)
-            pts = _onto_plane(_thin_out(pts), pts, normal)
-            cloud = [pts, pts - STATIC_THICKNESS_M * normal]
-            if g < 8:
-                cloud += [np.c_[p[:, :2], np.zeros(len(p))] for p in cloud]
-            cloud = np.vstack(cloud)
-            try:
-                hull = ConvexHull(cloud)
-            except QhullError:
-                continue
-            hulls.append(np.round(cloud[hull.vertices], 5))
+            plane_normal, plane_fill = _plane_of(pts)
+            if g < 8 and plane_fill < RING_FILL:
+                continue  # a ring or an L of wall points: its hull would fill the bin
+            wall = g < 8 and abs(plane_normal[2]) < UPRIGHT_NZ
+            if g < 8 and not wall:  # a floor patch whose normals came out sideways
+                normal = plane_normal * np.sign(plane_normal[2])
+            else:
+                normal = normals_table[piece].mean(axis=0)
+                normal /= max(np.linalg.norm(normal), 1e-9)
+            slabs.append((_onto_plane(_thin_out(pts), pts, normal), normal, wall))
+    hulls = []
+    for pts, normal, wall in slabs:
+        cloud = [pts, pts - STATIC_THICKNESS_M * normal]
+        if wall:
+            cloud += [np.c_[p[:, :2], np.zeros(len(p))] for p in cloud]
+        cloud = np.vstack(cloud)
+        try:
+            hull = ConvexHull(cloud)
+        except QhullError:
+            continue
+        hulls.append(np.round(cloud[hull.vertices], 5))
     return hulls
+
+
+def _plane_of(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(unit normal of the points' least-squares plane, the share of their 2D convex hull in
+    that plane that FOOTPRINT_CELL_M cells holding a point fill). A wall piece is a filled
+    patch of a near-vertical plane; the rim of a bin, its points' normals sideways, lies in a
+    horizontal plane as a ring: with copies at z = 0 its hull was a block filling the bin
+    (held-out bin 53: ten hulls of 6-11 litres; bin 43: a can cut to half its height)."""
+    centred = points - points.mean(axis=0)
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    uv = centred @ axes[:2].T
+    cells = occupied_cells(uv, FOOTPRINT_CELL_M)
+    try:
+        area = ConvexHull(uv).volume
+    except QhullError:
+        return axes[2], 1.0
+    return axes[2], min(1.0, len(cells) * FOOTPRINT_CELL_M ** 2 / max(area, 1e-9))
 
 
 def _pieces(idx: np.ndarray, points_table: np.ndarray) -> list[np.ndarray]:
@@ -428,6 +457,39 @@ def stand_on_base(table: TablePlane, points_table: np.ndarray, flags: list[str]
     shift[2, 3] = -base_z
     return base_z, dataclasses.replace(table, table_from_cam=shift @ table.table_from_cam), \
         points_table - np.array([0.0, 0.0, base_z])
+
+
+def with_floor_under(statics: list[StaticPart], points_table: np.ndarray, base_z: float
+                     ) -> list[StaticPart]:
+    """statics with a slab (STATIC_THICKNESS_M, top at base_z) under an object that lies on a
+    container's floor, its outline the convex hull of the object's points' xy, added to the
+    container's part whose hulls' outline holds the object's centre (statics unchanged when
+    none does). The floor under an object is hidden by it, so the floor's observed patches
+    end at its outline: an object lying over that hole sank to the support plane 5-7 mm
+    below and tipped (held-out bin 18), once the bin's wall parts no longer filled the bin."""
+    centre = np.median(points_table[:, :2], axis=0)
+    for k, part in enumerate(statics):
+        if not part.reason.startswith("container") or not part.hulls_table:
+            continue
+        try:
+            outline = ConvexHull(np.vstack([h[:, :2] for h in part.hulls_table]))
+        except QhullError:
+            continue
+        if not inside_hull(centre[None], outline)[0]:
+            continue
+        xy = np.unique(np.round(points_table[:, :2], 3), axis=0)
+        if len(xy) < 3:
+            return statics
+        try:
+            rim = xy[ConvexHull(xy).vertices]
+        except QhullError:
+            return statics
+        slab = np.vstack([np.c_[rim, np.full(len(rim), base_z)],
+                          np.c_[rim, np.full(len(rim), base_z - STATIC_THICKNESS_M)]])
+        out = list(statics)
+        out[k] = dataclasses.replace(part, hulls_table=part.hulls_table + [np.round(slab, 5)])
+        return out
+    return statics
 
 
 def raise_box(box: OrientedBox, base_z: float) -> OrientedBox:

@@ -59,12 +59,19 @@ MIN_PART_VOLUME_M3 = 1e-8  # a part cut to less than this (10 mm^3) is dropped
 # the contact and do not move the cut.
 MIN_SEEN_INSIDE = 10
 MAX_SEEN_POINTS = 4000  # observed points per object tested against the parts (a fixed stride)
+# An object's part is cut only across what it overlaps (cut_locally) when that keeps at least
+# this share of the part more than a cut through it all, and while the object has fewer
+# than MAX_LOCAL_PARTS parts.
+LOCAL_GAIN = 0.05
+LOCAL_MARGIN_M = 0.002
+MAX_LOCAL_PARTS = 32
 FLAG_TRIMMED = "trimmed_overlap"
 FLAG_PRIMITIVE_BLOCKED = "primitive_overlap_hull"
 
-# A cut: (owner, part index, plane normal n, plane point p), both in the table frame; the part
-# keeps {x : n . (x - p) <= 0}. owner: ("object", i) or ("static", i).
-Cut = tuple[tuple[str, int], int, np.ndarray, np.ndarray]
+# A cut: (owner, part index, plane normal n, plane point p, corners of what it overlaps or
+# None), in the table frame; the part keeps {x : n . (x - p) <= 0}, only where it lies over
+# the other's box when corners are given (cut_locally). owner: ("object", i) or ("static", i).
+Cut = tuple[tuple[str, int], int, np.ndarray, np.ndarray, np.ndarray | None]
 
 
 def _owner(name: str, object_index: dict, static_index: dict):
@@ -112,14 +119,22 @@ def seen_offset(seen_a: np.ndarray, seen_b: np.ndarray, depth: float) -> float:
 
 
 def _deep_contacts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Sequence
-                   ) -> tuple[mujoco.MjModel, list]:
-    """(collision model, its contacts deeper than TRIM_MIN_DEPTH_M) of the scene as placed."""
+                   ) -> tuple[mujoco.MjModel, mujoco.MjData, list]:
+    """(collision model, its data as placed, its contacts deeper than TRIM_MIN_DEPTH_M)."""
     model = collision_model(objects, table, cfg, statics, where="trimming overlaps")
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     mujoco.mj_collision(model, data)
-    return model, [data.contact[i] for i in range(data.ncon)
-                   if data.contact[i].dist < -TRIM_MIN_DEPTH_M]
+    return model, data, [data.contact[i] for i in range(data.ncon)
+                         if data.contact[i].dist < -TRIM_MIN_DEPTH_M]
+
+
+def _geom_corners(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
+    """The 8 corners (table frame) of a geom's bounding box in its own frame."""
+    centre, half = model.geom_aabb[geom, :3], model.geom_aabb[geom, 3:]
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    local = centre + signs * half
+    return data.geom_xpos[geom] + local @ data.geom_xmat[geom].reshape(3, 3).T
 
 
 def _primitive_object(name: str, object_index: dict) -> int | None:
@@ -151,7 +166,7 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
     deepest contact of each pair), in contact order. points_table: each object's observed
     points (table frame), which its cuts against another object leave it (module
     docstring); None: midway cuts."""
-    model, contacts = _deep_contacts(objects, table, cfg, statics)
+    model, data, contacts = _deep_contacts(objects, table, cfg, statics)
     object_index = {obj.name: i for i, obj in enumerate(objects)}
     static_index = {part.name: i for i, part in enumerate(statics)}
     deepest: dict[tuple[int, int], mujoco.MjContact] = {}
@@ -165,10 +180,12 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
         owners = [_owner(name, object_index, static_index) for name in names]
         normal = np.asarray(contact.frame[:3], dtype=float)  # from geom1 towards geom2
         point = np.asarray(contact.pos, dtype=float)
+        corners = [_geom_corners(model, data, g) for g in (g1, g2)]
         if None in owners:
             cut = _cut_against_primitive(names, owners, object_index, normal, point,
                                          -float(contact.dist))
-            cuts += [cut] if cut is not None else []
+            if cut is not None:
+                cuts.append((*cut, corners[1] if tuple(cut[:2]) == owners[0] else corners[0]))
             continue
         if points_table is not None and all(o[0] == "object" for o, _ in owners):
             seen = [points_table[o[1]] for o, _ in owners]
@@ -177,8 +194,11 @@ def deep_cuts(objects: list, table: TablePlane, cfg: SceneConfig, statics: Seque
                                  _heights_inside(seen[1], verts[0], normal, point),
                                  -float(contact.dist))
             point = point + offset * normal
-        cuts.append((*owners[0], normal, point))
-        cuts.append((*owners[1], -normal, point))
+        # Against a static part the cut stays whole: a bin's floor and walls come in dozens of
+        # parts, and split pieces met them again, round after round (held-out bin 78: 21 s).
+        local = [None if owners[1 - i][0][0] == "static" else corners[1 - i] for i in (0, 1)]
+        cuts.append((*owners[0], normal, point, local[0]))
+        cuts.append((*owners[1], -normal, point, local[1]))
     return cuts
 
 
@@ -221,15 +241,64 @@ def cut_hull(vertices: np.ndarray, normal: np.ndarray, point: np.ndarray
     return np.round(snapped[np.sort(cut.vertices)], 9)
 
 
+def cut_locally(vertices: np.ndarray, normal: np.ndarray, point: np.ndarray,
+                corners: np.ndarray) -> list[np.ndarray]:
+    """A convex part cut as cut_hull cuts it, but only across the other part's box: the part
+    is first split by the four planes that bound the box's corners across the normal (grown
+    by LOCAL_MARGIN_M), and only the middle piece is cut. Returned as those pieces when that
+    keeps at least LOCAL_GAIN of the part's volume more than the whole cut, else as the
+    whole cut ([] when nothing is left). A plane through a whole part takes all of it beyond
+    the plane: a book under a box that the completion grew down through it kept 0.8 mm of
+    its 12 mm (held-out stack 7, collision volume IoU 0.24 where its mesh scored 0.79)."""
+    whole = cut_hull(vertices, normal, point)
+    across = np.linalg.svd(np.eye(3) - np.outer(normal, normal))[0][:, :2].T  # u, v
+    pieces, rest = [], np.asarray(vertices, dtype=float)
+    for axis in across:
+        offsets = (corners - point) @ axis
+        for sign, bound in ((1.0, offsets.min() - LOCAL_MARGIN_M),
+                            (-1.0, offsets.max() + LOCAL_MARGIN_M)):
+            plane = point + bound * axis
+            outside = cut_hull(rest, sign * axis, plane)
+            if outside is not None:
+                pieces.append(outside)
+            rest = cut_hull(rest, -sign * axis, plane)
+            if rest is None:
+                break
+        if rest is None:
+            break
+    middle = None if rest is None else cut_hull(rest, normal, point)
+    pieces += [middle] if middle is not None else []
+    whole_volume = _volume(whole)
+    if sum(_volume(p) for p in pieces) - whole_volume < LOCAL_GAIN * _volume(vertices):
+        return [] if whole is None else [whole]
+    return pieces
+
+
+def _volume(vertices: np.ndarray | None) -> float:
+    if vertices is None:
+        return 0.0
+    try:
+        return float(ConvexHull(vertices).volume)
+    except QhullError:
+        return 0.0
+
+
 def _apply_to_object(obj, cuts: list[Cut]):
     """obj with its hulls cut (planes mapped into the body frame) and its mass recomputed."""
     body_from_table = np.linalg.inv(obj.table_from_body)
-    parts = [np.asarray(p.vertices, dtype=float) for p in obj.geometry.collision_parts]
-    for _, k, normal, point in cuts:
-        if parts[k] is not None:
-            parts[k] = cut_hull(parts[k], body_from_table[:3, :3] @ normal,
-                                transform_points(body_from_table, point))
-    hulls = [trimesh.convex.convex_hull(p) for p in parts if p is not None]
+    parts = [[np.asarray(p.vertices, dtype=float)] for p in obj.geometry.collision_parts]
+    local = sum(len(p) for p in parts) < MAX_LOCAL_PARTS
+    for _, k, normal, point, corners in cuts:
+        n_body = body_from_table[:3, :3] @ normal
+        p_body = transform_points(body_from_table, point)
+        if local and corners is not None:
+            c_body = transform_points(body_from_table, corners)
+            parts[k] = [q for piece in parts[k] for q in cut_locally(piece, n_body, p_body, c_body)]
+            local = sum(len(p) for p in parts) < MAX_LOCAL_PARTS
+        else:
+            parts[k] = [q for q in (cut_hull(piece, n_body, p_body) for piece in parts[k])
+                        if q is not None]
+    hulls = [trimesh.convex.convex_hull(p) for part in parts for p in part]
     if not hulls:  # nothing left: the overlap was the whole object; keep it, overlap pushes
         return obj
     mass = obj.geometry.mass
@@ -244,7 +313,7 @@ def _apply_to_object(obj, cuts: list[Cut]):
 
 def _apply_to_static(part: StaticPart, cuts: list[Cut]) -> StaticPart:
     hulls = list(part.hulls_table)
-    for _, k, normal, point in cuts:
+    for _, k, normal, point, _ in cuts:
         if hulls[k] is not None:
             hulls[k] = cut_hull(hulls[k], normal, point)
     return dataclasses.replace(part, hulls_table=[h for h in hulls if h is not None])
@@ -267,7 +336,7 @@ def blocked_primitives(objects: list, table: TablePlane, cfg: SceneConfig,
     in metres."""
     if all(obj.geometry.primitive is None for obj in objects):
         return {}  # nothing to block: no collision model to compile
-    model, contacts = _deep_contacts(objects, table, cfg, statics)
+    model, _, contacts = _deep_contacts(objects, table, cfg, statics)
     object_index = {obj.name: i for i, obj in enumerate(objects)}
     static_index = {part.name: i for i, part in enumerate(statics)}
     blocked: dict[int, tuple[np.ndarray, float]] = {}

@@ -12,7 +12,8 @@ from real2sim.perception.denoise import count_voxels
 from real2sim.perception.segment import is_object_sized
 from real2sim.perception.geometric import perceive_geometric
 from real2sim.perception.support import (classify_clusters, footprint_fill, inside_share, is_ring,
-                                        static_hulls)
+                                        static_hulls, with_floor_under)
+from real2sim.types import StaticPart
 
 CFG = PerceptionConfig()
 GREY = (0.6, 0.6, 0.62)
@@ -103,6 +104,30 @@ def test_a_noisy_floor_makes_a_slab_whose_top_is_its_median_not_its_noise():
     assert kept and kept[0][:, 0].min() == pytest.approx(strip[:, 0].min(), abs=1e-5)
 
 
+def _floor_part(z_top: float, x0=0.0, x1=0.3, y0=0.0, y1=0.3) -> StaticPart:
+    """A container's static part: one floor slab, top at z_top, 1 cm thick."""
+    corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1)
+                        for z in (z_top - 0.01, z_top)])
+    return StaticPart(name="static_00", reason="container_wall", hulls_table=[corners])
+
+
+def test_the_floor_an_object_in_a_bin_hides_is_added_under_it():
+    rng = np.random.default_rng(5)
+    obj = np.c_[rng.uniform(0.1, 0.16, (400, 2)), rng.uniform(0.012, 0.06, 400)]
+    # the bin: a floor patch seen at one end and a wall at the other
+    wall = np.array([[x, y, z] for x in (0.29, 0.3) for y in (0.0, 0.3) for z in (0.0, 0.1)])
+    bin_part = _floor_part(0.007, x1=0.05)
+    bin_part = dataclasses.replace(bin_part, hulls_table=bin_part.hulls_table + [wall])
+    parts = with_floor_under([bin_part], obj, 0.012)
+    slab = parts[0].hulls_table[-1]
+    assert len(parts[0].hulls_table) == 3
+    assert slab[:, 2].max() == pytest.approx(0.012) and np.ptp(slab[:, 2]) == pytest.approx(0.01)
+    assert slab[:, 0].min() == pytest.approx(0.1, abs=2e-3)
+    # outside every container's outline nothing is added
+    assert len(with_floor_under([_floor_part(0.007)], obj + [1.0, 0.0, 0.0], 0.012)[0]
+               .hulls_table) == 1
+
+
 def _square_band(side: float, band: float, step: float = 0.004) -> np.ndarray:
     """Points (5 cm high) on a step grid over a side x side square minus its inner square:
     the footprint of a bin's walls seen close up (inner faces and rims, a band wide)."""
@@ -128,6 +153,28 @@ def test_a_wide_band_ring_with_an_empty_inside_is_a_ring_but_a_filled_one_is_not
     for arm in (0.04, 0.05):
         assert not is_ring(square[(square[:, 0] < arm) | (square[:, 1] < arm)])
     assert footprint_fill(_square_band(0.30, 0.02))[0] < 0.35  # a thin band: a ring either way
+
+
+def test_a_rim_whose_normals_face_sideways_makes_no_block_inside_the_bin():
+    # A bin's rim seen from above: its points lie in a horizontal plane at the rim's height,
+    # a ring, but noisy normals at the rim's edge give them one sideways normal group. With
+    # copies at z = 0 its hull was a block filling the bin (held-out bin 53: 6-11 litres).
+    t = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    rim = np.c_[0.15 * np.cos(t), 0.12 * np.sin(t), np.full(600, 0.14)]
+    assert static_hulls(rim, np.tile([-1.0, 0.0, 0.0], (len(rim), 1))) == []
+    # a filled patch of a horizontal plane with sideways normals (a floor, noisy normals)
+    # is a floor slab: thickened down, not dropped to z = 0
+    g = np.arange(0.0, 0.2, 0.005)
+    edge = np.c_[np.repeat(g, 5), np.tile(np.arange(5) * 0.005, len(g)), np.full(5 * len(g), 0.14)]
+    edge[::2, 2] += 0.002
+    hulls = static_hulls(edge, np.tile([0.0, -1.0, 0.0], (len(edge), 1)))
+    assert len(hulls) == 1 and hulls[0][:, 2].min() == pytest.approx(0.141 - 0.01, abs=1e-3)
+    # a tilted wall face keeps its copies on the support
+    y, z = (a.ravel() for a in np.meshgrid(np.arange(0.0, 0.2, 0.005), np.arange(0.02, 0.1, 0.005)))
+    wall = np.c_[0.3 * z, y, z]  # leaning 17 deg
+    normal = np.array([-1.0, 0.0, 0.3]) / np.hypot(1.0, 0.3)
+    hulls = static_hulls(wall, np.tile(normal, (len(wall), 1)))
+    assert len(hulls) == 1 and hulls[0][:, 2].min() == 0.0
 
 
 def test_static_hulls_stay_flat_when_one_normal_group_joins_two_walls():

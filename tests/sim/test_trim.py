@@ -215,3 +215,22 @@ def test_a_primitive_whose_seen_side_is_in_the_wall_becomes_a_hull_cut_midway():
     assert FLAG_PRIMITIVE_BLOCKED in trimmed[0].flags
     assert trimmed[0].collision_vertices_table()[:, 0].max() == pytest.approx(0.025, abs=1e-3)
     assert np.asarray(statics[0].hulls_table[0])[:, 0].min() == pytest.approx(0.025, abs=1e-3)
+
+
+def test_a_book_under_a_box_grown_down_through_it_loses_only_the_column_under_the_box():
+    # A box on a book whose completion reached the table through the book: a cut through
+    # the book's whole hull left 0.8 mm of its 12 mm (held-out stack 7). Cut across the box
+    # only, the book keeps all but the column under the box, and nothing overlaps deeply.
+    table = example_scene()[0]
+    book = _box("object_00", (0.22, 0.11, 0.012), _pose(0.0, 0.0, 0.006))
+    box = _with_box_primitive(_box("object_01", (0.06, 0.06, 0.06), _pose(0.05, 0.0, 0.03)),
+                              rms_m=0.0)
+    trimmed = {o.name: o for o in trim_overlaps([book, box], table, CFG)[0]}
+    cut = trimmed["object_00"]
+    volume = sum(p.volume for p in cut.geometry.collision_parts)
+    column = 0.06 * 0.06 * 0.012
+    assert volume == pytest.approx(0.22 * 0.11 * 0.012 - column, rel=0.1)
+    assert cut.collision_vertices_table()[:, 2].max() == pytest.approx(0.012, abs=1e-4)
+    assert cut.geometry.mass.mass == pytest.approx(500.0 * volume, rel=1e-6)
+    assert trimmed["object_01"].geometry == box.geometry
+    assert _deepest_penetration(list(trimmed.values())) <= TRIM_MIN_DEPTH_M

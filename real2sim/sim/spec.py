@@ -167,6 +167,19 @@ def add_static_parts(spec: mujoco.MjSpec, statics: Sequence[StaticPart],
                                         type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **extra)
 
 
+def physical_inertia(inertia: np.ndarray) -> np.ndarray:
+    """inertia (3, 3) with its diagonal raised just enough that the principal moments satisfy
+    A + B >= C by a margin of 1e-6 of their sum, which MuJoCo's compiler demands; unchanged
+    when they do. A flat body's moments meet the bound with equality, so float noise in the
+    mass properties of thin cut pieces broke it (held-out stack 77, a book: the scene did
+    not load)."""
+    moments = np.linalg.eigvalsh(inertia)  # ascending
+    slack = moments[0] + moments[1] - moments[2] - 1e-6 * moments.sum()
+    if slack >= 0.0:
+        return inertia
+    return inertia - slack * np.eye(3)
+
+
 def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.ndarray,
                     with_visual: bool = True) -> mujoco.MjsBody:
     """A free body `obj.name` with its visual mesh geom, collision geoms (a primitive or convex
@@ -179,7 +192,7 @@ def add_object_body(spec: mujoco.MjSpec, obj: SceneObject, scene_from_table: np.
     if not (mass.mass > 0 and np.all(np.isfinite(mass.inertia))):
         raise SimulationError(f"{obj.name}: mass {mass.mass} kg or its inertia is not positive "
                               "and finite; rebuild the object's geometry (watertight mesh)")
-    inertia = np.asarray(mass.inertia, dtype=float)
+    inertia = physical_inertia(np.asarray(mass.inertia, dtype=float))
     body.explicitinertial = True
     body.mass = float(mass.mass)
     # Round away float noise (1e-19 m) so the XML is readable; 1 nm is far below any tolerance.

@@ -61,10 +61,11 @@ MIN_SEEN_INSIDE = 10
 MAX_SEEN_POINTS = 4000  # observed points per object tested against the parts (a fixed stride)
 # An object's part is cut only across what it overlaps (cut_locally) when that keeps at least
 # this share of the part more than a cut through it all, and while the object has fewer
-# than MAX_LOCAL_PARTS parts.
-LOCAL_GAIN = 0.05
+# than MAX_LOCAL_PARTS parts: each piece is a geom the next round's contacts test (held-out
+# stack 67: trimming 1.9 s -> 5.6 s with 0.05 and 32, 2.2 s with 0.2 and 16).
+LOCAL_GAIN = 0.2
 LOCAL_MARGIN_M = 0.002
-MAX_LOCAL_PARTS = 32
+MAX_LOCAL_PARTS = 16
 FLAG_TRIMMED = "trimmed_overlap"
 FLAG_PRIMITIVE_BLOCKED = "primitive_overlap_hull"
 

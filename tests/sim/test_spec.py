@@ -121,3 +121,16 @@ def test_unusable_table_extent_falls_back_to_a_metre():
     model = compile_spec(build_spec(table, objects[:1], INTRINSICS, cam, SceneConfig()))
     half = model.geom_size[model.geom("table_collision").id]
     assert half[0] == pytest.approx(0.5 + 0.05) and half[1] == pytest.approx(0.5 + 0.05)
+
+
+def test_a_flat_bodys_inertia_is_raised_just_enough_for_mujoco():
+    from real2sim.sim.spec import physical_inertia
+
+    # A 22 x 11 cm sheet: its moments meet A + B = C; float noise put C above A + B.
+    flat = np.diag([0.11 ** 2 / 12, 0.22 ** 2 / 12, (0.11 ** 2 + 0.22 ** 2) / 12 * (1 + 1e-7)])
+    fixed = physical_inertia(flat)
+    a, b, c = np.linalg.eigvalsh(fixed)
+    assert a + b >= c
+    assert np.allclose(fixed, flat, rtol=1e-4, atol=0.0)
+    box = np.diag([2.0, 3.0, 4.0])  # a solid's inertia is left as it is
+    assert physical_inertia(box) is box

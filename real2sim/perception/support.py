@@ -362,13 +362,8 @@ def _plane_of(points: np.ndarray) -> tuple[np.ndarray, float]:
     (held-out bin 53: ten hulls of 6-11 litres; bin 43: a can cut to half its height)."""
     centred = points - points.mean(axis=0)
     _, _, axes = np.linalg.svd(centred, full_matrices=False)
-    uv = centred @ axes[:2].T
-    cells = occupied_cells(uv, FOOTPRINT_CELL_M)
-    try:
-        area = ConvexHull(uv).volume
-    except QhullError:
-        return axes[2], 1.0
-    return axes[2], min(1.0, len(cells) * FOOTPRINT_CELL_M ** 2 / max(area, 1e-9))
+    in_plane = np.c_[centred @ axes[:2].T, np.zeros(len(points))]
+    return axes[2], footprint_fill(in_plane)[0]
 
 
 def _pieces(idx: np.ndarray, points_table: np.ndarray) -> list[np.ndarray]:
